@@ -1,0 +1,99 @@
+"""The per-joint multi-agent view of the task, following PettingZoo's ParallelEnv API.
+
+Agent ``joint_i`` commands joint i with a one-dimensional action in [-1, 1]. Its observation is the global
+observation, then its own joint angle / pi, then its one-hot id; all agents share the global reward.
+``state()`` returns the global observation for centralized critics.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from .config import EnvConfig
+from .kinematics import N_JOINTS
+from .ur5_env import OBS_BOUNDS, OBS_SLICES, UR5SuctionEnv
+
+AGENTS = tuple(f"joint_{i + 1}" for i in range(N_JOINTS))
+AGENT_OBS_BOUNDS = np.concatenate([OBS_BOUNDS, [2.0], np.ones(N_JOINTS)]).astype(np.float32)
+
+
+def agent_observations(global_obs: np.ndarray) -> np.ndarray:
+    """Per-agent observations ``[..., 6, 18 + 1 + 6]`` from global observations ``[..., 18]``."""
+    global_obs = np.asarray(global_obs, dtype=np.float32)
+    batch = global_obs.shape[:-1]
+    shared = np.broadcast_to(global_obs[..., None, :], batch + (N_JOINTS, global_obs.shape[-1]))
+    own_joint = global_obs[..., OBS_SLICES["q_over_pi"], None]
+    ids = np.broadcast_to(np.eye(N_JOINTS, dtype=np.float32), batch + (N_JOINTS, N_JOINTS))
+    return np.concatenate([shared, own_joint, ids], axis=-1)
+
+
+class UR5SuctionParallelEnv(ParallelEnv):
+    """Six joint agents acting in parallel on one :class:`UR5SuctionEnv` (constructor arguments are passed on)."""
+
+    metadata = {"name": "ur5_suction_reach_v0", "render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, config: EnvConfig | None = None, render_mode: str | None = None, **overrides: Any) -> None:
+        self.env = UR5SuctionEnv(config, render_mode=render_mode, **overrides)
+        self.render_mode = render_mode
+        self.possible_agents = list(AGENTS)
+        self.agents: list[str] = []
+        self._state = np.zeros(OBS_BOUNDS.size, dtype=np.float32)
+        self.state_space = self.env.observation_space
+
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent: str) -> spaces.Box:
+        return spaces.Box(-AGENT_OBS_BOUNDS, AGENT_OBS_BOUNDS, dtype=np.float32)
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent: str) -> spaces.Box:
+        return spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def _split(self, global_obs: np.ndarray) -> dict[str, np.ndarray]:
+        self._state = global_obs
+        per_agent = agent_observations(global_obs)
+        return {agent: per_agent[i] for i, agent in enumerate(self.possible_agents)}
+
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict, dict]:
+        global_obs, info = self.env.reset(seed=seed, options=options)
+        self.agents = list(self.possible_agents)
+        return self._split(global_obs), {agent: dict(info) for agent in self.agents}
+
+    def step(self, actions: dict[str, np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
+        missing = [agent for agent in self.agents if agent not in actions]
+        if missing:
+            raise ValueError(f"actions missing for agents {missing}")
+        joint_action = np.concatenate([self._agent_action(agent, actions[agent]) for agent in self.possible_agents])
+        global_obs, reward, terminated, truncated, info = self.env.step(joint_action)
+        obs = self._split(global_obs)
+        agents = self.agents
+        if terminated or truncated:
+            self.agents = []
+        return (
+            obs,
+            {agent: reward for agent in agents},
+            {agent: terminated for agent in agents},
+            {agent: truncated for agent in agents},
+            {agent: dict(info) for agent in agents},
+        )
+
+    @staticmethod
+    def _agent_action(agent: str, action: Any) -> np.ndarray:
+        action = np.asarray(action, dtype=np.float64).reshape(-1)
+        if action.shape != (1,):
+            raise ValueError(f"action of {agent} must hold exactly 1 value, got shape {np.shape(action)}")
+        return action
+
+    def state(self) -> np.ndarray:
+        """The global observation (for centralized critics)."""
+        return self._state.copy()
+
+    def render(self) -> np.ndarray | None:
+        return self.env.render()
+
+    def close(self) -> None:
+        self.env.close()

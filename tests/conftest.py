@@ -1,0 +1,18 @@
+"""Shared fixtures: one kinematic env per test module (building an env costs tens of milliseconds)."""
+
+import numpy as np
+import pytest
+
+from envs import EnvConfig, UR5SuctionEnv
+
+
+@pytest.fixture(scope="module")
+def env():
+    environment = UR5SuctionEnv(EnvConfig())
+    yield environment
+    environment.close()
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
