@@ -34,8 +34,8 @@ class EnvConfig:
     target_xy_high: tuple[float, float] = (0.8, 0.8)
     target_sampling: TargetSampling = "reachable"
     """'reachable': uniform over the part of the box a cup-down pose can reach; 'box': the literal box."""
-    reach_margin_m: float = 0.01
-    """Reachable targets keep this far inside the IK reach limit (the stretched-arm rim is singular)."""
+    reach_margin_m: float = 0.0
+    """Optional band (m) kept clear inside both IK reach limits, e.g. to keep targets off the singular stretched-arm rim."""
     target_radius_m: float = 0.025
     """Target cylinder: 5 cm diameter (paper)."""
     target_height_m: float = 0.03

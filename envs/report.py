@@ -8,6 +8,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import platform
+import time
 from pathlib import Path
 from typing import Any
 
@@ -81,7 +83,10 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.dynamic_episodes < 1:
         parser.error("--episodes and --dynamic-episodes must be >= 1")
+    start = time.perf_counter()
     report = env_report(args.episodes, args.dynamic_episodes)
+    report["wall_time_s"] = round(time.perf_counter() - start, 1)
+    report["host"] = {"machine": platform.machine(), "processor": platform.processor(), "cpus": os.cpu_count()}
     write_json_atomic(args.out, report)
     print(json.dumps({k: v for k, v in report.items() if k != "config"}, indent=2))
 
