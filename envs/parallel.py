@@ -16,19 +16,19 @@ from pettingzoo import ParallelEnv
 
 from .config import EnvConfig
 from .kinematics import N_JOINTS
-from .ur5_env import OBS_BOUNDS, OBS_SLICES, UR5SuctionEnv
+from .ur5_env import OBS_BOUNDS, UR5SuctionEnv
 
 AGENTS = tuple(f"joint_{i + 1}" for i in range(N_JOINTS))
 AGENT_OBS_BOUNDS = np.concatenate([OBS_BOUNDS, [2.0], np.ones(N_JOINTS)]).astype(np.float32)
 
 
-def agent_observations(global_obs: np.ndarray) -> np.ndarray:
-    """Per-agent observations ``[..., 6, 18 + 1 + 6]`` from global observations ``[..., 18]``."""
+def agent_observations(global_obs: np.ndarray, n_agents: int = N_JOINTS) -> np.ndarray:
+    """Per-agent observations ``[..., n, D + 1 + n]`` from global observations ``[..., D]`` whose first n entries are the joints."""
     global_obs = np.asarray(global_obs, dtype=np.float32)
     batch = global_obs.shape[:-1]
-    shared = np.broadcast_to(global_obs[..., None, :], batch + (N_JOINTS, global_obs.shape[-1]))
-    own_joint = global_obs[..., OBS_SLICES["q_over_pi"], None]
-    ids = np.broadcast_to(np.eye(N_JOINTS, dtype=np.float32), batch + (N_JOINTS, N_JOINTS))
+    shared = np.broadcast_to(global_obs[..., None, :], batch + (n_agents, global_obs.shape[-1]))
+    own_joint = global_obs[..., :n_agents, None]
+    ids = np.broadcast_to(np.eye(n_agents, dtype=np.float32), batch + (n_agents, n_agents))
     return np.concatenate([shared, own_joint, ids], axis=-1)
 
 

@@ -2,6 +2,9 @@
 
 import numpy as np
 import pytest
+import torch
+
+torch.set_num_threads(1)  # as in the harness's workers: tiny ops get slower, not faster, with more threads
 
 from envs import EnvConfig, UR5SuctionEnv
 

@@ -1,0 +1,105 @@
+"""Hyperparameters of the learners: one frozen, validated dataclass shared by every algorithm.
+
+The paper gives none of these; each default names the reference it follows (see paper_repro.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """Settings of the off-policy core. Steps count environment steps."""
+
+    hidden_sizes: tuple[int, ...] = (64, 64)
+    """Hidden ReLU layers of every actor and critic (MADDPG paper: 2 x 64)."""
+    actor_lr: float = 1e-3
+    critic_lr: float = 1e-3
+    """Adam step sizes (original DDPG: 1e-4 / 1e-3; TD3's DDPG: 1e-3 / 1e-3 in its paper)."""
+    gamma: float = 0.95
+    """Discount (MADDPG paper): an effective horizon of 1 / (1 - gamma) = 20 steps; the task's scripted reach takes about 15."""
+    tau: float = 0.01
+    """Soft target update rate (MADDPG paper)."""
+    batch_size: int = 256
+    buffer_size: int = 1_000_000
+    """Replay capacity in transitions (DDPG, MADDPG: 1e6)."""
+    warmup_steps: int = 2_000
+    """Uniform random actions and no updates before this many steps."""
+    train_every: int = 1
+    """Env steps between update rounds."""
+    gradient_steps: int = 1
+    """Gradient steps per update round."""
+    noise_sigma_start: float = 0.2
+    noise_sigma_end: float = 0.05
+    noise_decay_steps: int = 100_000
+    """Gaussian exploration noise (action units), decayed linearly over this many steps (TD3 uses a constant 0.1)."""
+    grad_clip_norm: float = 0.5
+    """Per-network gradient-norm clip (MADDPG code: 0.5)."""
+    actor_others: Literal["replay", "current"] = "replay"
+    """MADDPG actor loss: the other agents' actions from the replay batch (the paper's form) or from their current policies."""
+    per_alpha: float = 0.6
+    per_beta_start: float = 0.4
+    per_beta_steps: int = 100_000
+    """PER (Schaul et al. 2016): P ~ (score + eps)^alpha; IS exponent beta annealed linearly to 1 over this many steps."""
+    per_eps: float = 0.01
+    """Added to every score before the exponent (Curious Replay's 0.01; residuals are O(1e-3..1))."""
+    forward_hidden_sizes: tuple[int, ...] = (64, 64)
+    forward_lr: float = 1e-3
+    """The curiosity forward model: f(s, a) -> s' - s, trained on every sampled batch."""
+    divergence_check_every: int = 1000
+    """Updates between checks that every parameter is finite (losses are checked at every update)."""
+    device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Refuses wrong types and impossible values, naming the field."""
+        for f in dataclasses.fields(self):
+            value, expected = getattr(self, f.name), type(f.default)
+            numeric = expected is float and isinstance(value, (int, float))
+            if isinstance(value, bool) or not (numeric or isinstance(value, expected)):
+                raise TypeError(f"LearnerConfig.{f.name}={value!r}: expected {expected.__name__}")
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"LearnerConfig.{f.name}={value!r}: must be finite")
+
+        def need(ok: bool, field: str, why: str) -> None:
+            if not ok:
+                raise ValueError(f"LearnerConfig.{field}={getattr(self, field)!r}: {why}")
+
+        for name in ("hidden_sizes", "forward_hidden_sizes"):
+            sizes = getattr(self, name)
+            need(len(sizes) >= 1 and all(isinstance(h, int) and h >= 1 for h in sizes), name, "needs positive int widths")
+        for name in ("actor_lr", "critic_lr", "forward_lr", "grad_clip_norm", "per_eps"):
+            need(getattr(self, name) > 0, name, "must be > 0")
+        need(0 <= self.gamma < 1, "gamma", "must be in [0, 1)")
+        need(0 < self.tau <= 1, "tau", "must be in (0, 1]")
+        for name in ("batch_size", "buffer_size", "train_every", "gradient_steps", "divergence_check_every"):
+            need(getattr(self, name) >= 1, name, "must be >= 1")
+        need(self.buffer_size >= self.batch_size, "buffer_size", "must hold at least one batch")
+        for name in ("warmup_steps", "noise_decay_steps", "per_beta_steps"):
+            need(getattr(self, name) >= 0, name, "must be >= 0")
+        need(self.noise_sigma_start >= 0 and self.noise_sigma_end >= 0, "noise_sigma_start", "noise must be >= 0")
+        need(self.actor_others in ("replay", "current"), "actor_others", "must be 'replay' or 'current'")
+        need(self.per_alpha >= 0, "per_alpha", "must be >= 0")
+        need(0 <= self.per_beta_start <= 1, "per_beta_start", "must be in [0, 1]")
+        need(self.device == "cpu" or self.device.startswith("cuda"), "device", "must be 'cpu' or 'cuda[:N]'")
+
+    def replace(self, **changes: Any) -> "LearnerConfig":
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> "LearnerConfig":
+        """Builds a config from a dict (lists become tuples), refusing unknown keys by name."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown LearnerConfig keys: {', '.join(unknown)}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})

@@ -1,0 +1,186 @@
+"""The learner core: critic wiring, target updates, priorities, determinism, save/load and divergence."""
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+
+from algorithms import ALGORITHMS, Dims, DivergenceError, LearnerConfig, Transition, make_learner
+from algorithms.forward_model import ForwardDynamicsModel
+
+SMALL = LearnerConfig(hidden_sizes=(16, 16), forward_hidden_sizes=(16,), batch_size=32, buffer_size=2048, warmup_steps=64)
+MULTI, SINGLE = Dims(n_agents=3, obs_dim=7, state_dim=5, act_dim=1), Dims(n_agents=1, obs_dim=5, state_dim=5, act_dim=3)
+
+
+def _dims(algo_id):
+    return MULTI if ALGORITHMS[algo_id].multi_agent else SINGLE
+
+
+def _fill(learner, steps, seed=0):
+    rng = np.random.default_rng(seed)
+    d = learner.dims
+    losses = []
+    for _ in range(steps):
+        obs = rng.normal(size=(d.n_agents, d.obs_dim)).astype(np.float32)
+        state = rng.normal(size=d.state_dim).astype(np.float32)
+        action = learner.act(obs, explore=True)
+        learner.store(Transition(obs, state, action, float(rng.normal()), obs * 0.9, state * 0.9, bool(rng.random() < 0.05)))
+        out = learner.update()
+        if out:
+            losses.append(out)
+    return losses
+
+
+@pytest.mark.parametrize("algo_id", list(ALGORITHMS))
+def test_same_seed_same_losses_to_the_last_bit(algo_id):
+    a = _fill(make_learner(algo_id, _dims(algo_id), SMALL, seed=3), 200)
+    b = _fill(make_learner(algo_id, _dims(algo_id), SMALL, seed=3), 200)
+    c = _fill(make_learner(algo_id, _dims(algo_id), SMALL, seed=4), 200)
+    assert len(a) == 200 - SMALL.warmup_steps + 1
+    assert a == b
+    assert a != c
+
+
+@pytest.mark.parametrize("algo_id", list(ALGORITHMS))
+def test_save_load_round_trips_and_resumes_identically(algo_id):
+    original = make_learner(algo_id, _dims(algo_id), SMALL, seed=1)
+    _fill(original, 150, seed=0)
+    saved = copy.deepcopy(original.state_dict())
+    continued = _fill(original, 60, seed=1)
+    resumed = make_learner(algo_id, _dims(algo_id), SMALL, seed=99)  # a different seed: the checkpoint must override it
+    resumed.load_state_dict(saved)
+    assert _fill(resumed, 60, seed=1) == continued
+    for p, q in zip(original.actor.parameters(), resumed.actor.parameters()):
+        torch.testing.assert_close(p, q, rtol=0, atol=0)
+
+
+def _critic_q(learner, obs, state, actions):
+    with torch.no_grad():
+        inputs = learner._critic_input(obs, state, learner._member_actions(actions))
+        return learner.critic(inputs)[..., 0]
+
+
+@pytest.mark.parametrize("algo_id, centralized", [("maddpg", True), ("cd_maddpg", True), ("ddpg", False)])
+def test_centralized_critics_receive_the_joint_action_of_all_agents(algo_id, centralized):
+    learner = make_learner(algo_id, MULTI, SMALL, seed=0)
+    n, b = MULTI.n_agents, 4
+    expected_in = MULTI.state_dim + n * MULTI.act_dim if centralized else MULTI.obs_dim + MULTI.act_dim
+    assert learner.critic.layers[0].weight.shape[1] == expected_in
+    obs, state = torch.randn(n, b, MULTI.obs_dim), torch.randn(1, b, MULTI.state_dim)
+    actions = torch.rand(n, b, 1) * 2 - 1
+    q = _critic_q(learner, obs, state, actions)
+    changed = actions.clone()
+    changed[2] = -changed[2]  # only agent 2 acts differently
+    q_changed = _critic_q(learner, obs, state, changed)
+    assert not torch.equal(q[2], q_changed[2])
+    # Agents 0 and 1's critics see agent 2's action only when centralized.
+    assert torch.equal(q[:2], q_changed[:2]) is (not centralized)
+
+
+@pytest.mark.parametrize("actor_others", ["replay", "current"])
+def test_maddpg_actor_loss_puts_each_agents_own_policy_in_its_slot(actor_others):
+    learner = make_learner("maddpg", MULTI, SMALL.replace(actor_others=actor_others), seed=0)
+    policy, replay = torch.full((3, 2, 1), 0.5, requires_grad=True), torch.full((3, 2, 1), -0.25)
+    joint = learner._actor_loss_actions(policy, replay)  # [member, batch, n_agents * act_dim]
+    other = 0.5 if actor_others == "current" else -0.25
+    for member in range(3):
+        expected = torch.full((2, 3), other)
+        expected[:, member] = 0.5
+        torch.testing.assert_close(joint[member].detach(), expected)
+    joint.sum().backward()  # gradient reaches each agent's policy only through its own slot of its own critic
+    torch.testing.assert_close(policy.grad, torch.ones(3, 2, 1))
+
+
+def test_target_networks_move_by_tau():
+    learner = make_learner("maddpg", MULTI, SMALL, seed=0)
+    _fill(learner, SMALL.warmup_steps - 1)
+    actor_target = copy.deepcopy(learner.actor_target)
+    critic_target = copy.deepcopy(learner.critic_target)
+    _fill(learner, 1)  # exactly one gradient step
+    assert learner.updates == 1
+    for old, new, online in [(actor_target, learner.actor_target, learner.actor), (critic_target, learner.critic_target, learner.critic)]:
+        for o, n, s in zip(old.parameters(), new.parameters(), online.parameters()):
+            torch.testing.assert_close(n, (1 - SMALL.tau) * o + SMALL.tau * s)
+
+
+def test_curiosity_refreshes_the_sampled_priorities_from_forward_model_residuals():
+    learner = make_learner("cd_maddpg", MULTI, SMALL.replace(warmup_steps=10_000), seed=0)
+    _fill(learner, 200)
+    leaves = learner.buffer.tree.leaves(np.arange(200))
+    np.testing.assert_allclose(leaves, learner.buffer.max_priority)  # before any update: all at the max priority
+    learner.config = learner.config.replace(warmup_steps=0)
+    out = learner.update()
+    assert out["forward_loss"] > 0 and 0.4 <= out["per_beta"] < 1
+    refreshed = learner.buffer.tree.leaves(np.arange(200))
+    assert np.sum(refreshed != leaves) > SMALL.batch_size // 2  # the sampled (distinct) indices got new priorities
+
+
+def test_forward_model_residual_falls_on_fixed_dynamics():
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    a_matrix, b_matrix = rng.normal(size=(4, 4)) * 0.3, rng.normal(size=(2, 4))
+    model = ForwardDynamicsModel(4, 2, (32, 32), torch.Generator().manual_seed(0))
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+
+    def batch():
+        s, a = rng.normal(size=(128, 4)), rng.uniform(-1, 1, size=(128, 2))
+        return s, a, s + s @ a_matrix + a @ b_matrix
+
+    s, a, s_next = batch()
+    model.observe(s, s_next)
+    as_t = lambda *xs: [torch.tensor(x, dtype=torch.float32) for x in xs]  # noqa: E731
+    first = model.residuals(*as_t(s, a, s_next)).mean().item()
+    for _ in range(400):
+        s, a, s_next = batch()
+        loss = model.residuals(*as_t(s, a, s_next)).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    s, a, s_next = batch()
+    last = model.residuals(*as_t(s, a, s_next)).mean().item()
+    assert last < 0.1 * first
+
+
+def test_diverging_training_stops_with_the_step_and_the_loss():
+    learner = make_learner("maddpg", MULTI, SMALL, seed=0)
+    _fill(learner, SMALL.warmup_steps + 5)
+    with torch.no_grad():
+        learner.critic.layers[0].weight[1, 0, 0] = float("nan")
+    with pytest.raises(DivergenceError, match=r"update \d+ \(env step \d+\): critic_loss = nan"):
+        _fill(learner, 1)
+    fresh = make_learner("maddpg", MULTI, SMALL, seed=0)
+    with torch.no_grad():
+        fresh.critic.layers[1].bias[0, 0, 3] = float("inf")
+    with pytest.raises(DivergenceError, match="parameter critic.layers.1.bias is not finite"):
+        fresh.check_finite()
+
+
+def test_acting_shapes_bounds_and_warmup():
+    multi = make_learner("cd_maddpg", MULTI, SMALL, seed=0)
+    obs = np.zeros((MULTI.n_agents, MULTI.obs_dim), np.float32)
+    a = multi.act(obs, explore=True)
+    assert a.shape == (3, 1) and np.all(np.abs(a) <= 1)
+    np.testing.assert_array_equal(multi.act(obs, explore=False), multi.act(obs, explore=False))
+    single = make_learner("ddpg_single", SINGLE, SMALL, seed=0)
+    assert single.act(np.zeros(5, np.float32), explore=False).shape == (3,)
+    with pytest.raises(ValueError, match="observation shape"):
+        single.act(np.zeros(6, np.float32), explore=False)
+
+
+def test_registry_refuses_unknown_ids_and_wrong_agent_counts():
+    with pytest.raises(ValueError, match="unknown algorithm 'td3'; known: ddpg"):
+        make_learner("td3", SINGLE, SMALL, 0)
+    with pytest.raises(ValueError, match="single-agent"):
+        make_learner("ddpg_single", MULTI, SMALL, 0)
+
+
+@pytest.mark.parametrize(
+    "overrides, error",
+    [({"gamma": 1.0}, ValueError), ({"hidden_sizes": (0,)}, ValueError), ({"batch_size": 1.5}, TypeError), ({"tau": 0.0}, ValueError)],
+)
+def test_bad_learner_configs_are_refused(overrides, error):
+    with pytest.raises(error, match=next(iter(overrides))):
+        LearnerConfig(**overrides)
+    with pytest.raises(ValueError, match="unknown LearnerConfig keys: lr"):
+        LearnerConfig.from_dict({"lr": 1e-3})
