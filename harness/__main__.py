@@ -1,0 +1,157 @@
+"""Command line: ``python -m harness {run, aggregate, figures, check, list}``.
+
+    python -m harness run --profile quick --algos all --seeds 0-4 --jobs 2
+    python -m harness run --profile smoke --set train.episodes=20 --dry-run
+    python -m harness aggregate --profile quick
+    python -m harness figures --profile quick
+    python -m harness check --profile smoke
+    python -m harness list
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from algorithms import ALGORITHMS, PAPER_ALGORITHMS
+
+from .config import available_profiles, load_run_config
+from .store import RESULTS_DIR, RUNS_DIR
+from .trial import SCRIPTED
+
+FIGURES_DIR = Path(__file__).resolve().parents[1] / "figures"
+
+
+def parse_seeds(text: str) -> list[int]:
+    """'0-4' -> [0..4]; '0,3,7' -> [0, 3, 7]; ranges and lists combine: '0-2,9'."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            if "-" in part:
+                low, high = (int(v) for v in part.split("-", 1))
+                if high < low:
+                    raise ValueError
+                seeds.extend(range(low, high + 1))
+            else:
+                seeds.append(int(part))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seeds must look like 0-4 or 0,3,7 (non-negative), got {text!r}") from None
+    if any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"seeds must be distinct and non-negative, got {text!r}")
+    return seeds
+
+
+def parse_algos(text: str) -> list[str]:
+    """Comma list of registered ids (and scripted_ik); 'all' stands for the paper's four, 'ablations' for the ablations."""
+    groups = {"all": list(PAPER_ALGORITHMS), "ablations": [a for a in ALGORITHMS if a not in PAPER_ALGORITHMS]}
+    algos: list[str] = []
+    for token in text.split(","):
+        for algo in groups.get(token, [token]):
+            if algo not in ALGORITHMS and algo != SCRIPTED:
+                known = ", ".join(["all", "ablations", *ALGORITHMS, SCRIPTED])
+                raise argparse.ArgumentTypeError(f"unknown algorithm {algo!r}; known: {known}")
+            if algo not in algos:
+                algos.append(algo)
+    return algos
+
+
+def _profile_arg(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--profile", default="smoke", help=f"one of: {', '.join(available_profiles())}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m harness", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    run = commands.add_parser("run", help="run (or resume) a sweep of seeded trials")
+    _profile_arg(run)
+    run.add_argument("--algos", type=parse_algos, default=list(PAPER_ALGORITHMS), help="all | ablations | comma list of ids")
+    run.add_argument("--seeds", type=parse_seeds, default=None, help="e.g. 0-4 or 0,3,7 (default: the profile's seeds)")
+    run.add_argument("--jobs", type=int, default=2, help="parallel trial processes (local backend)")
+    run.add_argument("--backend", choices=["loky", "dask"], default="loky")
+    run.add_argument("--scheduler", default=None, help="Dask scheduler address for --backend dask")
+    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override a profile value")
+    run.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+    run.add_argument("--dry-run", action="store_true", help="print the plan and the resolved config, run nothing")
+    run.add_argument("--no-progress", action="store_true")
+
+    for name, help_text in (("aggregate", "write results/tables/<profile>_*.csv and .md"), ("figures", "write figures/*.png and .pdf")):
+        sub = commands.add_parser(name, help=help_text)
+        _profile_arg(sub)
+        sub.add_argument("--root", type=Path, default=RUNS_DIR)
+        sub.add_argument("--out", type=Path, default=RESULTS_DIR / "tables" if name == "aggregate" else FIGURES_DIR)
+
+    check = commands.add_parser("check", help="fail when a final success rate falls below the committed baseline")
+    _profile_arg(check)
+    check.add_argument("--root", type=Path, default=RUNS_DIR)
+    check.add_argument("--baseline", type=Path, default=None, help="default: results/baselines/<profile>.json")
+    check.add_argument("--write-baseline", action="store_true", help="regenerate the baseline from the current results")
+
+    commands.add_parser("list", help="profiles, algorithms and complete trials")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "list":
+        from .store import completed_trials
+
+        print("profiles:", ", ".join(available_profiles()))
+        for spec in ALGORITHMS.values():
+            print(f"  {spec.id:20s} {spec.label:22s} {spec.description}")
+        print(f"  {SCRIPTED:20s} {'scripted IK':22s} damped-least-squares reference controller (the ceiling)")
+        for profile in available_profiles():
+            trials = completed_trials(RUNS_DIR, profile)
+            print(f"{profile}: {len(trials)} complete trial(s)")
+        return 0
+
+    if args.command == "run":
+        if args.jobs < 1:
+            print("--jobs must be >= 1", file=sys.stderr)
+            return 2
+        from .sweep import plan, run_sweep
+
+        try:
+            config = load_run_config(args.profile, args.overrides)
+        except ValueError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+        seeds = args.seeds if args.seeds is not None else list(range(config.train.seeds))
+        trials = plan(config, args.algos, seeds, args.root)
+        if args.dry_run:
+            import json
+
+            print(json.dumps(config.to_dict(), indent=2))
+            for t in trials:
+                print(f"{t.algo} seed {t.seed} -> {t.run_dir}")
+            return 0
+        report = run_sweep(config, trials, args.jobs, args.backend, args.scheduler, show_progress=not args.no_progress)
+        counts = {s: list(report.statuses.values()).count(s) for s in ("complete", "skipped", "failed")}
+        print(f"{len(trials)} trial(s): {counts['complete']} run, {counts['skipped']} already complete, {counts['failed']} failed")
+        return 0 if report.ok else 1
+
+    if args.command == "aggregate":
+        from .aggregate import write_tables
+
+        for path in write_tables(args.root, args.profile, args.out):
+            print(path)
+        return 0
+
+    if args.command == "figures":
+        from .figures import write_figures
+
+        for path in write_figures(args.root, args.profile, args.out):
+            print(path)
+        return 0
+
+    if args.command == "check":
+        from .check import run_check
+
+        baseline = args.baseline or RESULTS_DIR / "baselines" / f"{args.profile}.json"
+        return run_check(args.root, args.profile, baseline, write=args.write_baseline)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,135 @@
+"""Tables from the results store: final values with intervals, episodes to 80% success, the headline comparison.
+
+Reads only files; writes ``results/tables/<profile>_{final,to80,headline}.{csv,md}``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from algorithms import ALGORITHMS
+
+from .stats import difference_ci, first_crossing, smooth, summarize, tail_mean
+from .store import load_tables
+from .trial import SCRIPTED
+
+TRAIN_METRICS = ("success", "return", "min_horizontal_distance_m", "final_horizontal_distance_m", "final_angle_deg", "final_height_m")
+EVAL_METRICS = ("success_rate", "return", "min_horizontal_distance_m", "final_horizontal_distance_m", "final_angle_deg", "final_height_m")
+TAIL_FRACTION = 0.1
+SUCCESS_THRESHOLD = 0.8
+# The paper's headline: CD-MADDPG against the non-decoupled single agent.
+PAPER_HEADLINE = {"success": 0.19, "min_horizontal_distance_m": 0.44}
+
+
+def label(algo: str) -> str:
+    return ALGORITHMS[algo].label if algo in ALGORITHMS else "scripted IK"
+
+
+def smoothing_window(episodes: int) -> int:
+    """Trailing window (episodes) for success curves: 2% of the budget, at least 10."""
+    return max(10, episodes // 50)
+
+
+def per_seed_final(episodes: pd.DataFrame, evals: pd.DataFrame) -> pd.DataFrame:
+    """One row per (algo, seed, source, metric): the last 10% of training episodes, and the final evaluation."""
+    rows = []
+    for (algo, seed), frame in episodes.groupby(["algo", "seed"], sort=True):
+        frame = frame.sort_values("episode")
+        for metric in TRAIN_METRICS:
+            rows.append((algo, seed, "train_last_10pct", metric, tail_mean(frame[metric].to_numpy(), TAIL_FRACTION)))
+    for (algo, seed), frame in evals.groupby(["algo", "seed"], sort=True):
+        last = frame.sort_values("episode").iloc[-1]
+        for metric in EVAL_METRICS:
+            rows.append((algo, seed, "final_eval", "success" if metric == "success_rate" else metric, float(last[metric])))
+    return pd.DataFrame(rows, columns=["algo", "seed", "source", "metric", "value"])
+
+
+def final_table(finals: pd.DataFrame) -> pd.DataFrame:
+    """Mean, std, IQM and 95% bootstrap interval over seeds for each algorithm, source and metric."""
+    rows = []
+    for (algo, source, metric), group in finals.groupby(["algo", "source", "metric"], sort=True):
+        rows.append({"algo": algo, "source": source, "metric": metric, **summarize(group["value"].to_numpy())})
+    return pd.DataFrame(rows)
+
+
+def episodes_to_threshold(episodes: pd.DataFrame, threshold: float = SUCCESS_THRESHOLD) -> pd.DataFrame:
+    """Per algorithm: how many seeds' smoothed training success reached the threshold, and after how many episodes."""
+    rows = []
+    for algo, frame in episodes.groupby("algo", sort=True):
+        crossings = []
+        for _, seed_frame in frame.groupby("seed", sort=True):
+            seed_frame = seed_frame.sort_values("episode")
+            curve = smooth(seed_frame["success"].to_numpy(float), smoothing_window(len(seed_frame)))
+            crossings.append(first_crossing(seed_frame["episode"].to_numpy(), curve, threshold))
+        crossings = np.array(crossings)
+        reached = crossings[~np.isnan(crossings)]
+        rows.append({
+            "algo": algo, "n_seeds": len(crossings), "n_reached": len(reached),
+            "median_episodes": float(np.median(reached)) if reached.size else np.nan,
+            "min_episodes": float(reached.min()) if reached.size else np.nan,
+            "max_episodes": float(reached.max()) if reached.size else np.nan,
+            "window": smoothing_window(int(frame.groupby("seed").size().max())),
+        })
+    return pd.DataFrame(rows)
+
+
+def headline_table(finals: pd.DataFrame, ours: str = "cd_maddpg", baseline: str = "ddpg_single") -> pd.DataFrame:
+    """The paper's two comparisons as improvements of ``ours`` over ``baseline`` (positive = better), absolute and relative."""
+    rows = []
+    for source in ("train_last_10pct", "final_eval"):
+        for metric, better in (("success", +1), ("min_horizontal_distance_m", -1)):
+            pick = finals[(finals.source == source) & (finals.metric == metric)]
+            a = pick[pick.algo == ours]["value"].to_numpy()
+            b = pick[pick.algo == baseline]["value"].to_numpy()
+            if a.size == 0 or b.size == 0:
+                continue
+            absolute = difference_ci(better * a, better * b, relative=False)
+            relative = difference_ci(better * a, better * b, relative=True)
+            rows.append({
+                "source": source, "metric": metric, f"{ours}_mean": a.mean(), f"{baseline}_mean": b.mean(),
+                f"n_{ours}": a.size, f"n_{baseline}": b.size,
+                "improvement_abs": absolute["estimate"], "abs_ci_low": absolute["ci_low"], "abs_ci_high": absolute["ci_high"],
+                "improvement_rel": relative["estimate"], "rel_ci_low": relative["ci_low"], "rel_ci_high": relative["ci_high"],
+                "paper_improvement": PAPER_HEADLINE[metric],
+            })
+    return pd.DataFrame(rows)
+
+
+def _markdown(frame: pd.DataFrame, title: str, note: str) -> str:
+    shown = frame.copy()
+    if "algo" in shown:
+        shown["algo"] = shown["algo"].map(label)
+    return f"# {title}\n\n{note}\n\n{shown.to_markdown(index=False, floatfmt='.4g')}\n"
+
+
+def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
+    """Writes the profile's tables as CSV and Markdown; returns the paths."""
+    episodes, evals = load_tables(root, profile, "episodes"), load_tables(root, profile, "evals")
+    finals = per_seed_final(episodes, evals)  # the scripted reference, when run, appears as the ceiling
+    learners = episodes[episodes.algo != SCRIPTED]
+    seeds = episodes.groupby("algo")["seed"].nunique().to_dict()
+    seed_note = ", ".join(f"{label(a)} {n}" for a, n in seeds.items())
+    tables = {
+        "final": (final_table(finals), "Final values over seeds",
+                  f"Profile `{profile}`; seeds per algorithm: {seed_note}. `train_last_10pct`: mean over the last 10% of training "
+                  "episodes; `final_eval`: the last evaluation of the deterministic policy on the fixed targets. Interval: 95% "
+                  "percentile bootstrap of the mean over seeds. Distances and heights in metres, angles in degrees."),
+        "to80": (episodes_to_threshold(learners), "Episodes to 80% training success",
+                 f"Profile `{profile}`. Trailing-mean smoothed training success (window in the table); seeds that never reach 80% "
+                 "are counted in n_seeds but not in the episode statistics."),
+        "headline": (headline_table(finals), "CD-MADDPG against DDPG-Single (the paper's headline)",
+                     f"Profile `{profile}`. Improvement = CD-MADDPG better by (positive): success rate in points (abs) or relative to "
+                     "DDPG-Single; minimum distance reduction in metres (abs) or relative. The paper reports +19% success and +44% "
+                     "distance accuracy without saying which definition; both are given, with 95% bootstrap intervals."),
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, (frame, title, note) in tables.items():
+        csv_path, md_path = out_dir / f"{profile}_{name}.csv", out_dir / f"{profile}_{name}.md"
+        frame.to_csv(csv_path, index=False, float_format="%.6g")
+        md_path.write_text(_markdown(frame, title, note))
+        paths += [csv_path, md_path]
+    return paths

@@ -1,0 +1,122 @@
+"""Run configuration: a named profile (TOML in configs/) plus command-line overrides -> one frozen, typed object.
+
+A profile file has up to three tables, each checked key by key against its dataclass::
+
+    [train]    # TrainConfig: budget, evaluation, checkpoints
+    [env]      # envs.EnvConfig overrides
+    [learner]  # algorithms.LearnerConfig overrides
+
+Overrides are ``section.key=value`` strings whose value is parsed as TOML (``learner.hidden_sizes=[256, 256]``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from algorithms import LearnerConfig
+from envs import EnvConfig
+
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Budget and bookkeeping of one trial."""
+
+    episodes: int = 1000
+    """Training episodes per trial."""
+    seeds: int = 5
+    """Seeds a sweep runs when none are given: 0 .. seeds - 1."""
+    eval_every: int = 100
+    """Episodes between evaluations of the deterministic policy (also evaluated before training)."""
+    eval_episodes: int = 50
+    """Size of the fixed evaluation set of targets (the same for every algorithm and seed)."""
+    eval_seed: int = 20_261_213
+    """Seed that draws the evaluation targets."""
+    checkpoint_every: int = 100
+    """Episodes between resumable checkpoints (full learner state, replay included)."""
+    torch_threads: int = 1
+    """torch threads per trial process: parallel trials must not oversubscribe the cores."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise TypeError(f"TrainConfig.{f.name}={value!r}: expected int")
+            if value < 1 and f.name != "eval_seed":
+                raise ValueError(f"TrainConfig.{f.name}={value!r}: must be >= 1")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything a trial needs besides its algorithm and seed."""
+
+    profile: str
+    train: TrainConfig
+    env: EnvConfig
+    learner: LearnerConfig
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"profile": self.profile, "train": dataclasses.asdict(self.train), "env": self.env.to_dict(), "learner": self.learner.to_dict()}
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> "RunConfig":
+        """Builds and validates every section; errors name the section and key."""
+        return cls(profile=values["profile"], **{name: _build(kind, values.get(name, {}), name) for name, kind in SECTIONS.items()})
+
+
+SECTIONS = {"train": TrainConfig, "env": EnvConfig, "learner": LearnerConfig}
+
+
+def _build(cls: type, values: dict[str, Any], section: str) -> Any:
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ValueError(f"unknown key(s) in [{section}]: {', '.join(unknown)} (known: {', '.join(sorted(known))})")
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+
+
+def profile_path(profile: str) -> Path:
+    return CONFIG_DIR / f"{profile}.toml"
+
+
+def available_profiles() -> list[str]:
+    return sorted(p.stem for p in CONFIG_DIR.glob("*.toml"))
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """``section.key=value`` -> (section, key, TOML-parsed value), with errors that name the offending part."""
+    if "=" not in text or "." not in text.split("=", 1)[0]:
+        raise ValueError(f"override {text!r} must look like section.key=value (sections: {', '.join(SECTIONS)})")
+    dotted, raw = text.split("=", 1)
+    section, key = dotted.strip().split(".", 1)
+    if section not in SECTIONS:
+        raise ValueError(f"override {text!r}: unknown section {section!r} (sections: {', '.join(SECTIONS)})")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()  # a bare word is a string: env.control_mode=dynamic
+    return section, key, value
+
+
+def load_run_config(profile: str, overrides: list[str] | tuple[str, ...] = ()) -> RunConfig:
+    """The resolved configuration of a profile with overrides applied; refuses unknown keys and wrong types."""
+    path = profile_path(profile)
+    if not path.exists():
+        raise ValueError(f"unknown profile {profile!r}; available: {', '.join(available_profiles())}")
+    with path.open("rb") as f:
+        values = tomllib.load(f)
+    unknown = sorted(set(values) - set(SECTIONS))
+    if unknown:
+        raise ValueError(f"{path.name}: unknown table(s) {', '.join(unknown)} (known: {', '.join(SECTIONS)})")
+    for text in overrides:
+        section, key, value = parse_override(text)
+        values.setdefault(section, {})[key] = value
+    try:
+        return RunConfig.from_dict({"profile": profile, **values})
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"profile {profile!r}: {error}") from error

@@ -1,0 +1,108 @@
+"""Small pure statistics over seeds (after rliable): point estimates, bootstrap intervals, curves.
+
+Seeds are the resampling unit. On a single task the stratified bootstrap reduces to a plain percentile
+bootstrap over seeds; every function takes an explicit generator seed so tables are byte-stable.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+from scipy import stats as scipy_stats
+
+Statistic = Callable[[np.ndarray], np.ndarray]  # reduces the last axis
+BOOTSTRAP_REPS = 10_000
+
+
+def mean(x: np.ndarray) -> np.ndarray:
+    return np.mean(x, axis=-1)
+
+
+def iqm(x: np.ndarray) -> np.ndarray:
+    """Interquartile mean over the last axis: the mean of the middle 50% (25% trimmed from each end)."""
+    return scipy_stats.trim_mean(x, 0.25, axis=-1)
+
+
+def bootstrap_ci(values: np.ndarray, statistic: Statistic = mean, reps: int = BOOTSTRAP_REPS, level: float = 0.95, seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap interval of ``statistic`` over the seeds in ``values [n_seeds]``."""
+    values = np.asarray(values, np.float64)
+    if values.size == 0:
+        return (np.nan, np.nan)
+    rng = np.random.default_rng(seed)
+    resampled = statistic(values[rng.integers(0, values.size, size=(reps, values.size))])
+    alpha = (1 - level) / 2
+    low, high = np.quantile(resampled, [alpha, 1 - alpha])
+    return float(low), float(high)
+
+
+def summarize(values: np.ndarray, seed: int = 0) -> dict[str, float]:
+    """n, mean, std (ddof 1), IQM and the 95% bootstrap interval of the mean over seeds."""
+    values = np.asarray(values, np.float64)
+    low, high = bootstrap_ci(values, mean, seed=seed)
+    return {
+        "n": int(values.size),
+        "mean": float(values.mean()) if values.size else np.nan,
+        "std": float(values.std(ddof=1)) if values.size > 1 else np.nan,
+        "iqm": float(iqm(values)) if values.size else np.nan,
+        "ci_low": low,
+        "ci_high": high,
+    }
+
+
+def difference_ci(a: np.ndarray, b: np.ndarray, relative: bool, reps: int = BOOTSTRAP_REPS, level: float = 0.95, seed: int = 0) -> dict[str, float]:
+    """mean(a) - mean(b), or that over |mean(b)| when ``relative``, with a bootstrap interval resampling each group's seeds."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+
+    def estimate(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        d = x.mean(axis=-1) - y.mean(axis=-1)
+        return d / np.abs(y.mean(axis=-1)) if relative else d
+
+    if a.size == 0 or b.size == 0:
+        return {"estimate": np.nan, "ci_low": np.nan, "ci_high": np.nan}
+    rng = np.random.default_rng(seed)
+    ra = a[rng.integers(0, a.size, size=(reps, a.size))]
+    rb = b[rng.integers(0, b.size, size=(reps, b.size))]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        resampled = estimate(ra, rb)
+        point = float(estimate(a, b))
+    alpha = (1 - level) / 2
+    finite = resampled[np.isfinite(resampled)]
+    if finite.size == 0:
+        return {"estimate": point, "ci_low": np.nan, "ci_high": np.nan}
+    low, high = np.quantile(finite, [alpha, 1 - alpha])
+    return {"estimate": point, "ci_low": float(low), "ci_high": float(high)}
+
+
+def tail_mean(values: np.ndarray, fraction: float = 0.1) -> float:
+    """Mean of the last ``fraction`` of a per-episode series (at least one element)."""
+    values = np.asarray(values, np.float64)
+    k = max(1, int(round(fraction * values.size)))
+    return float(values[-k:].mean())
+
+
+def smooth(values: np.ndarray, window: int) -> np.ndarray:
+    """Trailing moving average over the last axis; the first points average what is there so far."""
+    values = np.asarray(values, np.float64)
+    cumulative = np.cumsum(values, axis=-1)
+    out = cumulative.copy()
+    out[..., window:] = cumulative[..., window:] - cumulative[..., :-window]
+    counts = np.minimum(np.arange(1, values.shape[-1] + 1), window)
+    return out / counts
+
+
+def first_crossing(x: np.ndarray, values: np.ndarray, threshold: float) -> float:
+    """The first ``x`` at which ``values`` reaches ``threshold``; NaN when it never does."""
+    hits = np.flatnonzero(np.asarray(values) >= threshold)
+    return float(np.asarray(x)[hits[0]]) if hits.size else np.nan
+
+
+def mean_and_band(curves: np.ndarray, reps: int = 2_000, level: float = 0.95, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean over seeds of ``curves [n_seeds, n_points]`` and a pointwise bootstrap band of that mean."""
+    curves = np.asarray(curves, np.float64)
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, curves.shape[0], size=(reps, curves.shape[0]))
+    resampled = curves[picks].mean(axis=1)  # [reps, n_points]
+    alpha = (1 - level) / 2
+    low, high = np.quantile(resampled, [alpha, 1 - alpha], axis=0)
+    return curves.mean(axis=0), low, high

@@ -1,0 +1,83 @@
+"""The results store: where a trial's files live, atomic writes, and readers that concatenate trials.
+
+Layout: ``results/runs/<profile>/<algo>/seed_<n>/`` holds ``episodes.parquet``, ``evals.parquet``,
+``policy.pt`` and ``meta.json`` (whose ``status: complete`` is written last). While a trial runs it also
+holds ``checkpoint.pt`` (full learner state, replay included: never committed) and ``progress.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Callable
+
+import pandas as pd
+
+RESULTS_DIR = Path(__file__).resolve().parents[1] / "results"
+RUNS_DIR = RESULTS_DIR / "runs"
+
+
+def trial_dir(root: Path, profile: str, algo: str, seed: int) -> Path:
+    return Path(root) / profile / algo / f"seed_{seed}"
+
+
+def _atomic(path: Path, write: Callable[[Path], None]) -> None:
+    """Runs ``write`` on a temporary file in the target folder, then renames it over ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_json(path: Path, payload: dict[str, Any]) -> None:
+    _atomic(path, lambda tmp: tmp.write_text(json.dumps(payload, indent=2, sort_keys=True, default=str) + "\n"))
+
+
+def write_table(path: Path, frame: pd.DataFrame) -> None:
+    _atomic(path, lambda tmp: frame.to_parquet(tmp, index=False))
+
+
+def write_torch(path: Path, payload: Any) -> None:
+    import torch
+
+    _atomic(path, lambda tmp: torch.save(payload, tmp))
+
+
+def read_json(path: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        return None
+
+
+def is_complete(run_dir: Path) -> bool:
+    meta = read_json(Path(run_dir) / "meta.json")
+    return bool(meta) and meta.get("status") == "complete"
+
+
+def completed_trials(root: Path, profile: str) -> list[tuple[str, int, Path]]:
+    """(algo, seed, folder) of every complete trial of a profile, sorted."""
+    found = []
+    for meta_path in sorted((Path(root) / profile).glob("*/seed_*/meta.json")):
+        meta = read_json(meta_path)
+        if meta and meta.get("status") == "complete":
+            found.append((meta["algo"], int(meta["seed"]), meta_path.parent))
+    return sorted(found, key=lambda t: (t[0], t[1]))
+
+
+def load_tables(root: Path, profile: str, name: str) -> pd.DataFrame:
+    """One tidy table (``episodes`` or ``evals``) of every complete trial, with ``algo`` and ``seed`` columns."""
+    frames = []
+    for algo, seed, folder in completed_trials(root, profile):
+        frame = pd.read_parquet(folder / f"{name}.parquet")
+        frames.append(frame.assign(algo=algo, seed=seed))
+    if not frames:
+        raise FileNotFoundError(f"no complete trials of profile {profile!r} under {root}")
+    return pd.concat(frames, ignore_index=True)

@@ -1,0 +1,102 @@
+"""Sweeps: plan the (algorithm, seed) trials of a profile, run them in parallel with joblib, report failures.
+
+``backend='loky'`` runs trials in local processes; ``backend='dask'`` sends them to a Dask distributed
+cluster through joblib's Dask backend. Finished trials are skipped and unfinished ones resume from their
+checkpoints, so rerunning a sweep continues it.
+"""
+
+from __future__ import annotations
+
+import threading
+import traceback
+from contextlib import nullcontext
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from joblib import Parallel, delayed, parallel_config
+from tqdm import tqdm
+
+from .config import RunConfig
+from .store import trial_dir
+from .trial import run_trial, trial_progress
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    algo: str
+    seed: int
+    run_dir: Path
+
+
+@dataclass
+class SweepReport:
+    """Outcome of a sweep: trial statuses and the tracebacks of failed trials."""
+
+    statuses: dict[tuple[str, int], str] = field(default_factory=dict)
+    failures: dict[tuple[str, int], str] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return not self.failures
+
+
+def plan(config: RunConfig, algos: list[str], seeds: list[int], root: Path) -> list[TrialSpec]:
+    """Every (algorithm, seed) trial of the sweep, in a stable order."""
+    return [TrialSpec(a, s, trial_dir(root, config.profile, a, s)) for a in algos for s in seeds]
+
+
+def _run_safely(spec: TrialSpec, config: RunConfig) -> tuple[TrialSpec, str, str | None]:
+    try:
+        return spec, run_trial(spec.algo, spec.seed, config, spec.run_dir), None
+    except Exception:  # noqa: BLE001 - a failed trial is reported, the sweep goes on
+        return spec, "failed", traceback.format_exc()
+
+
+def run_sweep(
+    config: RunConfig,
+    trials: list[TrialSpec],
+    jobs: int = 2,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    show_progress: bool = True,
+) -> SweepReport:
+    """Runs the trials (``jobs`` at a time locally, or on a Dask cluster) with a progress bar over episodes."""
+    if backend not in ("loky", "dask"):
+        raise ValueError(f"backend must be 'loky' or 'dask', got {backend!r}")
+    if backend == "dask" and not scheduler:
+        raise ValueError("the dask backend needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
+    total = len(trials) * config.train.episodes
+    bar = tqdm(total=total, unit="episode", disable=not show_progress, desc=f"{config.profile}: 0/{len(trials)} trials")
+    stop = threading.Event()
+
+    def poll() -> None:  # progress from the trials' files, so it works across processes and machines
+        while not stop.wait(2.0):
+            bar.n = sum(trial_progress(t.run_dir) for t in trials)
+            bar.refresh()
+
+    poller = threading.Thread(target=poll, daemon=True)
+    poller.start()
+    report = SweepReport()
+    client = None
+    if backend == "dask":
+        from dask.distributed import Client
+
+        client = Client(scheduler)
+    try:
+        context = parallel_config(backend="dask") if backend == "dask" else nullcontext()
+        with context:
+            runner = Parallel(n_jobs=-1 if backend == "dask" else jobs, return_as="generator_unordered")
+            for done, (spec, status, error) in enumerate(runner(delayed(_run_safely)(t, config) for t in trials), start=1):
+                report.statuses[(spec.algo, spec.seed)] = status
+                if error:
+                    report.failures[(spec.algo, spec.seed)] = error
+                    tqdm.write(f"FAILED {spec.algo} seed {spec.seed}:\n{error}")
+                bar.set_description(f"{config.profile}: {done}/{len(trials)} trials")
+    finally:
+        stop.set()
+        poller.join()
+        bar.n = sum(trial_progress(t.run_dir) for t in trials)
+        bar.close()
+        if client is not None:
+            client.close()
+    return report

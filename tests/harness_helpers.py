@@ -1,0 +1,18 @@
+"""A tiny run configuration for harness tests: seconds per trial, the real code paths."""
+
+from harness.config import load_run_config
+
+TINY = [
+    "train.episodes=6", "train.eval_every=3", "train.eval_episodes=2", "train.checkpoint_every=2",
+    "env.max_episode_steps=12", "learner.warmup_steps=24", "learner.batch_size=16", "learner.buffer_size=4096",
+    "learner.hidden_sizes=[16, 16]", "learner.forward_hidden_sizes=[16]",
+]
+
+
+def tiny_config(*extra: str):
+    return load_run_config("smoke", [*TINY, *extra])
+
+
+def tables_equal_but_wall_time(a, b) -> bool:
+    columns = [c for c in a.columns if c != "wall_time_s"]
+    return a[columns].equals(b[columns])

@@ -1,0 +1,71 @@
+"""Profiles and overrides: typed, frozen, and refusing unknown keys and wrong types by name."""
+
+import dataclasses
+
+import pytest
+
+from harness.__main__ import parse_algos, parse_seeds
+from harness.config import available_profiles, load_run_config, parse_override
+
+
+def test_every_profile_loads_and_is_frozen():
+    assert {"smoke", "quick", "paper"} <= set(available_profiles())
+    for profile in available_profiles():
+        config = load_run_config(profile)
+        assert config.profile == profile
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            config.train.episodes = 1
+
+
+def test_profile_budgets_are_ordered():
+    smoke, quick, paper = (load_run_config(p).train for p in ("smoke", "quick", "paper"))
+    assert smoke.episodes < quick.episodes < paper.episodes
+    assert quick.seeds >= 5 and paper.seeds >= 10
+
+
+def test_overrides_are_parsed_as_toml_and_applied():
+    config = load_run_config("quick", ["learner.hidden_sizes=[32, 32]", "env.control_mode=dynamic", "train.episodes=7"])
+    assert config.learner.hidden_sizes == (32, 32)
+    assert config.env.control_mode == "dynamic"
+    assert config.train.episodes == 7
+    assert parse_override("learner.gamma=0.9") == ("learner", "gamma", 0.9)
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("learner.lr=0.1", "unknown key.*lr"),
+        ("train.episodes=ten", "TrainConfig.episodes"),
+        ("learner.batch_size=2.5", "LearnerConfig.batch_size"),
+        ("env.success_angle_deg=-1", "success_angle_deg"),
+        ("model.width=3", "unknown section 'model'"),
+        ("episodes=3", "section.key=value"),
+    ],
+)
+def test_bad_overrides_are_refused_naming_the_key(override, message):
+    with pytest.raises(ValueError, match=message):
+        load_run_config("smoke", [override])
+
+
+def test_unknown_profile_is_refused():
+    with pytest.raises(ValueError, match="unknown profile 'huge'; available: paper, quick, smoke"):
+        load_run_config("huge")
+
+
+def test_round_trip_through_a_dict():
+    from harness.config import RunConfig
+
+    config = load_run_config("quick")
+    assert RunConfig.from_dict(config.to_dict()) == config
+
+
+def test_seed_and_algorithm_arguments():
+    assert parse_seeds("0-4") == [0, 1, 2, 3, 4]
+    assert parse_seeds("0-1,7") == [0, 1, 7]
+    assert parse_algos("all") == ["ddpg", "ddpg_single", "maddpg", "cd_maddpg"]
+    assert parse_algos("maddpg,all") == ["maddpg", "ddpg", "ddpg_single", "cd_maddpg"]
+    for bad in ("4-1", "a", "1,1"):
+        with pytest.raises(Exception, match="seeds"):
+            parse_seeds(bad)
+    with pytest.raises(Exception, match="unknown algorithm 'td3'"):
+        parse_algos("td3")

@@ -1,0 +1,44 @@
+"""Atomic writes: a killed or failed write never leaves a half-written file that looks complete."""
+
+import json
+
+import pandas as pd
+import pytest
+
+from harness.store import completed_trials, is_complete, load_tables, write_json, write_table, write_torch
+
+
+def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch):
+    path = tmp_path / "meta.json"
+    write_json(path, {"status": "running"})
+
+    def broken_dumps(*args, **kwargs):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(json, "dumps", broken_dumps)
+    with pytest.raises(RuntimeError):
+        write_json(path, {"status": "complete"})
+    monkeypatch.undo()
+    assert json.loads(path.read_text()) == {"status": "running"}
+    assert [p.name for p in tmp_path.iterdir()] == ["meta.json"]
+
+
+def test_tables_and_torch_files_are_written_whole(tmp_path):
+    frame = pd.DataFrame({"episode": [1, 2], "success": [False, True]})
+    write_table(tmp_path / "t.parquet", frame)
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "t.parquet"), frame)
+    write_torch(tmp_path / "c.pt", {"a": 1})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.pt", "t.parquet"]
+
+
+def test_only_trials_marked_complete_count(tmp_path):
+    for seed, status in ((0, "complete"), (1, "running")):
+        folder = tmp_path / "smoke" / "maddpg" / f"seed_{seed}"
+        write_json(folder / "meta.json", {"algo": "maddpg", "seed": seed, "status": status})
+        write_table(folder / "episodes.parquet", pd.DataFrame({"episode": [1], "success": [seed == 0]}))
+    assert is_complete(tmp_path / "smoke/maddpg/seed_0") and not is_complete(tmp_path / "smoke/maddpg/seed_1")
+    assert [(a, s) for a, s, _ in completed_trials(tmp_path, "smoke")] == [("maddpg", 0)]
+    table = load_tables(tmp_path, "smoke", "episodes")
+    assert list(table.columns) == ["episode", "success", "algo", "seed"] and len(table) == 1
+    with pytest.raises(FileNotFoundError, match="no complete trials"):
+        load_tables(tmp_path, "quick", "episodes")

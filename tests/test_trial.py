@@ -1,0 +1,122 @@
+"""Trials and sweeps: files and columns, determinism across --jobs, resume after a kill, Dask, failures."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from harness import sweep as sweep_module
+from harness.config import RunConfig
+from harness.store import is_complete, read_json, trial_dir
+from harness.sweep import plan, run_sweep
+from harness.trial import EPISODE_COLUMNS, EVAL_COLUMNS, run_trial
+from harness_helpers import TINY, tables_equal_but_wall_time, tiny_config
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _tables(folder):
+    return pd.read_parquet(folder / "episodes.parquet"), pd.read_parquet(folder / "evals.parquet")
+
+
+def test_a_trial_writes_its_tables_meta_and_policy(tmp_path):
+    config = tiny_config()
+    folder = tmp_path / "t"
+    assert run_trial("cd_maddpg", 0, config, folder) == "complete"
+    episodes, evals = _tables(folder)
+    assert list(episodes.columns) == EPISODE_COLUMNS and len(episodes) == 6
+    assert list(evals.columns) == EVAL_COLUMNS and evals["episode"].tolist() == [0, 3, 6]
+    assert episodes["env_steps"].is_monotonic_increasing and episodes["updates"].iloc[-1] > 0
+    meta = read_json(folder / "meta.json")
+    assert meta["status"] == "complete" and RunConfig.from_dict(meta["config"]) == config and meta["torch_threads"] == 1
+    assert {"torch", "pybullet", "numpy"} <= set(meta["versions"]) and meta["git_commit"] and meta["cpu"]
+    assert 0 < meta["update_time_s"] < meta["wall_time_s"]
+    assert (folder / "policy.pt").stat().st_size < 100_000 and not (folder / "checkpoint.pt").exists()
+    assert run_trial("cd_maddpg", 0, config, folder) == "skipped"
+
+
+def test_the_scripted_reference_runs_as_a_trial(tmp_path):
+    run_trial("scripted_ik", 0, tiny_config("env.max_episode_steps=60"), tmp_path)
+    _, evals = _tables(tmp_path)
+    assert evals["success_rate"].min() == 1.0
+
+
+def test_same_seed_same_results_across_jobs_1_and_2(tmp_path):
+    config = tiny_config()
+    algos, seeds = ["ddpg_single", "maddpg"], [0, 1]
+    one = run_sweep(config, plan(config, algos, seeds, tmp_path / "a"), jobs=1, show_progress=False)
+    two = run_sweep(config, plan(config, algos, seeds, tmp_path / "b"), jobs=2, show_progress=False)
+    assert one.ok and two.ok
+    for algo in algos:
+        for seed in seeds:
+            a = _tables(trial_dir(tmp_path / "a", "smoke", algo, seed))
+            b = _tables(trial_dir(tmp_path / "b", "smoke", algo, seed))
+            assert tables_equal_but_wall_time(a[0], b[0]) and a[1].equals(b[1])
+    seed0, seed1 = (_tables(trial_dir(tmp_path / "a", "smoke", "maddpg", s))[0] for s in seeds)
+    assert not seed0["return"].equals(seed1["return"])
+
+
+def test_a_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
+    args = [sys.executable, "-m", "harness", "run", "--profile", "smoke", "--algos", "cd_maddpg", "--seeds", "0", "--jobs", "1",
+            "--no-progress", "--set", "train.episodes=30", "--set", "env.max_episode_steps=30"]
+    args += [a for t in TINY if not t.startswith(("train.episodes", "env.max_episode_steps")) for a in ("--set", t)]
+    folder = trial_dir(tmp_path / "killed", "smoke", "cd_maddpg", 0)
+    process = subprocess.Popen([*args, "--root", str(tmp_path / "killed")], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while not (folder / "checkpoint.pt").exists() and time.time() < deadline:
+        time.sleep(0.01)
+    time.sleep(0.3)  # let it train past the checkpoint: the kill lands mid-trial
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    assert (folder / "checkpoint.pt").exists() and not is_complete(folder), "the kill must land mid-trial"
+    subprocess.run([*args, "--root", str(tmp_path / "killed")], cwd=ROOT, check=True, capture_output=True)
+    subprocess.run([*args, "--root", str(tmp_path / "whole")], cwd=ROOT, check=True, capture_output=True)
+    resumed = _tables(folder)
+    whole = _tables(trial_dir(tmp_path / "whole", "smoke", "cd_maddpg", 0))
+    assert tables_equal_but_wall_time(resumed[0], whole[0]) and resumed[1].equals(whole[1])
+
+
+def test_dask_backend_on_a_local_cluster_equals_the_local_run(tmp_path):
+    from dask.distributed import LocalCluster
+
+    config = tiny_config()
+    trials_local = plan(config, ["maddpg"], [0, 1], tmp_path / "local")
+    trials_dask = plan(config, ["maddpg"], [0, 1], tmp_path / "dask")
+    assert run_sweep(config, trials_local, jobs=1, show_progress=False).ok
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None) as cluster:
+        assert run_sweep(config, trials_dask, backend="dask", scheduler=cluster.scheduler_address, show_progress=False).ok
+    for a, b in zip(trials_local, trials_dask):
+        ta, tb = _tables(a.run_dir), _tables(b.run_dir)
+        assert tables_equal_but_wall_time(ta[0], tb[0]) and ta[1].equals(tb[1])
+
+
+def test_a_failing_trial_is_reported_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    real = sweep_module.run_trial
+
+    def flaky(algo, seed, config, run_dir):
+        if algo == "ddpg":
+            raise RuntimeError("simulated crash")
+        return real(algo, seed, config, run_dir)
+
+    monkeypatch.setattr(sweep_module, "run_trial", flaky)
+    config = tiny_config()
+    report = run_sweep(config, plan(config, ["ddpg", "ddpg_single"], [0], tmp_path), jobs=1, show_progress=False)
+    assert not report.ok
+    assert "simulated crash" in report.failures[("ddpg", 0)] and "Traceback" in report.failures[("ddpg", 0)]
+    assert report.statuses[("ddpg_single", 0)] == "complete"
+
+
+def test_cli_exits_non_zero_when_a_trial_fails(tmp_path):
+    args = [sys.executable, "-m", "harness", "run", "--profile", "smoke", "--algos", "ddpg_single", "--seeds", "0", "--no-progress",
+            "--root", str(tmp_path)] + [a for t in TINY for a in ("--set", t)]
+    folder = trial_dir(tmp_path, "smoke", "ddpg_single", 0)
+    folder.mkdir(parents=True)
+    (folder / "checkpoint.pt").write_text("not a checkpoint")  # a corrupt checkpoint makes the trial fail
+    result = subprocess.run(args, cwd=ROOT, capture_output=True, text=True)
+    assert result.returncode == 1
+    assert "FAILED ddpg_single seed 0" in result.stdout + result.stderr and "1 failed" in result.stdout
