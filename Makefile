@@ -4,10 +4,16 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+PROFILE ?= quick
+JOBS ?= 2
+SEEDS ?=
+ALGOS ?= all
+CHECK_ROOT := build/check
+# One BLAS/OpenMP thread per process: the harness runs one torch thread per trial (see REFERENCES: oversubscription).
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: install test test-all reproduce clean
+.PHONY: install test test-all reproduce tables figures check baseline report clean
 
 install: $(STAMP)
 
@@ -19,11 +25,28 @@ $(STAMP): pyproject.toml
 test: $(STAMP)  ## the default suite (under 10 minutes on 2 cores)
 	$(PY) -m pytest
 
-test-all: $(STAMP)  ## including tests marked slow
+test-all: $(STAMP)  ## including the tests marked slow
 	$(PY) -m pytest -m "not bench"
 
-reproduce: $(STAMP)  ## the task's reference numbers: reachability and the scripted IK ceiling
+reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 [SEEDS=0-4] [ALGOS=all]: run or resume the sweep, then tables and figures
 	$(PY) -m envs.report --out results/reference/env_report.json
+	$(PY) -m harness run --profile $(PROFILE) --algos $(ALGOS) --jobs $(JOBS) $(if $(SEEDS),--seeds $(SEEDS))
+	$(PY) -m harness aggregate --profile $(PROFILE)
+	$(PY) -m harness figures --profile $(PROFILE)
+
+tables: $(STAMP)  ## results/tables/<PROFILE>_*.csv and .md from the results store
+	$(PY) -m harness aggregate --profile $(PROFILE)
+
+figures: $(STAMP)  ## figures/<PROFILE>_fig5..9 and the scene figures, PNG and PDF
+	$(PY) -m harness figures --profile $(PROFILE)
+
+check: $(STAMP)  ## train the smoke profile afresh and compare with results/baselines/smoke.json
+	rm -rf $(CHECK_ROOT)
+	$(PY) -m harness run --profile smoke --algos all --jobs $(JOBS) --root $(CHECK_ROOT) --no-progress
+	$(PY) -m harness check --profile smoke --root $(CHECK_ROOT)
+
+baseline: $(STAMP)  ## regenerate results/baselines/smoke.json from the committed smoke results
+	$(PY) -m harness check --profile smoke --write-baseline
 
 clean:
-	rm -rf $(VENV) .pytest_cache
+	rm -rf $(VENV) .pytest_cache build

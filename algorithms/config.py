@@ -29,8 +29,8 @@ class LearnerConfig:
     """Replay capacity in transitions (DDPG, MADDPG: 1e6)."""
     warmup_steps: int = 2_000
     """Uniform random actions and no updates before this many steps."""
-    train_every: int = 1
-    """Env steps between update rounds."""
+    train_every: int = 4
+    """Env steps between update rounds: one gradient step per 4 env steps (see paper_repro.md, update schedule)."""
     gradient_steps: int = 1
     """Gradient steps per update round."""
     noise_sigma_start: float = 0.2

@@ -56,9 +56,9 @@ class EnvConfig:
     reward_horizontal_weight: float = 0.5
     reward_angle_weight: float = 0.25
     reward_height_weight: float = 0.25
-    reward_horizontal_scale_m: float = 0.1
-    """Horizontal term is -w * tanh(distance / scale): linear near the target, saturating far away."""
-    reward_height_scale_m: float = 0.1
+    reward_horizontal_scale_m: float = 0.5
+    """Horizontal term is -w * tanh(distance / scale): nearly linear over the target box (distances up to ~0.9 m)."""
+    reward_height_scale_m: float = 0.25
     """Height term is -w * tanh(distance outside the success band / scale)."""
     success_bonus: float = 10.0
     """Reward of the terminal, successful step (its shaping terms are zero: a success pays no step penalty)."""

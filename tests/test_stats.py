@@ -1,0 +1,109 @@
+"""Statistics against hand-computed values, and the aggregate tables on a synthetic results store."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from harness.aggregate import episodes_to_threshold, final_table, headline_table, per_seed_final, write_tables
+from harness.stats import bootstrap_ci, difference_ci, first_crossing, iqm, mean_and_band, smooth, summarize, tail_mean
+from harness.store import write_json, write_table
+
+
+def test_point_estimates_by_hand():
+    assert iqm(np.array([1.0, 2.0, 3.0, 4.0])) == pytest.approx(2.5)
+    assert iqm(np.array([0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 100.0])) == pytest.approx(1.0)
+    assert tail_mean(np.arange(20.0), 0.1) == pytest.approx(18.5)  # last 2 of 20
+    assert tail_mean(np.arange(5.0), 0.1) == 4.0  # at least one element
+    np.testing.assert_allclose(smooth(np.array([1.0, 2.0, 3.0, 4.0]), 2), [1.0, 1.5, 2.5, 3.5])
+    assert first_crossing(np.array([10, 20, 30]), np.array([0.1, 0.85, 0.9]), 0.8) == 20
+    assert np.isnan(first_crossing(np.array([10, 20]), np.array([0.1, 0.2]), 0.8))
+    s = summarize(np.array([0.2, 0.4, 0.6]))
+    assert s["n"] == 3 and s["mean"] == pytest.approx(0.4) and s["std"] == pytest.approx(0.2)
+
+
+def test_bootstrap_intervals_are_seeded_and_sensible():
+    values = np.array([0.1, 0.5, 0.9, 0.4, 0.6])
+    low, high = bootstrap_ci(values, seed=3)
+    assert (low, high) == bootstrap_ci(values, seed=3)
+    assert low < values.mean() < high and values.min() <= low and high <= values.max()
+    assert bootstrap_ci(np.full(4, 0.7)) == (pytest.approx(0.7), pytest.approx(0.7))
+    d = difference_ci(np.array([0.9, 1.0, 0.95]), np.array([0.7, 0.8, 0.75]), relative=False)
+    assert d["estimate"] == pytest.approx(0.2) and d["ci_low"] > 0
+    r = difference_ci(np.array([0.9, 1.0, 0.95]), np.array([0.7, 0.8, 0.75]), relative=True)
+    assert r["estimate"] == pytest.approx(0.2 / 0.75)
+    middle, low_band, high_band = mean_and_band(np.array([[0.0, 1.0], [2.0, 3.0]]))
+    np.testing.assert_allclose(middle, [1.0, 2.0])
+    assert np.all(low_band <= middle) and np.all(middle <= high_band)
+
+
+def _synthetic_store(root, profile="unit"):
+    """Two algorithms x 2 seeds, 10 episodes each, with values chosen so the tables can be checked by hand."""
+    for algo, offset in (("cd_maddpg", 0.5), ("ddpg_single", 0.0)):
+        for seed in (0, 1):
+            folder = root / profile / algo / f"seed_{seed}"
+            success = np.zeros(10)
+            success[-2:] = 1.0 if (algo == "cd_maddpg" or seed == 0) else 0.0  # last 10% = last episode
+            distance = np.linspace(0.2, 0.02 + 0.02 * seed + (0.0 if algo == "cd_maddpg" else 0.02), 10)
+            write_table(folder / "episodes.parquet", pd.DataFrame({
+                "episode": np.arange(1, 11), "success": success, "return": np.arange(10) + offset,
+                "min_horizontal_distance_m": distance, "final_horizontal_distance_m": distance, "final_angle_deg": 5.0,
+                "final_height_m": 0.01, "env_steps": np.arange(1, 11) * 10, "wall_time_s": 1.0,
+            }))
+            write_table(folder / "evals.parquet", pd.DataFrame({
+                "episode": [0, 10], "success_rate": [0.0, 0.9 if algo == "cd_maddpg" else 0.6 + 0.1 * seed],
+                "return": [0.0, 1.0], "min_horizontal_distance_m": [0.3, 0.02], "final_horizontal_distance_m": [0.3, 0.03],
+                "final_angle_deg": [20.0, 4.0], "final_height_m": [0.1, 0.01],
+            }))
+            write_json(folder / "meta.json", {"algo": algo, "seed": seed, "status": "complete"})
+    return root
+
+
+def test_aggregate_tables_match_hand_computed_values(tmp_path):
+    from harness.store import load_tables
+
+    root = _synthetic_store(tmp_path)
+    finals = per_seed_final(load_tables(root, "unit", "episodes"), load_tables(root, "unit", "evals"))
+    table = final_table(finals).set_index(["algo", "source", "metric"])
+    assert table.loc[("cd_maddpg", "train_last_10pct", "success"), "mean"] == 1.0
+    assert table.loc[("ddpg_single", "train_last_10pct", "success"), "mean"] == 0.5
+    assert table.loc[("ddpg_single", "final_eval", "success"), "mean"] == pytest.approx(0.65)
+    assert table.loc[("cd_maddpg", "train_last_10pct", "min_horizontal_distance_m"), "mean"] == pytest.approx(0.03)
+    assert table.loc[("ddpg_single", "train_last_10pct", "min_horizontal_distance_m"), "mean"] == pytest.approx(0.05)
+    head = headline_table(finals).set_index(["source", "metric"])
+    assert head.loc[("train_last_10pct", "success"), "improvement_abs"] == pytest.approx(0.5)
+    assert head.loc[("train_last_10pct", "success"), "improvement_rel"] == pytest.approx(1.0)
+    assert head.loc[("train_last_10pct", "min_horizontal_distance_m"), "improvement_abs"] == pytest.approx(0.02)
+    assert head.loc[("train_last_10pct", "min_horizontal_distance_m"), "improvement_rel"] == pytest.approx(0.4)
+    assert head.loc[("final_eval", "success"), "improvement_abs"] == pytest.approx(0.25)
+    to80 = episodes_to_threshold(load_tables(root, "unit", "episodes")).set_index("algo")
+    assert to80.loc["cd_maddpg", "n_reached"] == 0  # 2 successes in a 10-episode window is 20%
+    paths = write_tables(root, "unit", tmp_path / "tables")
+    assert {p.name for p in paths} >= {"unit_final.csv", "unit_final.md", "unit_headline.md", "unit_to80.csv"}
+    assert "CD-MADDPG" in (tmp_path / "tables" / "unit_final.md").read_text()
+    first = (tmp_path / "tables" / "unit_headline.csv").read_bytes()
+    write_tables(root, "unit", tmp_path / "tables")
+    assert (tmp_path / "tables" / "unit_headline.csv").read_bytes() == first  # byte-stable for the same inputs
+
+
+def test_check_fails_on_a_degraded_result_and_passes_otherwise(tmp_path, capsys):
+    from harness.check import run_check
+
+    root = _synthetic_store(tmp_path)
+    baseline = tmp_path / "baseline.json"
+    assert run_check(root, "unit", baseline) == 2  # no baseline yet
+    assert run_check(root, "unit", baseline, write=True) == 0
+    assert run_check(root, "unit", baseline) == 0
+    degraded = tmp_path / "degraded.json"
+    write_json(degraded, {"algorithms": {"cd_maddpg": {"success": 0.9, "tolerance": 0.1}, "ddpg_single": {"success": 0.95, "tolerance": 0.1}}})
+    assert run_check(root, "unit", degraded) == 1
+    assert "REGRESSION DDPG-Single: final evaluation success 0.65 < baseline 0.95" in capsys.readouterr().err
+
+
+def test_figures_are_written_headless(tmp_path):
+    from harness.figures import write_figures
+
+    root = _synthetic_store(tmp_path)
+    paths = write_figures(root, "unit", tmp_path / "figs")
+    names = {p.name for p in paths}
+    assert {"unit_fig5_success_rate.png", "unit_fig7_min_distance.pdf", "fig3_scene_front.png", "fig4_scene_top.png"} <= names
+    assert all(p.stat().st_size > 5_000 for p in paths)
