@@ -13,7 +13,7 @@ import pandas as pd
 from algorithms import ALGORITHMS
 
 from .stats import difference_ci, first_crossing, smooth, summarize, tail_mean
-from .store import load_tables
+from .store import load_meta, load_tables
 from .trial import SCRIPTED
 
 TRAIN_METRICS = ("success", "return", "min_horizontal_distance_m", "final_horizontal_distance_m", "final_angle_deg", "final_height_m")
@@ -98,6 +98,21 @@ def headline_table(finals: pd.DataFrame, ours: str = "cd_maddpg", baseline: str 
     return pd.DataFrame(rows)
 
 
+def runtime_table(meta: pd.DataFrame) -> pd.DataFrame:
+    """Per algorithm: trials, median and total wall time, env steps, and the share of time in updates and in the env."""
+    rows = []
+    for algo, group in meta.groupby("algo", sort=True):
+        rows.append({
+            "algo": algo, "trials": len(group),
+            "median_trial_wall_s": float(group["wall_time_s"].median()), "total_wall_s": float(group["wall_time_s"].sum()),
+            "median_env_steps": float(group["env_steps"].median()),
+            "median_update_share": float((group["update_time_s"] / group["wall_time_s"]).median()),
+            "median_env_share": float((group["env_time_s"] / group["wall_time_s"]).median()),
+            "cpu": group["cpu"].iloc[0], "torch_threads": int(group["torch_threads"].iloc[0]),
+        })
+    return pd.DataFrame(rows)
+
+
 def _markdown(frame: pd.DataFrame, title: str, note: str) -> str:
     shown = frame.copy()
     if "algo" in shown:
@@ -124,6 +139,9 @@ def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
                      f"Profile `{profile}`. Improvement = CD-MADDPG better by (positive): success rate in points (abs) or relative to "
                      "DDPG-Single; minimum distance reduction in metres (abs) or relative. The paper reports +19% success and +44% "
                      "distance accuracy without saying which definition; both are given, with 95% bootstrap intervals."),
+        "runtime": (runtime_table(load_meta(root, profile)), "Run time",
+                    f"Profile `{profile}`. Wall time of each trial (one process, one torch thread); with `--jobs 2` two trials run "
+                    "at once. Shares: time inside learner store/update calls and inside env.step, of the trial's wall time."),
     }
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []

@@ -81,3 +81,14 @@ def load_tables(root: Path, profile: str, name: str) -> pd.DataFrame:
     if not frames:
         raise FileNotFoundError(f"no complete trials of profile {profile!r} under {root}")
     return pd.concat(frames, ignore_index=True)
+
+
+def load_meta(root: Path, profile: str) -> pd.DataFrame:
+    """One row per complete trial: algo, seed and the scalar fields of its meta.json (times, steps, host)."""
+    rows = []
+    for _, _, folder in completed_trials(root, profile):
+        meta = read_json(folder / "meta.json")
+        rows.append({k: v for k, v in meta.items() if not isinstance(v, (dict, list))})
+    if not rows:
+        raise FileNotFoundError(f"no complete trials of profile {profile!r} under {root}")
+    return pd.DataFrame(rows)

@@ -54,7 +54,10 @@ def _synthetic_store(root, profile="unit"):
                 "return": [0.0, 1.0], "min_horizontal_distance_m": [0.3, 0.02], "final_horizontal_distance_m": [0.3, 0.03],
                 "final_angle_deg": [20.0, 4.0], "final_height_m": [0.1, 0.01],
             }))
-            write_json(folder / "meta.json", {"algo": algo, "seed": seed, "status": "complete"})
+            write_json(folder / "meta.json", {
+                "algo": algo, "seed": seed, "status": "complete", "wall_time_s": 10.0 + seed, "env_time_s": 1.0,
+                "update_time_s": 8.0, "env_steps": 100, "cpu": "unit CPU", "torch_threads": 1,
+            })
     return root
 
 
@@ -78,7 +81,10 @@ def test_aggregate_tables_match_hand_computed_values(tmp_path):
     to80 = episodes_to_threshold(load_tables(root, "unit", "episodes")).set_index("algo")
     assert to80.loc["cd_maddpg", "n_reached"] == 0  # 2 successes in a 10-episode window is 20%
     paths = write_tables(root, "unit", tmp_path / "tables")
-    assert {p.name for p in paths} >= {"unit_final.csv", "unit_final.md", "unit_headline.md", "unit_to80.csv"}
+    assert {p.name for p in paths} >= {"unit_final.csv", "unit_final.md", "unit_headline.md", "unit_to80.csv", "unit_runtime.md"}
+    runtime = pd.read_csv(tmp_path / "tables" / "unit_runtime.csv").set_index("algo")
+    assert runtime.loc["cd_maddpg", "median_trial_wall_s"] == 10.5 and runtime.loc["cd_maddpg", "total_wall_s"] == 21.0
+    assert runtime.loc["cd_maddpg", "median_update_share"] == pytest.approx((8.0 / 10 + 8.0 / 11) / 2, abs=1e-6)
     assert "CD-MADDPG" in (tmp_path / "tables" / "unit_final.md").read_text()
     first = (tmp_path / "tables" / "unit_headline.csv").read_bytes()
     write_tables(root, "unit", tmp_path / "tables")
