@@ -18,7 +18,7 @@ from algorithms import ALGORITHMS, PAPER_ALGORITHMS
 
 from .config import available_profiles, load_run_config
 from .store import RESULTS_DIR, RUNS_DIR
-from .trial import SCRIPTED
+from .trial import RANDOM, REFERENCES, SCRIPTED
 
 FIGURES_DIR = Path(__file__).resolve().parents[1] / "figures"
 
@@ -43,13 +43,13 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def parse_algos(text: str) -> list[str]:
-    """Comma list of registered ids (and scripted_ik); 'all' stands for the paper's four, 'ablations' for the ablations."""
+    """Comma list of registered ids and the references scripted_ik, random; 'all' is the paper's four, 'ablations' the ablations."""
     groups = {"all": list(PAPER_ALGORITHMS), "ablations": [a for a in ALGORITHMS if a not in PAPER_ALGORITHMS]}
     algos: list[str] = []
     for token in text.split(","):
         for algo in groups.get(token, [token]):
-            if algo not in ALGORITHMS and algo != SCRIPTED:
-                known = ", ".join(["all", "ablations", *ALGORITHMS, SCRIPTED])
+            if algo not in ALGORITHMS and algo not in REFERENCES:
+                known = ", ".join(["all", "ablations", *ALGORITHMS, *REFERENCES])
                 raise argparse.ArgumentTypeError(f"unknown algorithm {algo!r}; known: {known}")
             if algo not in algos:
                 algos.append(algo)
@@ -101,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         for spec in ALGORITHMS.values():
             print(f"  {spec.id:20s} {spec.label:22s} {spec.description}")
         print(f"  {SCRIPTED:20s} {'scripted IK':22s} damped-least-squares reference controller (the ceiling)")
+        print(f"  {RANDOM:20s} {'random':22s} uniform random actions (the floor)")
         for profile in available_profiles():
             trials = completed_trials(RUNS_DIR, profile)
             print(f"{profile}: {len(trials)} complete trial(s)")

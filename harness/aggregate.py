@@ -14,7 +14,7 @@ from algorithms import ALGORITHMS
 
 from .stats import difference_ci, first_crossing, smooth, summarize, tail_mean
 from .store import load_meta, load_tables
-from .trial import SCRIPTED
+from .trial import RANDOM, REFERENCES, SCRIPTED
 
 TRAIN_METRICS = ("success", "return", "min_horizontal_distance_m", "final_horizontal_distance_m", "final_angle_deg", "final_height_m")
 EVAL_METRICS = ("success_rate", "return", "min_horizontal_distance_m", "final_horizontal_distance_m", "final_angle_deg", "final_height_m")
@@ -25,7 +25,7 @@ PAPER_HEADLINE = {"success": 0.19, "min_horizontal_distance_m": 0.44}
 
 
 def label(algo: str) -> str:
-    return ALGORITHMS[algo].label if algo in ALGORITHMS else "scripted IK"
+    return ALGORITHMS[algo].label if algo in ALGORITHMS else {SCRIPTED: "scripted IK", RANDOM: "random"}[algo]
 
 
 def smoothing_window(episodes: int) -> int:
@@ -123,8 +123,8 @@ def _markdown(frame: pd.DataFrame, title: str, note: str) -> str:
 def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
     """Writes the profile's tables as CSV and Markdown; returns the paths."""
     episodes, evals = load_tables(root, profile, "episodes"), load_tables(root, profile, "evals")
-    finals = per_seed_final(episodes, evals)  # the scripted reference, when run, appears as the ceiling
-    learners = episodes[episodes.algo != SCRIPTED]
+    finals = per_seed_final(episodes, evals)  # the references, when run, appear as ceiling and floor
+    learners = episodes[~episodes.algo.isin(REFERENCES)]
     seeds = episodes.groupby("algo")["seed"].nunique().to_dict()
     seed_note = ", ".join(f"{label(a)} {n}" for a, n in seeds.items())
     tables = {

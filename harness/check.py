@@ -11,15 +11,16 @@ from pathlib import Path
 
 from .aggregate import label, per_seed_final
 from .store import load_tables, read_json, write_json
+from .trial import REFERENCES
 
 MIN_TOLERANCE = 0.15
 
 
 def current_success(root: Path, profile: str) -> dict[str, float]:
-    """Mean over seeds of each algorithm's final evaluation success rate."""
+    """Mean over seeds of each learner's final evaluation success rate (the scripted and random references are not checked)."""
     finals = per_seed_final(load_tables(root, profile, "episodes"), load_tables(root, profile, "evals"))
     pick = finals[(finals.source == "final_eval") & (finals.metric == "success")]
-    return {algo: float(group["value"].mean()) for algo, group in pick.groupby("algo", sort=True)}
+    return {algo: float(group["value"].mean()) for algo, group in pick.groupby("algo", sort=True) if algo not in REFERENCES}
 
 
 def compare(current: dict[str, float], baseline: dict[str, dict[str, float]]) -> list[str]:

@@ -17,12 +17,12 @@ import pandas as pd  # noqa: E402
 from .aggregate import label, smoothing_window  # noqa: E402
 from .stats import mean_and_band, smooth  # noqa: E402
 from .store import load_tables  # noqa: E402
-from .trial import SCRIPTED  # noqa: E402
+from .trial import RANDOM, REFERENCES, SCRIPTED  # noqa: E402
 
 # One colour per algorithm, everywhere (the Okabe-Ito palette reads in colour-blind vision too).
 COLORS = {
     "ddpg": "#E69F00", "ddpg_single": "#56B4E9", "maddpg": "#009E73", "cd_maddpg": "#D55E00",
-    "maddpg_td_per": "#CC79A7", "ddpg_single_cd_per": "#0072B2", SCRIPTED: "#000000",
+    "maddpg_td_per": "#CC79A7", "ddpg_single_cd_per": "#0072B2", SCRIPTED: "#000000", RANDOM: "#999999",
 }
 # (file stem, column, y label, scale, paper figure)
 CONVERGENCE = (
@@ -38,7 +38,7 @@ def convergence_figure(episodes: pd.DataFrame, column: str, ylabel: str, scale: 
     """Mean over seeds of the smoothed per-episode ``column`` against episodes, with a 95% bootstrap band."""
     fig, ax = plt.subplots(figsize=(6.4, 4.0), layout="constrained")
     for algo, frame in episodes.groupby("algo", sort=True):
-        if algo == SCRIPTED:
+        if algo in REFERENCES:
             continue
         pivot = frame.pivot_table(index="seed", columns="episode", values=column).dropna(axis=1)
         curves = smooth(pivot.to_numpy(np.float64) * scale, window)

@@ -26,6 +26,8 @@ from .config import RunConfig
 from .store import is_complete, read_json, write_json, write_table, write_torch
 
 SCRIPTED = "scripted_ik"
+RANDOM = "random"
+REFERENCES = (SCRIPTED, RANDOM)
 EPISODE_COLUMNS = [
     "episode", "env_steps", "updates", "return", "success", "collision", "min_horizontal_distance_m",
     "final_horizontal_distance_m", "final_height_m", "final_angle_deg", "length", "wall_time_s",
@@ -37,16 +39,14 @@ EVAL_COLUMNS = [
 DEPENDENCIES = ("numpy", "torch", "pybullet", "gymnasium", "pettingzoo", "pandas", "joblib", "scipy")
 
 
-class ScriptedAgent:
-    """The scripted IK reference behind the learner protocol: it acts, and learns nothing."""
+class ReferenceAgent:
+    """A fixed policy behind the learner protocol (it acts and learns nothing): the scripted IK ceiling or a uniform random floor."""
 
-    multi_agent = False
-
-    def __init__(self, policy: ScriptedIKPolicy) -> None:
-        self.policy, self.env_steps, self.updates = policy, 0, 0
+    def __init__(self, act: Callable[[np.ndarray], np.ndarray]) -> None:
+        self._act, self.env_steps, self.updates = act, 0, 0
 
     def act(self, obs: np.ndarray, explore: bool) -> np.ndarray:
-        return self.policy.act(obs)
+        return self._act(obs)
 
     def store(self, transition: Transition) -> None:
         self.env_steps += 1
@@ -67,7 +67,10 @@ class ScriptedAgent:
 def build_agent(algo: str, env: UR5SuctionEnv, config: RunConfig, seed: int) -> tuple[Any, bool]:
     """The learner (or the scripted reference) for ``algo``, and whether it takes per-joint observations."""
     if algo == SCRIPTED:
-        return ScriptedAgent(ScriptedIKPolicy(env.config)), False
+        return ReferenceAgent(ScriptedIKPolicy(env.config).act), False
+    if algo == RANDOM:
+        rng = np.random.default_rng(seed)
+        return ReferenceAgent(lambda obs: rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)), False
     spec = get_spec(algo)
     obs_dim, n = env.observation_space.shape[0], env.action_space.shape[0]
     dims = Dims(n, obs_dim + 1 + n, obs_dim, 1) if spec.multi_agent else Dims(1, obs_dim, obs_dim, n)

@@ -40,10 +40,12 @@ def test_a_trial_writes_its_tables_meta_and_policy(tmp_path):
     assert run_trial("cd_maddpg", 0, config, folder) == "skipped"
 
 
-def test_the_scripted_reference_runs_as_a_trial(tmp_path):
-    run_trial("scripted_ik", 0, tiny_config("env.max_episode_steps=60"), tmp_path)
-    _, evals = _tables(tmp_path)
-    assert evals["success_rate"].min() == 1.0
+def test_the_scripted_ceiling_and_the_random_floor_run_as_trials(tmp_path):
+    run_trial("scripted_ik", 0, tiny_config("env.max_episode_steps=60"), tmp_path / "scripted")
+    run_trial("random", 0, tiny_config("env.max_episode_steps=60"), tmp_path / "random")
+    assert _tables(tmp_path / "scripted")[1]["success_rate"].min() == 1.0
+    random_episodes, random_evals = _tables(tmp_path / "random")
+    assert random_evals["success_rate"].max() < 1.0 and random_episodes["updates"].max() == 0
 
 
 def test_same_seed_same_results_across_jobs_1_and_2(tmp_path):
