@@ -5,6 +5,7 @@
     python -m harness aggregate --profile quick
     python -m harness figures --profile quick
     python -m harness check --profile smoke
+    python -m harness report --profile quick
     python -m harness list
 """
 
@@ -82,6 +83,10 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_argument("--root", type=Path, default=RUNS_DIR)
         sub.add_argument("--out", type=Path, default=RESULTS_DIR / "tables" if name == "aggregate" else FIGURES_DIR)
 
+    report = commands.add_parser("report", help="rewrite the generated sections of README.md and paper_repro.md from the tables")
+    _profile_arg(report)
+    report.add_argument("--tables", type=Path, default=RESULTS_DIR / "tables")
+
     check = commands.add_parser("check", help="fail when a final success rate falls below the committed baseline")
     _profile_arg(check)
     check.add_argument("--root", type=Path, default=RUNS_DIR)
@@ -144,6 +149,13 @@ def main(argv: list[str] | None = None) -> int:
 
         for path in write_figures(args.root, args.profile, args.out):
             print(path)
+        return 0
+
+    if args.command == "report":
+        from .report import update_documents
+
+        for path in update_documents(args.tables, args.profile):
+            print(f"updated {path}")
         return 0
 
     if args.command == "check":

@@ -25,3 +25,33 @@ def test_paper_repro_quotes_the_committed_env_report():
     missing = [text for text in expected if text not in doc]
     assert not missing, f"paper_repro.md does not match results/reference/env_report.json: {missing}"
     assert report["config"]["max_episode_steps"] == 100 and "episode length 100" in doc
+
+
+def test_generated_sections_of_the_docs_match_the_committed_tables():
+    import re
+
+    from harness.report import headline_section, replace_section, results_section, runtime_section
+
+    tables = ROOT / "results/tables"
+    builders = {"runtime": lambda: runtime_section(tables, ["smoke", "quick", "paper"])}
+    for profile in ("smoke", "quick", "paper"):
+        if (tables / f"{profile}_final.csv").exists():
+            builders[f"{profile}_results"] = lambda p=profile: results_section(tables, p)
+            builders[f"{profile}_headline"] = lambda p=profile: headline_section(tables, p)
+    for doc in ("README.md", "paper_repro.md"):
+        text = (ROOT / doc).read_text()
+        for name in re.findall(r"<!-- BEGIN generated:(\w+) -->", text):
+            assert name in builders, f"{doc}: generated section {name} has no committed tables"
+            assert replace_section(text, name, builders[name]()) == text, f"{doc}: section {name} is stale; run make tables"
+
+
+def test_replace_section_refuses_missing_markers():
+    import pytest
+
+    from harness.report import replace_section
+
+    assert replace_section("a\n<!-- BEGIN generated:x -->\nold\n<!-- END generated:x -->\nb", "x", "new") == (
+        "a\n<!-- BEGIN generated:x -->\nnew\n<!-- END generated:x -->\nb"
+    )
+    with pytest.raises(ValueError, match="no generated section 'y'"):
+        replace_section("text", "y", "new")

@@ -1,0 +1,110 @@
+"""Fills the generated sections of README.md and paper_repro.md from the tables, so every number there
+comes from committed results through committed code.
+
+A generated section sits between ``<!-- BEGIN generated:NAME -->`` and ``<!-- END generated:NAME -->``;
+``python -m harness report --profile quick`` (run by ``make tables``) rewrites what lies between.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pandas as pd
+
+from .aggregate import label
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def replace_section(text: str, name: str, content: str) -> str:
+    """``text`` with the generated section ``name`` replaced by ``content``; refuses a document without the markers."""
+    pattern = re.compile(rf"(<!-- BEGIN generated:{re.escape(name)} -->\n).*?(<!-- END generated:{re.escape(name)} -->)", re.S)
+    if not pattern.search(text):
+        raise ValueError(f"no generated section {name!r} (markers <!-- BEGIN generated:{name} --> ... <!-- END generated:{name} -->)")
+    return pattern.sub(lambda m: m.group(1) + content.rstrip("\n") + "\n" + m.group(2), text)
+
+
+def _interval(row: pd.Series, scale: float = 1.0, digits: int = 2) -> str:
+    return f"{row['mean'] * scale:.{digits}f} [{row['ci_low'] * scale:.{digits}f}, {row['ci_high'] * scale:.{digits}f}]"
+
+
+def results_section(tables_dir: Path, profile: str) -> str:
+    """Final evaluation success and minimum distance per algorithm, with 95% intervals, seeds and run time."""
+    final = pd.read_csv(tables_dir / f"{profile}_final.csv")
+    runtime = pd.read_csv(tables_dir / f"{profile}_runtime.csv").set_index("algo")
+    pick = final[final.source == "final_eval"].set_index(["algo", "metric"])
+    train = final[final.source == "train_last_10pct"].set_index(["algo", "metric"])
+    lines = [
+        f"Profile `{profile}`: mean over seeds [95% bootstrap interval]; final evaluation = the deterministic policy on the fixed "
+        "evaluation targets after the last training episode; training = the last 10% of training episodes.",
+        "",
+        "| algorithm | seeds | final eval success | final eval min. distance (cm) | training success | training min. distance (cm) | median trial wall time (s) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for algo in sorted({a for a, _ in pick.index}, key=lambda a: (a in ("scripted_ik", "random"), a)):
+        success, distance = pick.loc[(algo, "success")], pick.loc[(algo, "min_horizontal_distance_m")]
+        t_success, t_distance = train.loc[(algo, "success")], train.loc[(algo, "min_horizontal_distance_m")]
+        wall = runtime.loc[algo, "median_trial_wall_s"] if algo in runtime.index else float("nan")
+        lines.append(
+            f"| {label(algo)} | {int(success['n'])} | {_interval(success)} | {_interval(distance, 100, 1)} | "
+            f"{_interval(t_success)} | {_interval(t_distance, 100, 1)} | {wall:.0f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def headline_section(tables_dir: Path, profile: str) -> str:
+    """The paper's two comparisons, CD-MADDPG against DDPG-Single, absolute and relative, with intervals."""
+    head = pd.read_csv(tables_dir / f"{profile}_headline.csv")
+    lines = [
+        f"Profile `{profile}`; positive = CD-MADDPG better. Paper: +19% success rate, +44% distance accuracy.",
+        "",
+        "| measured on | quantity | CD-MADDPG | DDPG-Single | improvement (absolute) | improvement (relative) | paper |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for _, row in head.iterrows():
+        success = row["metric"] == "success"
+        scale, unit = (1.0, "") if success else (100.0, " cm")
+        name = "success rate" if success else "min. distance"
+        lines.append(
+            f"| {'final evaluation' if row['source'] == 'final_eval' else 'last 10% of training'} | {name} | "
+            f"{row['cd_maddpg_mean'] * scale:.2f}{unit} | {row['ddpg_single_mean'] * scale:.2f}{unit} | "
+            f"{row['improvement_abs'] * scale:+.2f}{unit} [{row['abs_ci_low'] * scale:+.2f}, {row['abs_ci_high'] * scale:+.2f}] | "
+            f"{row['improvement_rel'] * 100:+.0f}% [{row['rel_ci_low'] * 100:+.0f}%, {row['rel_ci_high'] * 100:+.0f}%] | "
+            f"+{row['paper_improvement'] * 100:.0f}% |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def runtime_section(tables_dir: Path, profiles: list[str]) -> str:
+    """Measured wall time of each profile's sweep: the sum of its trials' wall times, and per trial."""
+    lines = ["| profile | trials | sum of trial wall times (min) | slowest algorithm's median trial (min) | CPU |", "|---|---|---|---|---|"]
+    for profile in profiles:
+        path = tables_dir / f"{profile}_runtime.csv"
+        if not path.exists():
+            continue
+        runtime = pd.read_csv(path)
+        lines.append(
+            f"| {profile} | {int(runtime['trials'].sum())} | {runtime['total_wall_s'].sum() / 60:.0f} | "
+            f"{runtime['median_trial_wall_s'].max() / 60:.1f} | {runtime['cpu'].iloc[0]} |"
+        )
+    return "\n".join(lines) + "\n" + "\nWith `JOBS=2` two trials run at once, so a sweep takes about half the sum.\n"
+
+
+def update_documents(tables_dir: Path, profile: str, documents: tuple[Path, ...] = (ROOT / "README.md", ROOT / "paper_repro.md")) -> list[Path]:
+    """Rewrites the generated sections for ``profile`` wherever the documents have them."""
+    sections = {
+        f"{profile}_results": lambda: results_section(tables_dir, profile),
+        f"{profile}_headline": lambda: headline_section(tables_dir, profile),
+        "runtime": lambda: runtime_section(tables_dir, ["smoke", "quick", "paper"]),
+    }
+    changed = []
+    for path in documents:
+        text = original = path.read_text()
+        for name, build in sections.items():
+            if f"<!-- BEGIN generated:{name} -->" in text:
+                text = replace_section(text, name, build())
+        if text != original:
+            path.write_text(text)
+            changed.append(path)
+    return changed
