@@ -13,7 +13,7 @@ CHECK_ROOT := build/check
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: install test test-all reproduce tables figures check baseline report clean
+.PHONY: install test test-all bench reproduce tables figures check baseline clean
 
 install: $(STAMP)
 
@@ -27,6 +27,13 @@ test: $(STAMP)  ## the default suite (under 10 minutes on 2 cores)
 
 test-all: $(STAMP)  ## including the tests marked slow
 	$(PY) -m pytest -m "not bench"
+
+BENCH_OUT := results/bench/$(shell date +%Y-%m-%d)-$(shell hostname)
+bench: $(STAMP)  ## speed benchmarks (pytest-benchmark) -> results/bench/<date>-<host>.json and .md
+	@mkdir -p results/bench
+	$(PY) -m pytest tests/bench -m bench -p no:cacheprovider --benchmark-json=$(BENCH_OUT).json
+	$(PY) tests/bench/summarize.py $(BENCH_OUT).json > $(BENCH_OUT).md
+	@cat $(BENCH_OUT).md
 
 reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 [SEEDS=0-4] [ALGOS=all]: run or resume the sweep, then tables and figures
 	$(PY) -m envs.report --out results/reference/env_report.json

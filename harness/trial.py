@@ -143,9 +143,14 @@ def evaluate(env, agent, multi_agent: bool, targets: np.ndarray, seed: int) -> d
 
 
 def _git_commit() -> str:
+    """HEAD of the checkout the code runs from, with '-dirty' when its code or configs differ from HEAD."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1], timeout=10).stdout.strip()
+
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=Path(__file__).parent, timeout=10)
-        return out.stdout.strip() or "unknown"
+        commit = git("rev-parse", "HEAD") or "unknown"
+        code = ("envs", "algorithms", "harness", "configs", "pyproject.toml")
+        return commit + ("-dirty" if git("status", "--porcelain", "--untracked-files=no", "--", *code) else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 
@@ -181,7 +186,7 @@ def run_trial(algo: str, seed: int, config: RunConfig, run_dir: Path, progress: 
     targets = evaluation_targets(env, train.eval_episodes, train.eval_seed)
     episodes: list[dict] = []
     evals: list[dict] = []
-    start_episode, wall_offset, times, started_at = 0, 0.0, EpisodeTimes(), _now()
+    start_episode, wall_offset, times, started_at, commit = 0, 0.0, EpisodeTimes(), _now(), _git_commit()
 
     checkpoint_path = run_dir / "checkpoint.pt"
     if checkpoint_path.exists():
@@ -191,6 +196,7 @@ def run_trial(algo: str, seed: int, config: RunConfig, run_dir: Path, progress: 
         agent.load_state_dict(saved["agent"])
         episodes, evals, start_episode = saved["episodes"], saved["evals"], saved["next_episode"]
         wall_offset, times, started_at = saved["wall_time_s"], EpisodeTimes(**saved["times"]), saved["started_at"]
+        commit = saved.get("git_commit", "unknown")
 
     def record_evaluation(episode: int) -> None:
         evals.append({"episode": episode, "env_steps": agent.env_steps, **evaluate(env, agent, multi_agent, targets, train.eval_seed)})
@@ -212,6 +218,7 @@ def run_trial(algo: str, seed: int, config: RunConfig, run_dir: Path, progress: 
                 "algo": algo, "seed": seed, "config": config.to_dict(), "agent": agent.state_dict(),
                 "episodes": episodes, "evals": evals, "next_episode": done_episodes,
                 "wall_time_s": wall_offset + time.perf_counter() - clock_start, "times": vars(times), "started_at": started_at,
+                "git_commit": commit,
             })
             write_json(run_dir / "progress.json", {"episodes": done_episodes, "of": train.episodes})
 
@@ -221,7 +228,7 @@ def run_trial(algo: str, seed: int, config: RunConfig, run_dir: Path, progress: 
     write_torch(run_dir / "policy.pt", agent.policy_state_dict())
     write_json(run_dir / "meta.json", {
         "algo": algo, "seed": seed, "profile": config.profile, "config": config.to_dict(),
-        "versions": _versions(), "git_commit": _git_commit(), "host": platform.node(), "cpu": _cpu_model(),
+        "versions": _versions(), "git_commit": commit, "host": platform.node(), "cpu": _cpu_model(),
         "torch_threads": torch.get_num_threads(), "started_at": started_at, "finished_at": _now(),
         "wall_time_s": wall_time, "env_time_s": times.env_s, "update_time_s": times.update_s,
         "env_steps": agent.env_steps, "updates": agent.updates, "status": "complete",

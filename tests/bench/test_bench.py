@@ -1,0 +1,120 @@
+"""Speed benchmarks (pytest-benchmark; `make bench`, never in `make test`).
+
+Absolute times drift on shared machines, so every comparison that matters is a ratio against a reference
+measured in the same run; `bench_summary.py` turns the JSON into medians, ratios and achieved GFLOP/s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from torch.utils.flop_counter import FlopCounterMode
+
+from algorithms import Dims, LearnerConfig, Transition, make_learner
+from algorithms.buffers import PrioritizedReplayBuffer
+from algorithms.networks import StackedMLP
+from envs import UR5SuctionEnv, forward_kinematics
+
+pytestmark = pytest.mark.bench
+torch.set_num_threads(1)
+
+MULTI, SINGLE = Dims(6, 25, 18, 1), Dims(1, 18, 18, 6)
+LEARNERS = {"ddpg": MULTI, "ddpg_single": SINGLE, "maddpg": MULTI, "cd_maddpg": MULTI}
+
+
+@pytest.mark.parametrize("mode", ["kinematic", "dynamic"])
+def test_env_step(benchmark, mode):
+    env = UR5SuctionEnv(control_mode=mode)
+    env.reset(seed=0)
+    action = np.zeros(6, np.float32)
+
+    def step():
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset()
+
+    benchmark.group = "env step"
+    benchmark(step)
+
+
+@pytest.mark.parametrize("batch", [1, 64, 1024])
+def test_forward_kinematics(benchmark, batch):
+    q = np.random.default_rng(0).uniform(-3, 3, size=(batch, 6))
+    benchmark.group = "batched FK"
+    benchmark.extra_info["batch"] = batch
+    benchmark(forward_kinematics, q)
+
+
+@pytest.fixture(scope="module")
+def full_buffer():
+    capacity = 1 << 20
+    buffer = PrioritizedReplayBuffer(capacity, 1, 4, 4, 1, alpha=0.6, eps=0.01)
+    buffer.tree.update(np.arange(capacity), np.random.default_rng(0).random(capacity))
+    buffer.size = capacity
+    return buffer
+
+
+def test_per_add(benchmark, full_buffer):
+    t = Transition(np.zeros((1, 4), np.float32), np.zeros(4), np.zeros((1, 1)), 0.0, np.zeros((1, 4)), np.zeros(4), False)
+    benchmark.group = "prioritized replay, capacity 2^20"
+    benchmark(full_buffer.add, t)
+
+
+def test_per_sample_256(benchmark, full_buffer):
+    rng = np.random.default_rng(0)
+    benchmark.group = "prioritized replay, capacity 2^20"
+    benchmark(lambda: full_buffer.tree.find(rng.random(256) * full_buffer.tree.total))
+
+
+def test_per_update_256(benchmark, full_buffer):
+    rng = np.random.default_rng(0)
+    benchmark.group = "prioritized replay, capacity 2^20"
+    benchmark(lambda: full_buffer.update_priorities(rng.integers(0, 1 << 20, 256), rng.random(256)))
+
+
+def _ready_learner(algo: str, config: LearnerConfig = LearnerConfig()):
+    dims = LEARNERS[algo]
+    learner = make_learner(algo, dims, config.replace(warmup_steps=0, buffer_size=4096), seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(2048):
+        obs = rng.normal(size=(dims.n_agents, dims.obs_dim)).astype(np.float32)
+        state = rng.normal(size=dims.state_dim).astype(np.float32)
+        action = rng.uniform(-1, 1, (dims.n_agents, dims.act_dim)).astype(np.float32)
+        learner.store(Transition(obs, state, action, 0.0, obs, state, False))
+    return learner
+
+
+@pytest.mark.parametrize("algo", list(LEARNERS))
+def test_learner_update(benchmark, algo):
+    learner = _ready_learner(algo)
+    with FlopCounterMode(display=False) as counter:
+        learner._gradient_step()
+    benchmark.group = "one gradient step, default sizes"
+    benchmark.extra_info["flops"] = counter.get_total_flops()
+    benchmark(learner._gradient_step)
+
+
+def _loop_forward_backward(nets, x):
+    out = torch.stack([net(x[m]) for m, net in enumerate(nets)])
+    out.sum().backward()
+
+
+@pytest.mark.parametrize("impl", ["stacked", "loop"])
+def test_six_agent_critic_stacked_vs_loop(benchmark, impl):
+    width, batch, n = LearnerConfig().hidden_sizes[0], LearnerConfig().batch_size, 6
+    x = torch.randn(n, batch, 24)
+    benchmark.group = "6-agent critic forward+backward"
+    if impl == "stacked":
+        net = StackedMLP(n, 24, (width, width), 1)
+        benchmark(lambda: net(x).sum().backward())
+    else:
+        nets = [torch.nn.Sequential(torch.nn.Linear(24, width), torch.nn.ReLU(), torch.nn.Linear(width, width), torch.nn.ReLU(), torch.nn.Linear(width, 1)) for _ in range(n)]
+        benchmark(_loop_forward_backward, nets, x)
+
+
+def test_matmul_peak(benchmark):
+    a, b = torch.randn(512, 512), torch.randn(512, 512)
+    benchmark.group = "reference: fp32 matmul 512^3"
+    benchmark.extra_info["flops"] = 2 * 512**3
+    benchmark(torch.mm, a, b)
