@@ -177,6 +177,8 @@ def run_trial(algo: str, seed: int, config: RunConfig, run_dir: Path, progress: 
     """Trains and evaluates one trial into ``run_dir``; resumes from its checkpoint; returns 'complete' or 'skipped'."""
     run_dir = Path(run_dir)
     if is_complete(run_dir):
+        if RunConfig.from_dict(read_json(run_dir / "meta.json")["config"]) != config:
+            raise ValueError(f"{run_dir} holds a complete trial of another configuration; use another --root or delete it")
         return "skipped"
     torch.set_num_threads(config.train.torch_threads)
     torch.manual_seed(seed)

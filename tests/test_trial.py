@@ -38,6 +38,8 @@ def test_a_trial_writes_its_tables_meta_and_policy(tmp_path):
     assert 0 < meta["update_time_s"] < meta["wall_time_s"]
     assert (folder / "policy.pt").stat().st_size < 100_000 and not (folder / "checkpoint.pt").exists()
     assert run_trial("cd_maddpg", 0, config, folder) == "skipped"
+    with pytest.raises(ValueError, match="another configuration"):
+        run_trial("cd_maddpg", 0, tiny_config("learner.gamma=0.9"), folder)
 
 
 def test_the_scripted_ceiling_and_the_random_floor_run_as_trials(tmp_path):
