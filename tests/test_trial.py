@@ -67,7 +67,7 @@ def test_same_seed_same_results_across_jobs_1_and_2(tmp_path):
 
 def test_a_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
     args = [sys.executable, "-m", "harness", "run", "--profile", "smoke", "--algos", "cd_maddpg", "--seeds", "0", "--jobs", "1",
-            "--no-progress", "--set", "train.episodes=30", "--set", "env.max_episode_steps=30"]
+            "--no-progress", "--set", "train.episodes=60", "--set", "env.max_episode_steps=30"]
     args += [a for t in TINY if not t.startswith(("train.episodes", "env.max_episode_steps")) for a in ("--set", t)]
     folder = trial_dir(tmp_path / "killed", "smoke", "cd_maddpg", 0)
     process = subprocess.Popen([*args, "--root", str(tmp_path / "killed")], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
