@@ -25,6 +25,10 @@ def replace_section(text: str, name: str, content: str) -> str:
     return pattern.sub(lambda m: m.group(1) + content.rstrip("\n") + "\n" + m.group(2), text)
 
 
+def _percent(value: float) -> str:
+    return f"{value * 100:+.0f}%" if pd.notna(value) and abs(value) != float("inf") else "n/a"
+
+
 def _interval(row: pd.Series, scale: float = 1.0, digits: int = 2) -> str:
     return f"{row['mean'] * scale:.{digits}f} [{row['ci_low'] * scale:.{digits}f}, {row['ci_high'] * scale:.{digits}f}]"
 
@@ -70,7 +74,7 @@ def headline_section(tables_dir: Path, profile: str) -> str:
             f"| {'final evaluation' if row['source'] == 'final_eval' else 'last 10% of training'} | {name} | "
             f"{row['cd_maddpg_mean'] * scale:.2f}{unit} | {row['ddpg_single_mean'] * scale:.2f}{unit} | "
             f"{row['improvement_abs'] * scale:+.2f}{unit} [{row['abs_ci_low'] * scale:+.2f}, {row['abs_ci_high'] * scale:+.2f}] | "
-            f"{row['improvement_rel'] * 100:+.0f}% [{row['rel_ci_low'] * 100:+.0f}%, {row['rel_ci_high'] * 100:+.0f}%] | "
+            f"{_percent(row['improvement_rel'])} [{_percent(row['rel_ci_low'])}, {_percent(row['rel_ci_high'])}] | "
             f"+{row['paper_improvement'] * 100:.0f}% |"
         )
     return "\n".join(lines) + "\n"
