@@ -9,7 +9,7 @@ import torch
 from algorithms import ALGORITHMS, Dims, DivergenceError, LearnerConfig, Transition, make_learner
 from algorithms.forward_model import ForwardDynamicsModel
 
-SMALL = LearnerConfig(hidden_sizes=(16, 16), forward_hidden_sizes=(16,), batch_size=32, buffer_size=2048, warmup_steps=64)
+SMALL = LearnerConfig(hidden_sizes=(16, 16), forward_hidden_sizes=(16,), batch_size=32, buffer_size=2048, warmup_steps=64, train_every=1)
 MULTI, SINGLE = Dims(n_agents=3, obs_dim=7, state_dim=5, act_dim=1), Dims(n_agents=1, obs_dim=5, state_dim=5, act_dim=3)
 
 
@@ -90,6 +90,12 @@ def test_maddpg_actor_loss_puts_each_agents_own_policy_in_its_slot(actor_others)
         torch.testing.assert_close(joint[member].detach(), expected)
     joint.sum().backward()  # gradient reaches each agent's policy only through its own slot of its own critic
     torch.testing.assert_close(policy.grad, torch.ones(3, 2, 1))
+
+
+def test_update_schedule_follows_train_every_and_gradient_steps():
+    learner = make_learner("maddpg", MULTI, SMALL.replace(train_every=4, gradient_steps=3), seed=0)
+    _fill(learner, SMALL.warmup_steps + 19)  # update rounds at env steps 64, 68, ..., 80
+    assert learner.updates == 5 * 3
 
 
 def test_target_networks_move_by_tau():
