@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 
 from algorithms import Dims, Transition, get_spec, make_learner
 from envs.parallel import agent_observations

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from envs import EnvConfig, UR5SuctionEnv
+from envs import UR5SuctionEnv
 from envs.kinematics import solve_downward_ik
 
 

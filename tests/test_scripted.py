@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from envs import EnvConfig, ScriptedIKPolicy, UR5SuctionEnv
+from envs import EnvConfig, ScriptedIKPolicy
 from envs.report import scripted_summary
 
 
