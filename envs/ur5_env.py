@@ -96,7 +96,7 @@ class UR5SuctionEnv(gym.Env):
             self.robot.command_joint_positions(self.q)
         self.sim.update_contacts()
         self.steps = 0
-        obs, info = self._observe()
+        obs, info, _ = self._observe()
         return obs, info
 
     @staticmethod
@@ -120,15 +120,14 @@ class UR5SuctionEnv(gym.Env):
             self.sim.step(self.config.dynamic_substeps)
             self.q = self.robot.joint_positions()
         self.steps += 1
-        obs, info = self._observe()
+        obs, info, metrics = self._observe()
         success, collision = info["is_success"], info["collision"]
-        metrics = Metrics(info["horizontal_distance_m"], info["height_m"], info["angle_deg"])
         reward = float(step_reward(metrics, success, collision, self.config))
         terminated = success or collision
         truncated = not terminated and self.steps >= self.config.max_episode_steps
         return obs, reward, terminated, truncated, info
 
-    def _observe(self) -> tuple[np.ndarray, dict[str, Any]]:
+    def _observe(self) -> tuple[np.ndarray, dict[str, Any], Metrics]:
         tip, axis = self.robot.tip_pose()
         target_top = self.target + (0.0, 0.0, self.config.target_height_m)
         obs = np.concatenate([self.q / np.pi, tip, axis, target_top, target_top - tip]).astype(np.float32)
@@ -142,7 +141,7 @@ class UR5SuctionEnv(gym.Env):
             "angle_deg": float(m.angle_deg),
             "collision": collision,
         }
-        return obs, info
+        return obs, info, m
 
     def render(self) -> np.ndarray | None:
         """An RGB frame from this env's camera when ``render_mode='rgb_array'`` (headless TinyRenderer)."""

@@ -64,6 +64,15 @@ class ReferenceAgent:
         return {}
 
 
+def dims_for(env: Any, multi_agent: bool) -> Dims:
+    """Learner sizes for a Box env: one agent on the global observation, or one agent per action dimension
+    on the per-joint observations of :func:`envs.parallel.agent_observations`."""
+    obs_dim, n = env.observation_space.shape[0], env.action_space.shape[0]
+    if multi_agent:
+        return Dims(n, agent_observations(np.zeros(obs_dim), n).shape[-1], obs_dim, 1)
+    return Dims(1, obs_dim, obs_dim, n)
+
+
 def build_agent(algo: str, env: UR5SuctionEnv, config: RunConfig, seed: int) -> tuple[Any, bool]:
     """The learner (or the scripted reference) for ``algo``, and whether it takes per-joint observations."""
     if algo == SCRIPTED:
@@ -72,9 +81,7 @@ def build_agent(algo: str, env: UR5SuctionEnv, config: RunConfig, seed: int) -> 
         rng = np.random.default_rng(seed)
         return ReferenceAgent(lambda obs: rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)), False
     spec = get_spec(algo)
-    obs_dim, n = env.observation_space.shape[0], env.action_space.shape[0]
-    dims = Dims(n, obs_dim + 1 + n, obs_dim, 1) if spec.multi_agent else Dims(1, obs_dim, obs_dim, n)
-    return make_learner(algo, dims, config.learner, seed), spec.multi_agent
+    return make_learner(algo, dims_for(env, spec.multi_agent), config.learner, seed), spec.multi_agent
 
 
 def episode_seed(seed: int, episode: int) -> int:

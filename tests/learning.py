@@ -3,16 +3,9 @@
 from __future__ import annotations
 
 
-from algorithms import Dims, Transition, get_spec, make_learner
+from algorithms import Transition, get_spec, make_learner
 from envs.parallel import agent_observations
-
-
-def dims_for(env, multi_agent: bool) -> Dims:
-    obs_dim = env.observation_space.shape[0]
-    n = env.action_space.shape[0]
-    if multi_agent:
-        return Dims(n_agents=n, obs_dim=obs_dim + 1 + n, state_dim=obs_dim, act_dim=1)
-    return Dims(n_agents=1, obs_dim=obs_dim, state_dim=obs_dim, act_dim=n)
+from harness.trial import dims_for
 
 
 def train(env, algo_id: str, config, seed: int, episodes: int) -> tuple[object, list[bool], list[dict]]:
