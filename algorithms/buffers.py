@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 
@@ -90,11 +91,43 @@ class ReplayBuffer:
         self.position, self.size = state["position"], size
 
 
+@numba.njit(cache=True, nogil=True)
+def _set_leaves(tree: np.ndarray, capacity: int, indices: np.ndarray, values: np.ndarray) -> None:
+    """Sets leaves one after another, refreshing each one's ancestors (duplicates: the last value wins)."""
+    for k in range(indices.shape[0]):
+        node = capacity + indices[k]
+        tree[node] = values[k]
+        node >>= 1
+        while node >= 1:
+            tree[node] = tree[2 * node] + tree[2 * node + 1]
+            node >>= 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _find_leaves(tree: np.ndarray, capacity: int, prefix_sums: np.ndarray) -> np.ndarray:
+    """Descends from the root once per prefix sum, going right whenever the mass exceeds the left subtree's."""
+    out = np.empty(prefix_sums.shape[0], np.int64)
+    largest = np.nextafter(tree[1], 0.0)
+    for k in range(prefix_sums.shape[0]):
+        mass = min(prefix_sums[k], largest)
+        node = 1
+        while node < capacity:
+            left = 2 * node
+            if mass >= tree[left]:
+                mass -= tree[left]
+                node = left + 1
+            else:
+                node = left
+        out[k] = node - capacity
+    return out
+
+
 class SumTree:
-    """Binary sum-tree over ``capacity`` leaves (a power of two), vectorized over batches of leaves.
+    """Binary sum-tree over ``capacity`` leaves (a power of two); batched updates and searches compiled with numba.
 
     ``tree[1]`` is the total; node ``i`` has children ``2i`` and ``2i+1``; leaf ``j`` is ``tree[capacity + j]``.
-    Updating recomputes each parent from its two children, so duplicate indices in a batch are harmless.
+    numba because the numpy-vectorized version spent 0.2 ms per 256 leaves in per-level call overhead
+    at capacity 2^20, while the walk itself is 20 dependent loads per leaf (tests/bench).
     """
 
     def __init__(self, capacity: int) -> None:
@@ -111,23 +144,23 @@ class SumTree:
 
     def update(self, indices: np.ndarray, values: np.ndarray) -> None:
         """Sets leaves ``indices`` to ``values`` (>= 0) and refreshes their ancestors, O(batch log N)."""
-        nodes = self.capacity + np.asarray(indices, dtype=np.int64)
-        self.tree[nodes] = values
-        for _ in range(self.depth):
-            nodes = nodes >> 1
-            self.tree[nodes] = self.tree[2 * nodes] + self.tree[2 * nodes + 1]
+        indices = np.ascontiguousarray(indices, dtype=np.int64)
+        values = np.ascontiguousarray(np.broadcast_to(values, indices.shape), dtype=np.float64)
+        _set_leaves(self.tree, self.capacity, indices, values)
+
+    def fill(self, values: np.ndarray) -> None:
+        """Sets leaves ``0 .. len(values) - 1`` and all others to 0, rebuilding the tree level by level in O(N)."""
+        self.tree[:] = 0.0
+        self.tree[self.capacity : self.capacity + len(values)] = values
+        level = self.capacity
+        while level > 1:
+            parents = np.arange(level // 2, level)
+            self.tree[parents] = self.tree[2 * parents] + self.tree[2 * parents + 1]
+            level //= 2
 
     def find(self, prefix_sums: np.ndarray) -> np.ndarray:
         """Leaf index for each prefix sum in ``[0, total)``: the first leaf whose cumulative sum exceeds it."""
-        mass = np.minimum(np.asarray(prefix_sums, np.float64), np.nextafter(self.total, 0.0))
-        nodes = np.ones(mass.shape, np.int64)
-        for _ in range(self.depth):
-            left = 2 * nodes
-            left_mass = self.tree[left]
-            go_right = mass >= left_mass
-            mass = np.where(go_right, mass - left_mass, mass)
-            nodes = left + go_right
-        return nodes - self.capacity
+        return _find_leaves(self.tree, self.capacity, np.ascontiguousarray(prefix_sums, dtype=np.float64).reshape(-1)).reshape(np.shape(prefix_sums))
 
 
 class PrioritizedReplayBuffer(ReplayBuffer):
@@ -179,7 +212,7 @@ class PrioritizedReplayBuffer(ReplayBuffer):
     def load_state_dict(self, state: dict) -> None:
         super().load_state_dict(state)
         self.tree = SumTree(self.capacity)
-        self.tree.update(np.arange(self.size), state["priorities"])
+        self.tree.fill(state["priorities"])
         self.max_priority = state["max_priority"]
 
 

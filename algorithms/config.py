@@ -29,8 +29,9 @@ class LearnerConfig:
     """Replay capacity in transitions (DDPG, MADDPG: 1e6)."""
     warmup_steps: int = 2_000
     """Uniform random actions and no updates before this many steps."""
-    train_every: int = 4
-    """Env steps between update rounds: one gradient step per 4 env steps (see paper_repro.md, update schedule)."""
+    train_every: int = 10
+    """Env steps between update rounds: one gradient step per 10 env steps, the densest such schedule whose
+    `paper` sweep fits 24 h on 2 cores (paper_repro.md, update schedule; compared on `quick` with 4 and 100)."""
     gradient_steps: int = 1
     """Gradient steps per update round."""
     noise_sigma_start: float = 0.2

@@ -26,7 +26,9 @@ class RunningMeanStd:
 
     def update(self, x: np.ndarray) -> None:
         x = np.asarray(x, np.float64).reshape(-1, self.mean.size)
-        batch_mean, batch_var, n = x.mean(axis=0), x.var(axis=0), x.shape[0]
+        n = x.shape[0]
+        # One row per env step is the common case: its mean is itself and its variance zero (skips two reductions).
+        batch_mean, batch_var = (x[0], 0.0) if n == 1 else (x.mean(axis=0), x.var(axis=0))
         delta, total = batch_mean - self.mean, self.count + n
         self.mean = self.mean + delta * n / total
         self.var = (self.var * self.count + batch_var * n + delta**2 * self.count * n / total) / total

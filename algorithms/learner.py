@@ -103,10 +103,11 @@ class OffPolicyLearner:
         if explore and self.env_steps < self.config.warmup_steps:
             action = self.rng.uniform(-1.0, 1.0, (self.dims.n_agents, self.dims.act_dim)).astype(np.float32)
         else:
-            with torch.no_grad():
-                action = self.actor(torch.from_numpy(agent_obs).to(self.device)[:, None, :])[:, 0, :].cpu().numpy()
+            with torch.inference_mode():
+                action = self.actor(torch.from_numpy(agent_obs[:, None, :]).to(self.device)).cpu().numpy()[:, 0, :]
             if explore:
-                action = np.clip(action + self.rng.normal(0.0, self.noise_sigma(), action.shape), -1.0, 1.0).astype(np.float32)
+                noisy = action + self.rng.normal(0.0, self.noise_sigma(), action.shape)
+                action = np.minimum(np.maximum(noisy, -1.0), 1.0).astype(np.float32)
         return action[0] if single else action
 
     # ---------------------------------------------------------------------------------------- storing

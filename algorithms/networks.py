@@ -48,9 +48,13 @@ class StackedMLP(nn.Module):
         self.n_members = n_members
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        for layer in self.layers[:-1]:
-            x = torch.relu(layer(x))
-        x = self.layers[-1](x)
+        # Plain baddbmm calls rather than one module call per layer: at acting time (batch 1) the
+        # per-call module overhead was two thirds of the forward pass (tests/bench).
+        last = len(self.layers) - 1
+        for i, layer in enumerate(self.layers):
+            x = torch.baddbmm(layer.bias, x, layer.weight)
+            if i < last:
+                x = torch.relu(x)
         return torch.tanh(x) if self.output_activation == "tanh" else x
 
 

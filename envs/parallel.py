@@ -25,11 +25,12 @@ AGENT_OBS_BOUNDS = np.concatenate([OBS_BOUNDS, [2.0], np.ones(N_JOINTS)]).astype
 def agent_observations(global_obs: np.ndarray, n_agents: int = N_JOINTS) -> np.ndarray:
     """Per-agent observations ``[..., n, D + 1 + n]`` from global observations ``[..., D]`` whose first n entries are the joints."""
     global_obs = np.asarray(global_obs, dtype=np.float32)
-    batch = global_obs.shape[:-1]
-    shared = np.broadcast_to(global_obs[..., None, :], batch + (n_agents, global_obs.shape[-1]))
-    own_joint = global_obs[..., :n_agents, None]
-    ids = np.broadcast_to(np.eye(n_agents, dtype=np.float32), batch + (n_agents, n_agents))
-    return np.concatenate([shared, own_joint, ids], axis=-1)
+    dim = global_obs.shape[-1]
+    out = np.empty(global_obs.shape[:-1] + (n_agents, dim + 1 + n_agents), np.float32)
+    out[..., :dim] = global_obs[..., None, :]
+    out[..., dim] = global_obs[..., :n_agents]
+    out[..., dim + 1 :] = np.eye(n_agents, dtype=np.float32)
+    return out
 
 
 class UR5SuctionParallelEnv(ParallelEnv):

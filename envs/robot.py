@@ -13,6 +13,7 @@ BASE_LINK = -1
 # Only the base may touch the ground. Self-collision covers every link pair but parent-child (PyBullet's
 # rule); no other pair touches by construction (tests/test_robot.py checks the home and zero poses).
 GROUNDED_LINKS = (BASE_LINK,)
+_ZERO_VELOCITIES = [[0.0]] * N_JOINTS
 
 
 class UR5Suction:
@@ -27,9 +28,7 @@ class UR5Suction:
 
     def set_joint_positions(self, q: np.ndarray) -> None:
         """Teleports the joints to ``q`` (rad) with zero velocity."""
-        p.resetJointStatesMultiDof(
-            self.body, self.joint_indices, [[float(v)] for v in q], [[0.0]] * N_JOINTS, physicsClientId=self.sim.client
-        )
+        p.resetJointStatesMultiDof(self.body, self.joint_indices, [[v] for v in q.tolist()], _ZERO_VELOCITIES, physicsClientId=self.sim.client)
 
     def command_joint_positions(self, q: np.ndarray, position_gain: float = 0.3) -> None:
         """Sets POSITION_CONTROL motor targets, limited by the UR5's rated torques (dynamic mode)."""
@@ -48,20 +47,20 @@ class UR5Suction:
         return np.array([s[0] for s in states])
 
     def clip_to_limits(self, q: np.ndarray) -> np.ndarray:
-        return np.clip(q, -UR5_JOINT_LIMIT, UR5_JOINT_LIMIT)
+        return np.minimum(np.maximum(q, -UR5_JOINT_LIMIT), UR5_JOINT_LIMIT)
 
     def tip_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Cup-tip position (m) and cup axis (unit vector along the flange z-axis), in the world frame."""
         state = p.getLinkState(self.body, TIP_LINK, computeForwardKinematics=1, physicsClientId=self.sim.client)
-        m = p.getMatrixFromQuaternion(state[5])
-        return np.array(state[4]), np.array((m[2], m[5], m[8]))
+        x, y, z, w = state[5]  # the third column of the quaternion's rotation matrix
+        axis = (2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y))
+        return np.array(state[4]), np.array(axis)
 
     def in_collision(self, ground: str) -> bool:
         """True when the arm touches itself or the ground (contacts from the last physics step or update)."""
         ground_body = self.sim.bodies[ground]
-        for body_a, body_b, link_a, _ in self.sim.contacts(self.name):
-            if body_b == self.body:
-                return True
-            if body_b == ground_body and link_a not in GROUNDED_LINKS:
+        for point in p.getContactPoints(bodyA=self.body, physicsClientId=self.sim.client):
+            body_b, link_a = point[2], point[3]
+            if body_b == self.body or (body_b == ground_body and link_a not in GROUNDED_LINKS):
                 return True
         return False

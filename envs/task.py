@@ -32,9 +32,9 @@ class Metrics(NamedTuple):
 def compute_metrics(tip_position: np.ndarray, cup_axis: np.ndarray, target_position: np.ndarray, target_height_m: float) -> Metrics:
     """Metrics for tips ``[..., 3]``, unit cup axes ``[..., 3]`` and target base centres ``[..., 3]`` (on the ground)."""
     tip, axis, target = np.asarray(tip_position), np.asarray(cup_axis), np.asarray(target_position)
-    horizontal = np.linalg.norm(tip[..., :2] - target[..., :2], axis=-1)
+    horizontal = np.hypot(tip[..., 0] - target[..., 0], tip[..., 1] - target[..., 1])
     height = tip[..., 2] - (target[..., 2] + target_height_m)
-    angle = np.degrees(np.arccos(np.clip(-axis[..., 2], -1.0, 1.0)))
+    angle = np.degrees(np.arccos(np.minimum(np.maximum(-axis[..., 2], -1.0), 1.0)))
     return Metrics(horizontal, height, angle)
 
 

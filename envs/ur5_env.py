@@ -104,12 +104,12 @@ class UR5SuctionEnv(gym.Env):
         array = np.asarray(value, dtype=np.float64)
         if array.shape != (N_JOINTS,):
             raise ValueError(f"{what} must have shape ({N_JOINTS},), got {array.shape}")
-        if not np.all(np.isfinite(array)):
+        if not np.isfinite(array).all():
             raise ValueError(f"{what} contains NaN or inf: {array}")
         return array
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        a = np.clip(self._check_vector(action, "action"), -1.0, 1.0)
+        a = np.minimum(np.maximum(self._check_vector(action, "action"), -1.0), 1.0)
         q_command = self.robot.clip_to_limits(self.q + a * self.config.max_joint_step_rad)
         if self.config.control_mode == "kinematic":
             self.robot.set_joint_positions(q_command)
@@ -131,11 +131,11 @@ class UR5SuctionEnv(gym.Env):
         tip, axis = self.robot.tip_pose()
         target_top = self.target + (0.0, 0.0, self.config.target_height_m)
         obs = np.concatenate([self.q / np.pi, tip, axis, target_top, target_top - tip]).astype(np.float32)
-        np.clip(obs, -OBS_BOUNDS, OBS_BOUNDS, out=obs)
+        np.minimum(np.maximum(obs, -OBS_BOUNDS, out=obs), OBS_BOUNDS, out=obs)
         m = compute_metrics(tip, axis, self.target, self.config.target_height_m)
         collision = self.robot.in_collision("ground")
         info = {
-            "is_success": bool(is_success(m, self.config)) and not collision,
+            "is_success": not collision and bool(is_success(m, self.config)),
             "horizontal_distance_m": float(m.horizontal_distance_m),
             "height_m": float(m.height_m),
             "angle_deg": float(m.angle_deg),

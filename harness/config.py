@@ -2,6 +2,7 @@
 
 A profile file has up to three tables, each checked key by key against its dataclass::
 
+    extends = "quick"  # optional: start from another profile's values (variants for sensitivity checks)
     [train]    # TrainConfig: budget, evaluation, checkpoints
     [env]      # envs.EnvConfig overrides
     [learner]  # algorithms.LearnerConfig overrides
@@ -103,16 +104,28 @@ def parse_override(text: str) -> tuple[str, str, Any]:
     return section, key, value
 
 
-def load_run_config(profile: str, overrides: list[str] | tuple[str, ...] = ()) -> RunConfig:
-    """The resolved configuration of a profile with overrides applied; refuses unknown keys and wrong types."""
+def _profile_values(profile: str, seen: tuple[str, ...]) -> dict[str, dict[str, Any]]:
+    """A profile's tables, on top of those of the profile it ``extends`` (a top-level key), recursively."""
     path = profile_path(profile)
     if not path.exists():
         raise ValueError(f"unknown profile {profile!r}; available: {', '.join(available_profiles())}")
+    if profile in seen:
+        raise ValueError(f"profiles extend each other in a cycle: {' -> '.join((*seen, profile))}")
     with path.open("rb") as f:
         values = tomllib.load(f)
+    base = values.pop("extends", None)
     unknown = sorted(set(values) - set(SECTIONS))
     if unknown:
-        raise ValueError(f"{path.name}: unknown table(s) {', '.join(unknown)} (known: {', '.join(SECTIONS)})")
+        raise ValueError(f"{path.name}: unknown table(s) {', '.join(unknown)} (known: {', '.join(SECTIONS)}, and the key 'extends')")
+    merged = _profile_values(base, (*seen, profile)) if base is not None else {}
+    for section, table in values.items():
+        merged.setdefault(section, {}).update(table)
+    return merged
+
+
+def load_run_config(profile: str, overrides: list[str] | tuple[str, ...] = ()) -> RunConfig:
+    """The resolved configuration of a profile with overrides applied; refuses unknown keys and wrong types."""
+    values = _profile_values(profile, ())
     for text in overrides:
         section, key, value = parse_override(text)
         values.setdefault(section, {})[key] = value

@@ -48,8 +48,29 @@ def test_bad_overrides_are_refused_naming_the_key(override, message):
 
 
 def test_unknown_profile_is_refused():
-    with pytest.raises(ValueError, match="unknown profile 'huge'; available: paper, quick, smoke"):
+    with pytest.raises(ValueError, match="unknown profile 'huge'; available: paper, quick, .*smoke"):
         load_run_config("huge")
+
+
+def test_a_profile_extends_another_and_cycles_are_refused(tmp_path, monkeypatch):
+    import harness.config
+
+    monkeypatch.setattr(harness.config, "CONFIG_DIR", tmp_path)
+    (tmp_path / "base.toml").write_text("[train]\nepisodes = 7\nseeds = 2\n[learner]\ngamma = 0.9\n")
+    (tmp_path / "child.toml").write_text('extends = "base"\n[train]\nseeds = 3\n[env]\nmax_episode_steps = 20\n')
+    child = load_run_config("child")
+    assert (child.profile, child.train.episodes, child.train.seeds) == ("child", 7, 3)
+    assert child.learner.gamma == 0.9 and child.env.max_episode_steps == 20
+    (tmp_path / "base.toml").write_text('extends = "child"\n')
+    with pytest.raises(ValueError, match="cycle: child -> base -> child"):
+        load_run_config("child")
+
+
+def test_variant_profiles_change_only_what_they_say():
+    quick = load_run_config("quick").to_dict()
+    dense = load_run_config("quick_dense").to_dict()
+    assert dense["learner"].pop("train_every") == 4 and quick["learner"].pop("train_every") == 10
+    assert {k: v for k, v in dense.items() if k != "profile"} == {k: v for k, v in quick.items() if k != "profile"}
 
 
 def test_round_trip_through_a_dict():
