@@ -106,6 +106,7 @@ def runtime_table(meta: pd.DataFrame) -> pd.DataFrame:
             "algo": algo, "trials": len(group),
             "median_trial_wall_s": float(group["wall_time_s"].median()), "total_wall_s": float(group["wall_time_s"].sum()),
             "median_env_steps": float(group["env_steps"].median()),
+            "median_steps_per_s": float((group["env_steps"] / group["wall_time_s"]).median()),
             "median_update_share": float((group["update_time_s"] / group["wall_time_s"]).median()),
             "median_env_share": float((group["env_time_s"] / group["wall_time_s"]).median()),
             "cpu": group["cpu"].iloc[0], "torch_threads": int(group["torch_threads"].iloc[0]),
@@ -141,7 +142,8 @@ def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
                      "distance accuracy without saying which definition; both are given, with 95% bootstrap intervals."),
         "runtime": (runtime_table(load_meta(root, profile)), "Run time",
                     f"Profile `{profile}`. Wall time of each trial (one process, one torch thread); with `--jobs 2` two trials run "
-                    "at once. Shares: time inside learner store/update calls and inside env.step, of the trial's wall time."),
+                    "at once. Shares of the trial's wall time: inside the learner's update calls (gradient steps; before 2026-12-13 07:40 "
+                    "UTC also its store calls) and inside env.step; steps per second: training env steps over wall time."),
     }
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []

@@ -97,7 +97,8 @@ def evaluation_targets(env: UR5SuctionEnv, n: int, seed: int) -> np.ndarray:
 
 @dataclass
 class EpisodeTimes:
-    """Seconds spent in the environment and in learner updates (the rest is overhead)."""
+    """Seconds of training spent inside ``env.step`` and inside the learner's ``update`` (gradient steps);
+    the rest of a trial's wall time (acting, storing, evaluation, bookkeeping) is overhead."""
 
     env_s: float = 0.0
     update_s: float = 0.0
@@ -117,13 +118,14 @@ def run_episode(env, agent, multi_agent: bool, explore: bool, reset_kwargs: dict
         next_obs, reward, terminated, truncated, info = env.step(action.reshape(n))
         t1 = clock()
         next_agent_obs = view(next_obs)
-        t2 = clock()
         if explore:
             agent.store(Transition(agent_obs, obs, action, reward, next_agent_obs, next_obs, terminated))
+            t2 = clock()
             agent.update()
+            if times is not None:
+                times.update_s += clock() - t2
         if times is not None:
             times.env_s += t1 - t0
-            times.update_s += clock() - t2
         obs, agent_obs = next_obs, next_agent_obs
         total, length = total + reward, length + 1
         min_horizontal = min(min_horizontal, info["horizontal_distance_m"])
