@@ -142,8 +142,8 @@ def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
                      "distance accuracy without saying which definition; both are given, with 95% bootstrap intervals."),
         "runtime": (runtime_table(load_meta(root, profile)), "Run time",
                     f"Profile `{profile}`. Wall time of each trial (one process, one torch thread); with `--jobs 2` two trials run "
-                    "at once. Shares of the trial's wall time: inside the learner's update calls (gradient steps; before 2026-12-13 07:40 "
-                    "UTC also its store calls) and inside env.step; steps per second: training env steps over wall time."),
+                    "at once. Shares of the trial's wall time: inside the learner's update calls (gradient steps; trials run by commits before "
+                    "6c1eae1 also count its store calls here) and inside env.step; steps per second: training env steps over wall time."),
     }
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
