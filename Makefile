@@ -39,11 +39,13 @@ reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 [SEEDS=0-4] [ALGOS=all]
 	$(PY) -m envs.report --out results/reference/env_report.json
 	$(PY) -m harness run --profile $(PROFILE) --algos $(ALGOS) --jobs $(JOBS) $(if $(SEEDS),--seeds $(SEEDS))
 	$(PY) -m harness aggregate --profile $(PROFILE)
+	$(PY) -m harness tolerance --profile $(PROFILE)
 	$(PY) -m harness report --profile $(PROFILE)
 	$(PY) -m harness figures --profile $(PROFILE)
 
 tables: $(STAMP)  ## results/tables/<PROFILE>_*.csv and .md from the results store, and the generated sections of the docs
 	$(PY) -m harness aggregate --profile $(PROFILE)
+	$(PY) -m harness tolerance --profile $(PROFILE)
 	$(PY) -m harness report --profile $(PROFILE)
 
 figures: $(STAMP)  ## figures/<PROFILE>_fig5..9 and the scene figures, PNG and PDF

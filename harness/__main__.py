@@ -1,8 +1,9 @@
-"""Command line: ``python -m harness {run, aggregate, figures, check, list}``.
+"""Command line: ``python -m harness {run, aggregate, tolerance, figures, check, report, list}``.
 
     python -m harness run --profile quick --algos all --seeds 0-4 --jobs 2
     python -m harness run --profile smoke --set train.episodes=20 --dry-run
     python -m harness aggregate --profile quick
+    python -m harness tolerance --profile quick
     python -m harness figures --profile quick
     python -m harness check --profile smoke
     python -m harness report --profile quick
@@ -83,6 +84,11 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_argument("--root", type=Path, default=RUNS_DIR)
         sub.add_argument("--out", type=Path, default=RESULTS_DIR / "tables" if name == "aggregate" else FIGURES_DIR)
 
+    tolerance = commands.add_parser("tolerance", help="roll out the final policies: results/tables/<profile>_tolerance.csv (success vs thresholds)")
+    _profile_arg(tolerance)
+    tolerance.add_argument("--root", type=Path, default=RUNS_DIR)
+    tolerance.add_argument("--out", type=Path, default=RESULTS_DIR / "tables")
+
     report = commands.add_parser("report", help="rewrite the generated sections of README.md and paper_repro.md from the tables")
     _profile_arg(report)
     report.add_argument("--tables", type=Path, default=RESULTS_DIR / "tables")
@@ -149,6 +155,12 @@ def main(argv: list[str] | None = None) -> int:
 
         for path in write_figures(args.root, args.profile, args.out):
             print(path)
+        return 0
+
+    if args.command == "tolerance":
+        from .tolerance import write_tolerance_table
+
+        print(write_tolerance_table(args.root, args.profile, args.out))
         return 0
 
     if args.command == "report":

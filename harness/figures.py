@@ -15,8 +15,9 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from .aggregate import label, smoothing_window  # noqa: E402
+from .config import load_run_config  # noqa: E402
 from .stats import mean_and_band, smooth  # noqa: E402
-from .store import load_tables  # noqa: E402
+from .store import RESULTS_DIR, load_tables  # noqa: E402
 from .trial import RANDOM, REFERENCES, SCRIPTED  # noqa: E402
 
 # One colour per algorithm, everywhere (the Okabe-Ito palette reads in colour-blind vision too).
@@ -55,6 +56,33 @@ def convergence_figure(episodes: pd.DataFrame, column: str, ylabel: str, scale: 
     return fig, ax
 
 
+TOLERANCE_AXES = {  # criterion of harness.tolerance.GRID -> (x label, scale to display units)
+    "horizontal_m": ("horizontal threshold (cm)", 100.0),
+    "height_max_m": ("upper height threshold (cm)", 100.0),
+    "angle_deg": ("angle threshold (deg)", 1.0),
+}
+
+
+def tolerance_figure(table: pd.DataFrame, defaults: dict[str, float], title: str):
+    """Final-policy success rate against each success threshold (the others at the profile's values), mean over seeds, 95% band."""
+    fig, axes = plt.subplots(1, 3, figsize=(11.0, 3.6), layout="constrained", sharey=True)
+    for ax, (criterion, (xlabel, scale)) in zip(axes, TOLERANCE_AXES.items()):
+        rows = table[table.criterion == criterion]
+        for algo, frame in rows.groupby("algo", sort=True):
+            pivot = frame.pivot_table(index="seed", columns="threshold", values="success_rate")
+            middle, low, high = mean_and_band(pivot.to_numpy(np.float64))
+            x = pivot.columns.to_numpy() * scale
+            ax.plot(x, middle, marker="o", markersize=3, color=COLORS.get(algo), label=f"{label(algo)} (n={len(pivot)})")
+            ax.fill_between(x, low, high, color=COLORS.get(algo), alpha=0.2, linewidth=0)
+        ax.axvline(defaults[criterion] * scale, color="k", linestyle=":", linewidth=1)
+        ax.set_xlabel(xlabel)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("final-policy success rate")
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    return fig, axes
+
+
 def scene_figure(image: np.ndarray, title: str):
     fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
     ax.imshow(image)
@@ -87,8 +115,8 @@ def _save(fig, out_dir: Path, stem: str) -> list[Path]:
     return paths
 
 
-def write_figures(root: Path, profile: str, out_dir: Path) -> list[Path]:
-    """Writes figures 3-9 for a profile as PNG and PDF; returns the paths."""
+def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = RESULTS_DIR / "tables") -> list[Path]:
+    """Writes figures 3-9 for a profile as PNG and PDF, and the tolerance figure when its table exists; returns the paths."""
     out_dir.mkdir(parents=True, exist_ok=True)
     episodes = load_tables(root, profile, "episodes")
     budget = int(episodes["episode"].max())
@@ -98,6 +126,14 @@ def write_figures(root: Path, profile: str, out_dir: Path) -> list[Path]:
         title = f"Fig. {number}, profile {profile}: mean over seeds (n in legend)\n95% bootstrap band, {window}-episode trailing mean"
         fig, _ = convergence_figure(episodes, column, ylabel, scale, title, window)
         paths += _save(fig, out_dir, f"{profile}_{stem}")
+    tolerance_csv = tables_dir / f"{profile}_tolerance.csv"
+    if tolerance_csv.exists():
+        env = load_run_config(profile).env
+        defaults = {"horizontal_m": env.success_horizontal_m, "height_max_m": env.success_height_max_m, "angle_deg": env.success_angle_deg}
+        title = (f"Success tolerance, profile {profile}: final policies on the evaluation targets, one threshold varied "
+                 "(dotted: the profile's value)\nmean over seeds, 95% bootstrap band")
+        fig, _ = tolerance_figure(pd.read_csv(tolerance_csv), defaults, title)
+        paths += _save(fig, out_dir, f"{profile}_tolerance")
     images = scene_images()
     for view, number in (("front", 3), ("top", 4)):
         fig, _ = scene_figure(images[view], f"Fig. {number}: UR5, suction cup and pink target, {view} view\n(scripted IK pose; PyBullet TinyRenderer, off-screen)")

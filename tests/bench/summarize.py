@@ -45,7 +45,52 @@ def summarize(path: Path) -> str:
             lines.append(f"- {title}: {median[a] / median[b]:.2f}")
     if "test_per_sample_256" in median and "test_per_update_256" in median:
         lines.append(f"- PER sample 256 + update 256 at capacity 2^20: {(median['test_per_sample_256'] + median['test_per_update_256']) * 1e3:.3f} ms")
+    lines += _end_to_end(by_name, median, peak if peak_name in by_name else None)
+    lines += _targets(median)
     return "\n".join(lines) + "\n"
+
+
+def _end_to_end(by_name: dict, median: dict, peak: float | None) -> list[str]:
+    """Steps per second of the short real trials, their time shares and the achieved FLOP rate of their updates."""
+    rows = [(name.split("[")[1].rstrip("]"), b) for name, b in by_name.items() if name.startswith("test_end_to_end_trial[")]
+    if not rows:
+        return []
+    lines = ["", "## End to end: a 40-episode quick trial (one process, 1 torch thread)", "",
+             "| learner | env steps | updates | steps/s | update share | env share | other | update GFLOP/s | of peak |", "|---|---|---|---|---|---|---|---|---|"]
+    for algo, b in rows:
+        info = b["extra_info"]
+        flops = by_name.get(f"test_learner_update[{algo}]", {}).get("extra_info", {}).get("flops")
+        rate = flops * info["updates"] / info["update_time_s"] / 1e9 if flops and info["update_time_s"] > 0 else float("nan")
+        of_peak = f"{rate / peak:.0%}" if peak else "?"
+        other = 1 - info["update_share"] - info["env_share"]
+        lines.append(f"| {algo} | {info['env_steps']} | {info['updates']} | {info['env_steps'] / b['stats']['median']:.0f} | "
+                     f"{info['update_share']:.2f} | {info['env_share']:.2f} | {other:.2f} | {rate:.1f} | {of_peak} |")
+    one, two = median.get("test_two_trials_with_jobs[1]"), median.get("test_two_trials_with_jobs[2]")
+    if one and two:
+        lines.append(f"\nTwo MADDPG trials: {one:.1f} s with --jobs 1, {two:.1f} s with --jobs 2: throughput ratio {one / two:.2f}.")
+    return lines
+
+
+# Issue 5's targets: (description, value from the medians, target, True when the value must be at least the target).
+TARGETS = [
+    ("kinematic env steps/s", lambda m: 1 / m["test_env_step[kinematic]"], 40_000, True),
+    ("PER sample + update of 256 at 2^20 (ms)", lambda m: (m["test_per_sample_256"] + m["test_per_update_256"]) * 1e3, 0.3, False),
+    ("stacked 6-agent critic vs loop (speed-up)", lambda m: m["test_six_agent_critic_stacked_vs_loop[loop]"] / m["test_six_agent_critic_stacked_vs_loop[stacked]"], 2.0, True),
+    ("CD-MADDPG / MADDPG update cost", lambda m: m["test_learner_update[cd_maddpg]"] / m["test_learner_update[maddpg]"], 1.3, False),
+    ("--jobs 2 / --jobs 1 throughput", lambda m: m["test_two_trials_with_jobs[1]"] / m["test_two_trials_with_jobs[2]"], 1.8, True),
+]
+
+
+def _targets(median: dict) -> list[str]:
+    lines = ["", "## Targets (issue 5)", "", "| target | measured | wanted | met |", "|---|---|---|---|"]
+    for what, value, target, at_least in TARGETS:
+        try:
+            measured = value(median)
+        except KeyError:
+            continue
+        met = measured >= target if at_least else measured <= target
+        lines.append(f"| {what} | {measured:.3g} | {'>=' if at_least else '<='} {target:g} | {'yes' if met else 'no'} |")
+    return lines
 
 
 if __name__ == "__main__":

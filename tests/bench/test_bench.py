@@ -6,6 +6,8 @@ measured in the same run; `bench_summary.py` turns the JSON into medians, ratios
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 import torch
@@ -64,7 +66,7 @@ def test_per_add(benchmark, full_buffer):
 def test_per_sample_256(benchmark, full_buffer):
     rng = np.random.default_rng(0)
     benchmark.group = "prioritized replay, capacity 2^20"
-    benchmark(lambda: full_buffer.tree.find(rng.random(256) * full_buffer.tree.total))
+    benchmark(full_buffer.sample, 256, rng, 0.5)  # tree search, IS weights and the gather of the batch
 
 
 def test_per_update_256(benchmark, full_buffer):
@@ -118,3 +120,53 @@ def test_matmul_peak(benchmark):
     benchmark.group = "reference: fp32 matmul 512^3"
     benchmark.extra_info["flops"] = 2 * 512**3
     benchmark(torch.mm, a, b)
+
+
+# ------------------------------------------------------------------------------------------- end to end
+# A short real trial of the quick profile: 40 episodes, updates from step 1000 on, no evaluation to speak of.
+END_TO_END = ["train.episodes=40", "train.eval_every=40", "train.eval_episodes=1", "train.checkpoint_every=1000", "learner.warmup_steps=1000"]
+
+
+def _trial_meta(tmp_path, algo: str, seed: int = 0) -> dict:
+    from harness.config import load_run_config
+    from harness.store import read_json
+    from harness.trial import run_trial
+
+    run_dir = tmp_path / algo / f"seed_{seed}"
+    shutil.rmtree(run_dir, ignore_errors=True)  # every round trains afresh
+    run_trial(algo, seed, load_run_config("quick", END_TO_END), run_dir)
+    return read_json(run_dir / "meta.json")
+
+
+@pytest.mark.parametrize("algo", list(LEARNERS))
+def test_end_to_end_trial(benchmark, tmp_path, algo):
+    """Env steps per second of a short real trial and where its wall time goes (updates, env, the rest)."""
+    benchmark.group = "end to end: 40-episode quick trial"
+    meta = benchmark.pedantic(_trial_meta, args=(tmp_path, algo), rounds=3)
+    benchmark.extra_info.update(
+        env_steps=meta["env_steps"], updates=meta["updates"], wall_time_s=meta["wall_time_s"],
+        update_share=meta["update_time_s"] / meta["wall_time_s"], env_share=meta["env_time_s"] / meta["wall_time_s"],
+        update_time_s=meta["update_time_s"],
+    )
+
+
+def _sweep_wall_time(tmp_path, jobs: int) -> float:
+    import time
+
+    from harness.config import load_run_config
+    from harness.sweep import plan, run_sweep
+
+    config = load_run_config("quick", END_TO_END)
+    root = tmp_path / f"jobs_{jobs}"
+    shutil.rmtree(root, ignore_errors=True)
+    start = time.perf_counter()
+    report = run_sweep(config, plan(config, ["maddpg"], [0, 1], root), jobs=jobs, show_progress=False)
+    assert report.ok
+    return time.perf_counter() - start
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_two_trials_with_jobs(benchmark, tmp_path, jobs):
+    """Two MADDPG trials run one after another (--jobs 1) or side by side (--jobs 2), worker start-up included."""
+    benchmark.group = "sweep of 2 trials: --jobs 1 vs 2"
+    benchmark.pedantic(_sweep_wall_time, args=(tmp_path, jobs), rounds=2)
