@@ -89,6 +89,10 @@ def build_parser() -> argparse.ArgumentParser:
     tolerance.add_argument("--root", type=Path, default=RUNS_DIR)
     tolerance.add_argument("--out", type=Path, default=RESULTS_DIR / "tables")
 
+    sensitivity = commands.add_parser("sensitivity", help="results/tables/sensitivity.csv and .md: the headline under the quick profile's variants")
+    sensitivity.add_argument("--root", type=Path, default=RUNS_DIR)
+    sensitivity.add_argument("--out", type=Path, default=RESULTS_DIR / "tables")
+
     report = commands.add_parser("report", help="rewrite the generated sections of README.md and paper_repro.md from the tables")
     _profile_arg(report)
     report.add_argument("--tables", type=Path, default=RESULTS_DIR / "tables")
@@ -161,6 +165,13 @@ def main(argv: list[str] | None = None) -> int:
         from .tolerance import write_tolerance_table
 
         print(write_tolerance_table(args.root, args.profile, args.out))
+        return 0
+
+    if args.command == "sensitivity":
+        from .studies import write_sensitivity
+
+        for path in write_sensitivity(args.root, args.out):
+            print(path)
         return 0
 
     if args.command == "report":

@@ -152,4 +152,17 @@ def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
         frame.to_csv(csv_path, index=False, float_format="%.6g")
         md_path.write_text(_markdown(frame, title, note))
         paths += [csv_path, md_path]
+    # Claims and ablations have their own Markdown layout (harness.claims, harness.studies).
+    from .claims import claims_markdown, claims_table
+    from .studies import ablation_markdown, ablation_table
+
+    studies = {"claims": (claims_table(root, profile), claims_markdown, "The paper's claims")}
+    ablations = ablation_table(finals)
+    if len(ablations):
+        studies["ablations"] = (ablations, ablation_markdown, "Ablations: decoupling and curiosity-driven replay")
+    for name, (frame, markdown, title) in studies.items():
+        csv_path, md_path = out_dir / f"{profile}_{name}.csv", out_dir / f"{profile}_{name}.md"
+        frame.to_csv(csv_path, index=False, float_format="%.6g")
+        md_path.write_text(f"# {title}\n\n{markdown(frame, profile)}")
+        paths += [csv_path, md_path]
     return paths

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import Callable
 
 import pandas as pd
 
@@ -95,13 +96,30 @@ def runtime_section(tables_dir: Path, profiles: list[str]) -> str:
     return "\n".join(lines) + "\n" + "\nWith `JOBS=2` two trials run at once, so a sweep takes about half the sum.\n"
 
 
-def update_documents(tables_dir: Path, profile: str, documents: tuple[Path, ...] = (ROOT / "README.md", ROOT / "paper_repro.md")) -> list[Path]:
-    """Rewrites the generated sections for ``profile`` wherever the documents have them."""
-    sections = {
+RUNTIME_PROFILES = ["smoke", "quick", "quick_dense", "quick_maddpg_schedule", "paper"]
+
+
+def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], str]]:
+    """Name -> builder of every generated section that ``profile``'s tables (and the shared ones) can fill."""
+    from .claims import claims_markdown
+    from .studies import ablation_markdown, sensitivity_markdown
+
+    def table(name: str, **kwargs) -> pd.DataFrame:
+        return pd.read_csv(tables_dir / f"{name}.csv", **kwargs)
+
+    return {
         f"{profile}_results": lambda: results_section(tables_dir, profile),
         f"{profile}_headline": lambda: headline_section(tables_dir, profile),
-        "runtime": lambda: runtime_section(tables_dir, ["smoke", "quick", "paper"]),
+        f"{profile}_claims": lambda: claims_markdown(table(f"{profile}_claims", keep_default_na=False), profile),
+        f"{profile}_ablations": lambda: ablation_markdown(table(f"{profile}_ablations"), profile),
+        "sensitivity": lambda: sensitivity_markdown(table("sensitivity")),
+        "runtime": lambda: runtime_section(tables_dir, RUNTIME_PROFILES),
     }
+
+
+def update_documents(tables_dir: Path, profile: str, documents: tuple[Path, ...] = (ROOT / "README.md", ROOT / "paper_repro.md")) -> list[Path]:
+    """Rewrites the generated sections for ``profile`` wherever the documents have them."""
+    sections = section_builders(tables_dir, profile)
     changed = []
     for path in documents:
         text = original = path.read_text()

@@ -30,14 +30,12 @@ def test_paper_repro_quotes_the_committed_env_report():
 def test_generated_sections_of_the_docs_match_the_committed_tables():
     import re
 
-    from harness.report import headline_section, replace_section, results_section, runtime_section
+    from harness.report import replace_section, section_builders
 
     tables = ROOT / "results/tables"
-    builders = {"runtime": lambda: runtime_section(tables, ["smoke", "quick", "paper"])}
-    for profile in ("smoke", "quick", "paper"):
-        if (tables / f"{profile}_final.csv").exists():
-            builders[f"{profile}_results"] = lambda p=profile: results_section(tables, p)
-            builders[f"{profile}_headline"] = lambda p=profile: headline_section(tables, p)
+    builders = {}
+    for profile in sorted({p.name.split("_final.csv")[0] for p in tables.glob("*_final.csv")}):
+        builders.update(section_builders(tables, profile))
     for doc in ("README.md", "paper_repro.md"):
         text = (ROOT / doc).read_text()
         for name in re.findall(r"<!-- BEGIN generated:(\w+) -->", text):

@@ -1,0 +1,186 @@
+"""The paper's claims, one row each, against our measurements with a verdict.
+
+Verdict rule (one rule for every quantitative claim, stated in paper_repro.md): with our 95% bootstrap
+interval over seeds for the claimed quantity,
+
+- ``reproduced``: the whole interval is at least as good as the paper's value;
+- ``within CI``: the paper's value lies inside the interval (our data neither confirm nor refute it);
+- ``not reproduced``: the whole interval is worse than the paper's value;
+- ``not testable``: the quantity is undefined at this profile (a budget shorter than the claim needs, a
+  ratio over a zero baseline, fewer than 3 seeds), with the reason.
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .aggregate import label, per_seed_final, smoothing_window
+from .stats import difference_ci, smooth, summarize
+from .store import load_tables
+from .trial import RANDOM
+
+PAPER_ORDER = ("cd_maddpg", "ddpg_single", "maddpg", "ddpg")  # initial descent of the distance curve, fastest first
+PEAK_EPISODE, PEAK_BAND = 13_000, (0.8, 1.0)
+DESCENT_FRACTION = 0.1  # "initial descent": the drop of the distance curve over the first 10% of training
+CONVERGENCE_FRACTION = 0.1  # "converges": last 10% of training against the 10% before it
+MIN_SEEDS = 3  # below this a bootstrap interval over seeds means nothing: the verdict is "not testable"
+
+
+def verdict(ci_low: float, ci_high: float, paper: float, higher_is_better: bool) -> str:
+    """The verdict of an interval against the paper's value (module docstring)."""
+    if not (np.isfinite(ci_low) and np.isfinite(ci_high)):
+        return "not testable"
+    low, high, target = (ci_low, ci_high, paper) if higher_is_better else (-ci_high, -ci_low, -paper)
+    if low >= target:
+        return "reproduced"
+    if high < target:
+        return "not reproduced"
+    return "within CI"
+
+
+def ordering_verdict(pair_intervals: dict[tuple[str, str], tuple[float, float]]) -> str:
+    """Verdict on a claimed order from intervals of ``value(a) - value(b)`` for every pair (a before b in the claim;
+    positive = the claimed direction): all pairs positive -> reproduced; any negative -> not reproduced."""
+    lows = [low for low, _ in pair_intervals.values()]
+    highs = [high for _, high in pair_intervals.values()]
+    if any(high < 0 for high in highs):
+        return "not reproduced"
+    if all(low > 0 for low in lows):
+        return "reproduced"
+    return "within CI"
+
+
+def _interval(s: dict, scale: float = 1.0, unit: str = "") -> str:
+    return f"{s['mean'] * scale:.3g}{unit} [{s['ci_low'] * scale:.3g}, {s['ci_high'] * scale:.3g}]"
+
+
+def _per_seed(finals: pd.DataFrame, algo: str, source: str, metric: str) -> np.ndarray:
+    pick = finals[(finals.algo == algo) & (finals.source == source) & (finals.metric == metric)]
+    return pick.sort_values("seed")["value"].to_numpy(np.float64)
+
+
+def _curves(episodes: pd.DataFrame, algo: str, column: str) -> tuple[np.ndarray, np.ndarray]:
+    """Episode numbers and the per-seed smoothed curves ``[seeds, episodes]`` of one algorithm (episodes all seeds have)."""
+    pivot = episodes[episodes.algo == algo].pivot_table(index="seed", columns="episode", values=column).dropna(axis=1)
+    return pivot.columns.to_numpy(), smooth(pivot.to_numpy(np.float64), smoothing_window(pivot.shape[1]))
+
+
+def initial_descent(episodes: pd.DataFrame, algo: str) -> np.ndarray:
+    """Per seed: how far the smoothed minimum-distance curve falls (m) from its first point to ``DESCENT_FRACTION`` of training."""
+    x, curves = _curves(episodes, algo, "min_horizontal_distance_m")
+    k = max(1, int(DESCENT_FRACTION * len(x))) - 1
+    return curves[:, 0] - curves[:, k]
+
+
+def late_trend(episodes: pd.DataFrame, algo: str, column: str) -> np.ndarray:
+    """Per seed: mean of ``column`` over the last ``CONVERGENCE_FRACTION`` of training minus its mean over the window before."""
+    values = episodes[episodes.algo == algo].pivot_table(index="seed", columns="episode", values=column).dropna(axis=1).to_numpy(np.float64)
+    k = max(1, int(CONVERGENCE_FRACTION * values.shape[1]))
+    return values[:, -k:].mean(axis=1) - values[:, -2 * k : -k].mean(axis=1)
+
+
+def claims_table(root: Path, profile: str) -> pd.DataFrame:
+    """One row per claim: the paper's statement and value, ours with interval and n, the verdict and a note."""
+    episodes, evals = load_tables(root, profile, "episodes"), load_tables(root, profile, "evals")
+    finals = per_seed_final(episodes, evals)
+    budget = int(episodes["episode"].max())
+    present = set(episodes["algo"])
+    rows: list[dict] = []
+
+    def add(claim: str, paper: str, ours: str, n: str, result: str, note: str) -> None:
+        counts = [int(v) for v in n.split("/") if v.strip().isdigit()]
+        if counts and min(counts) < MIN_SEEDS and result != "not testable":
+            result, note = "not testable", f"fewer than {MIN_SEEDS} seeds: no interval to judge by ({result} on the point values); {note}"
+        rows.append({"claim": claim, "paper": paper, "ours": ours, "n_seeds": n, "verdict": result, "note": note})
+
+    def needs(*algos: str) -> bool:
+        return all(a in present for a in algos)
+
+    if needs("cd_maddpg"):
+        success = summarize(_per_seed(finals, "cd_maddpg", "final_eval", "success"))
+        add("CD-MADDPG final success rate", "96%", _interval(success, 100, "%"), str(success["n"]),
+            verdict(success["ci_low"], success["ci_high"], 0.96, True), "final evaluation of the deterministic policy on the fixed targets")
+        distance = summarize(_per_seed(finals, "cd_maddpg", "train_last_10pct", "min_horizontal_distance_m"))
+        add("CD-MADDPG converged minimum distance", "1.45 cm", _interval(distance, 100, " cm"), str(distance["n"]),
+            verdict(distance["ci_low"], distance["ci_high"], 0.0145, False), "mean over the last 10% of training episodes")
+
+    if needs("cd_maddpg", "ddpg_single"):
+        # The paper's "+19%" success could be points or relative; its "+44%" distance accuracy can only be relative.
+        for metric, better, paper, relative, claim in (
+            ("success", 1, 0.19, False, "success rate: CD-MADDPG over DDPG-Single (absolute points)"),
+            ("success", 1, 0.19, True, "success rate: CD-MADDPG over DDPG-Single (relative)"),
+            ("min_horizontal_distance_m", -1, 0.44, True, "distance accuracy: CD-MADDPG over DDPG-Single (relative)"),
+        ):
+            source = "final_eval" if metric == "success" else "train_last_10pct"
+            a, b = _per_seed(finals, "cd_maddpg", source, metric), _per_seed(finals, "ddpg_single", source, metric)
+            d = difference_ci(better * a, better * b, relative=relative)
+            ours = f"{d['estimate'] * 100:+.3g}% [{d['ci_low'] * 100:+.3g}, {d['ci_high'] * 100:+.3g}]"
+            if relative and b.mean() == 0:
+                add(claim, f"+{paper:.0%}", "-", f"{a.size} / {b.size}", "not testable", "DDPG-Single's rate is 0: a relative change is undefined")
+            else:
+                what = "final evaluation success" if metric == "success" else "converged minimum distance (last 10% of training)"
+                add(claim, f"+{paper:.0%}", ours, f"{a.size} / {b.size}", verdict(d["ci_low"], d["ci_high"], paper, True), what)
+
+    if needs(*PAPER_ORDER):
+        drops = {algo: initial_descent(episodes, algo) for algo in PAPER_ORDER}
+        pairs = {(a, b): difference_ci(drops[a], drops[b], relative=False) for a, b in itertools.combinations(PAPER_ORDER, 2)}
+        ours_order = sorted(PAPER_ORDER, key=lambda algo: -drops[algo].mean())
+        ours = " > ".join(f"{label(a)} {drops[a].mean() * 100:.1f} cm" for a in ours_order)
+        add("initial descent of the distance curve: CD-MADDPG > DDPG-Single > MADDPG > DDPG",
+            " > ".join(label(a) for a in PAPER_ORDER), ours, "/".join(str(drops[a].size) for a in ours_order),
+            ordering_verdict({k: (v["ci_low"], v["ci_high"]) for k, v in pairs.items()}),
+            f"drop of the smoothed minimum distance over the first {DESCENT_FRACTION:.0%} of training; verdict from the six pairwise intervals")
+
+    if needs("ddpg", RANDOM):
+        ddpg = _per_seed(finals, "ddpg", "train_last_10pct", "min_horizontal_distance_m")
+        rand = _per_seed(finals, RANDOM, "train_last_10pct", "min_horizontal_distance_m")
+        d = difference_ci(ddpg, rand, relative=False)  # >= 0: DDPG no closer than random, as claimed
+        add("DDPG fails to learn (its distance does not improve on chance)", "no better than random",
+            f"DDPG minus random {d['estimate'] * 100:+.3g} cm [{d['ci_low'] * 100:+.3g}, {d['ci_high'] * 100:+.3g}]", f"{ddpg.size} / {rand.size}",
+            verdict(d["ci_low"], d["ci_high"], 0.0, True), "converged minimum distance against the uniform random policy run as a trial")
+
+    if needs(*PAPER_ORDER):
+        others = ("ddpg", "ddpg_single", "maddpg")
+        success = {a: _per_seed(finals, a, "final_eval", "success") for a in PAPER_ORDER}
+        pairs = {("cd_maddpg", o): difference_ci(success["cd_maddpg"], success[o], relative=False) for o in others}
+        ours = ", ".join(f"vs {label(o)} {pairs[('cd_maddpg', o)]['estimate'] * 100:+.3g} points" for o in others)
+        anyone = any(np.any(v > 0) for v in success.values())
+        add("CD-MADDPG has the best success rate of the four (figure 5)", "best", ours, str(success["cd_maddpg"].size),
+            ordering_verdict({k: (v["ci_low"], v["ci_high"]) for k, v in pairs.items()}) if anyone else "not testable",
+            "final evaluation success, CD-MADDPG minus each other algorithm" if anyone else "no algorithm succeeds at this budget")
+
+    if needs("cd_maddpg"):
+        if budget < PEAK_EPISODE:
+            add("CD-MADDPG's success peaks near 13,000 episodes, then stays within 80-100%", "peak ~13,000; 80-100% after", "-", "-",
+                "not testable", f"profile `{profile}` trains {budget:,} episodes")
+        else:
+            x, curves = _curves(episodes, "cd_maddpg", "success")
+            mean_curve = curves.mean(axis=0)
+            peak = int(x[int(np.argmax(mean_curve))])
+            after = mean_curve[x >= peak]
+            inside = PEAK_BAND[0] <= after.min() and after.max() <= PEAK_BAND[1]
+            near = abs(peak - PEAK_EPISODE) <= 0.2 * PEAK_EPISODE
+            add("CD-MADDPG's success peaks near 13,000 episodes, then stays within 80-100%", "peak ~13,000; 80-100% after",
+                f"peak at episode {peak:,} ({mean_curve.max():.2f}); after it {after.min():.2f}-{after.max():.2f}", str(curves.shape[0]),
+                "reproduced" if inside and near else "not reproduced",
+                "seed-mean of the smoothed training success; 'near' = within 20% of 13,000 episodes")
+        for column, what in (("return", "reward"), ("final_angle_deg", "angular error"), ("final_height_m", "height")):
+            trend = summarize(late_trend(episodes, "cd_maddpg", column))
+            scale, unit = (100, " cm") if column == "final_height_m" else (1, "")
+            add(f"CD-MADDPG's {what} converges (figures 6, 8, 9)", "converges (values lost)",
+                f"change over the last {CONVERGENCE_FRACTION:.0%}: {_interval(trend, scale, unit)}", str(trend["n"]),
+                "within CI" if trend["ci_low"] <= 0 <= trend["ci_high"] else "not reproduced",
+                "converged = no change between the last two tenths of training: the claim is the value 0, so at best within CI")
+    return pd.DataFrame(rows)
+
+
+def claims_markdown(table: pd.DataFrame, profile: str) -> str:
+    lines = [f"Profile `{profile}`. Intervals: 95% bootstrap over seeds; n = seeds (ours / baseline where two).", "",
+             "| claim | paper | ours | n | verdict | note |", "|---|---|---|---|---|---|"]
+    for _, r in table.iterrows():
+        lines.append(f"| {r['claim']} | {r['paper']} | {r['ours']} | {r['n_seeds']} | **{r['verdict']}** | {r['note']} |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,127 @@
+"""Studies beyond the paper's own comparison: ablations that separate its two ideas, and the sensitivity of
+the headline to values the paper leaves out (variant profiles that extend a base profile).
+
+Pure functions of the results store; the CLI writes their tables to ``results/tables``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from .aggregate import label, per_seed_final
+from .stats import difference_ci, summarize
+from .store import load_tables
+
+# (what the contrast isolates, algorithm, the algorithm it is measured against)
+ABLATION_CONTRASTS = (
+    ("decoupling, both with curiosity replay", "cd_maddpg", "ddpg_single_cd_per"),
+    ("decoupling, both with uniform replay", "maddpg", "ddpg_single"),
+    ("curiosity replay, per-joint agents", "cd_maddpg", "maddpg"),
+    ("curiosity replay, single agent", "ddpg_single_cd_per", "ddpg_single"),
+    ("curiosity vs TD-error priorities, per-joint agents", "cd_maddpg", "maddpg_td_per"),
+    ("the paper's comparison (decoupling + curiosity)", "cd_maddpg", "ddpg_single"),
+)
+# Variant profile -> (the assumption it changes, its value there). Each extends the base profile `quick`.
+SENSITIVITY_VARIANTS = {
+    "quick_dense": ("update schedule", "1 gradient step per 4 env steps"),
+    "quick_maddpg_schedule": ("update schedule", "1 step of batch 1024 per 100 env steps (MADDPG code)"),
+    "quick_reward_equal": ("reward weights", "1/3, 1/3, 1/3"),
+    "quick_episode50": ("episode length", "50 steps"),
+}
+HEADLINE_ALGOS = ("cd_maddpg", "ddpg_single")
+# The measures every study reports: converged minimum distance (training tail) and final evaluation success.
+MEASURES = (("train_last_10pct", "min_horizontal_distance_m", -1), ("final_eval", "success", 1))
+
+
+def _finals(root: Path, profile: str) -> pd.DataFrame:
+    return per_seed_final(load_tables(root, profile, "episodes"), load_tables(root, profile, "evals"))
+
+
+def _values(finals: pd.DataFrame, algo: str, source: str, metric: str):
+    pick = finals[(finals.algo == algo) & (finals.source == source) & (finals.metric == metric)]
+    return pick.sort_values("seed")["value"].to_numpy(float)
+
+
+def ablation_table(finals: pd.DataFrame) -> pd.DataFrame:
+    """Each contrast of :data:`ABLATION_CONTRASTS` whose two algorithms were run: the difference (positive = the
+    first is better) in converged minimum distance (m) and in final evaluation success, with 95% intervals."""
+    present = set(finals.algo)
+    rows = []
+    for what, a, b in ABLATION_CONTRASTS:
+        if a not in present or b not in present:
+            continue
+        row = {"contrast": what, "algo": a, "against": b}
+        for source, metric, better in MEASURES:
+            x, y = _values(finals, a, source, metric), _values(finals, b, source, metric)
+            d = difference_ci(better * x, better * y, relative=False)
+            row.update({f"{metric}_gain": d["estimate"], f"{metric}_ci_low": d["ci_low"], f"{metric}_ci_high": d["ci_high"]})
+        row["n"] = f"{len(_values(finals, a, *MEASURES[0][:2]))} / {len(_values(finals, b, *MEASURES[0][:2]))}"
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def sensitivity_table(root: Path, base: str = "quick", variants: dict = SENSITIVITY_VARIANTS) -> pd.DataFrame:
+    """For the base profile and each variant that has results: the headline algorithms' converged minimum distance
+    and final success, and CD-MADDPG's relative distance improvement over DDPG-Single, with 95% intervals."""
+    rows = []
+    for profile, (assumption, value) in {base: ("(base)", "as in paper_repro.md"), **variants}.items():
+        try:
+            finals = _finals(root, profile)
+        except FileNotFoundError:
+            continue
+        row = {"profile": profile, "assumption": assumption, "value": value}
+        for algo in HEADLINE_ALGOS:
+            for source, metric, _ in MEASURES:
+                s = summarize(_values(finals, algo, source, metric))
+                row.update({f"{algo}_{metric}": s["mean"], f"{algo}_{metric}_ci_low": s["ci_low"], f"{algo}_{metric}_ci_high": s["ci_high"], f"{algo}_n": s["n"]})
+        a, b = (_values(finals, algo, "train_last_10pct", "min_horizontal_distance_m") for algo in HEADLINE_ALGOS)
+        d = difference_ci(-a, -b, relative=True)
+        row.update(distance_improvement=d["estimate"], distance_improvement_ci_low=d["ci_low"], distance_improvement_ci_high=d["ci_high"])
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _ci(value: float, low: float, high: float, scale: float = 1.0, signed: bool = False, digits: int = 2) -> str:
+    sign = "+" if signed else ""
+    return f"{value * scale:{sign}.{digits}f} [{low * scale:{sign}.{digits}f}, {high * scale:{sign}.{digits}f}]"
+
+
+def ablation_markdown(table: pd.DataFrame, profile: str) -> str:
+    lines = [f"Profile `{profile}`. Gain of the first algorithm over the second (positive = better): converged minimum distance "
+             "in cm (last 10% of training) and final evaluation success in points, mean difference [95% bootstrap interval over seeds].", "",
+             "| what it isolates | algorithm | against | distance gain (cm) | success gain (points) | n |", "|---|---|---|---|---|---|"]
+    for _, r in table.iterrows():
+        m = "min_horizontal_distance_m"
+        lines.append(f"| {r['contrast']} | {label(r['algo'])} | {label(r['against'])} | "
+                     f"{_ci(r[f'{m}_gain'], r[f'{m}_ci_low'], r[f'{m}_ci_high'], 100, True, 1)} | "
+                     f"{_ci(r['success_gain'], r['success_ci_low'], r['success_ci_high'], 100, True, 0)} | {r['n']} |")
+    return "\n".join(lines) + "\n"
+
+
+def sensitivity_markdown(table: pd.DataFrame) -> str:
+    m = "min_horizontal_distance_m"
+    lines = ["Converged minimum distance (cm, last 10% of training) and final evaluation success, mean [95% bootstrap interval "
+             "over seeds]; last column: CD-MADDPG's relative distance improvement over DDPG-Single (the paper's +44%).", "",
+             "| profile | assumption | value | CD-MADDPG distance | DDPG-Single distance | CD-MADDPG success | DDPG-Single success | n | distance improvement |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for _, r in table.iterrows():
+        cells = [_ci(r[f"{a}_{m}"], r[f"{a}_{m}_ci_low"], r[f"{a}_{m}_ci_high"], 100, digits=1) for a in HEADLINE_ALGOS]
+        cells += [_ci(r[f"{a}_success"], r[f"{a}_success_ci_low"], r[f"{a}_success_ci_high"]) for a in HEADLINE_ALGOS]
+        improvement = _ci(r["distance_improvement"], r["distance_improvement_ci_low"], r["distance_improvement_ci_high"], 100, True, 0)
+        lines.append(f"| `{r['profile']}` | {r['assumption']} | {r['value']} | {' | '.join(cells)} | "
+                     f"{r['cd_maddpg_n']} / {r['ddpg_single_n']} | {improvement}% |")
+    return "\n".join(lines) + "\n"
+
+
+def write_sensitivity(root: Path, out_dir: Path, base: str = "quick") -> list[Path]:
+    """``<out_dir>/sensitivity.csv`` and ``.md`` from the base profile and its variants."""
+    table = sensitivity_table(root, base)
+    if table.empty:
+        raise FileNotFoundError(f"no complete trials of profile {base!r} or its variants under {root}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    csv_path, md_path = out_dir / "sensitivity.csv", out_dir / "sensitivity.md"
+    table.to_csv(csv_path, index=False, float_format="%.6g")
+    md_path.write_text(f"# Sensitivity of the headline to assumptions\n\n{sensitivity_markdown(table)}")
+    return [csv_path, md_path]

@@ -1,0 +1,61 @@
+"""Verdicts: one stated rule for every claim, checked on hand-made intervals and on a synthetic store."""
+
+import numpy as np
+import pandas as pd
+
+from harness.claims import MIN_SEEDS, claims_table, initial_descent, ordering_verdict, verdict
+from harness.store import load_tables, write_json, write_table
+
+
+def test_verdict_rule_in_both_directions():
+    assert verdict(0.97, 0.99, 0.96, higher_is_better=True) == "reproduced"
+    assert verdict(0.90, 0.98, 0.96, higher_is_better=True) == "within CI"
+    assert verdict(0.10, 0.50, 0.96, higher_is_better=True) == "not reproduced"
+    assert verdict(0.010, 0.014, 0.0145, higher_is_better=False) == "reproduced"  # closer than the paper's 1.45 cm
+    assert verdict(0.10, 0.20, 0.0145, higher_is_better=False) == "not reproduced"
+    assert verdict(np.nan, 0.2, 0.5, True) == "not testable"
+
+
+def test_ordering_verdict_needs_every_pair():
+    assert ordering_verdict({("a", "b"): (0.1, 0.3), ("b", "c"): (0.05, 0.2)}) == "reproduced"
+    assert ordering_verdict({("a", "b"): (0.1, 0.3), ("b", "c"): (-0.05, 0.2)}) == "within CI"
+    assert ordering_verdict({("a", "b"): (0.1, 0.3), ("b", "c"): (-0.3, -0.1)}) == "not reproduced"
+
+
+def _store(root, seeds, profile="unit"):
+    """The four algorithms + random; CD-MADDPG's distance falls fastest and it succeeds on every evaluation."""
+    drop = {"cd_maddpg": 0.15, "ddpg_single": 0.10, "maddpg": 0.05, "ddpg": 0.0, "random": 0.0}
+    for algo, fall in drop.items():
+        for seed in range(seeds):
+            folder = root / profile / algo / f"seed_{seed}"
+            distance = 0.2 - fall * np.minimum(np.arange(100) / 10, 1.0) + 0.001 * seed
+            write_table(folder / "episodes.parquet", pd.DataFrame({
+                "episode": np.arange(1, 101), "success": 0.0, "return": -1.0, "min_horizontal_distance_m": distance,
+                "final_horizontal_distance_m": distance, "final_angle_deg": 5.0, "final_height_m": 0.01,
+            }))
+            rate = 1.0 if algo == "cd_maddpg" else 0.5
+            write_table(folder / "evals.parquet", pd.DataFrame({
+                "episode": [0, 100], "success_rate": [0.0, rate], "return": 0.0, "min_horizontal_distance_m": 0.02,
+                "final_horizontal_distance_m": 0.03, "final_angle_deg": 4.0, "final_height_m": 0.01,
+            }))
+            write_json(folder / "meta.json", {"algo": algo, "seed": seed, "status": "complete"})
+    return root
+
+
+def test_claims_on_a_synthetic_store(tmp_path):
+    root = _store(tmp_path, seeds=4)
+    episodes = load_tables(root, "unit", "episodes")
+    drops = [initial_descent(episodes, algo).mean() for algo in ("cd_maddpg", "ddpg_single", "maddpg", "ddpg")]
+    assert drops == sorted(drops, reverse=True) and abs(drops[-1]) < 1e-12
+    table = claims_table(root, "unit").set_index("claim")
+    assert table.loc["CD-MADDPG final success rate", "verdict"] == "reproduced"  # 100% >= 96% on every seed
+    assert table.loc["CD-MADDPG converged minimum distance", "verdict"] == "not reproduced"  # 5 cm > 1.45 cm
+    assert table.loc["success rate: CD-MADDPG over DDPG-Single (absolute points)", "verdict"] == "reproduced"  # +50 points
+    assert table.filter(like="initial descent", axis=0)["verdict"].item() == "reproduced"
+    assert table.loc["CD-MADDPG has the best success rate of the four (figure 5)", "verdict"] == "reproduced"
+    assert table.filter(like="peaks near 13,000", axis=0)["verdict"].item() == "not testable"  # 100 episodes
+
+
+def test_too_few_seeds_are_not_judged(tmp_path):
+    table = claims_table(_store(tmp_path, seeds=MIN_SEEDS - 1), "unit")
+    assert set(table["verdict"]) == {"not testable"}
