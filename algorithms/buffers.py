@@ -7,7 +7,7 @@ a time limit is not the end of the task, and the critic target bootstraps throug
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import numba
 import numpy as np
@@ -39,22 +39,30 @@ class Batch(NamedTuple):
     weights: np.ndarray
 
 
-class ReplayBuffer:
-    """Uniform replay over a fixed-capacity ring of preallocated float32 arrays."""
+ObsFromState = Callable[[np.ndarray], np.ndarray]
+"""Agent observations ``[batch, n_agents, obs_dim]`` computed from global states ``[batch, state_dim]``."""
 
-    def __init__(self, capacity: int, n_agents: int, obs_dim: int, state_dim: int, act_dim: int) -> None:
+
+class ReplayBuffer:
+    """Uniform replay over a fixed-capacity ring of preallocated float32 arrays.
+
+    With ``obs_from_state`` the agent observations are not stored but recomputed from the states of the
+    sampled batch: when they are a function of the state (the per-joint views are), this keeps a
+    six-agent buffer and its checkpoints about 7x smaller.
+    """
+
+    def __init__(self, capacity: int, n_agents: int, obs_dim: int, state_dim: int, act_dim: int, obs_from_state: ObsFromState | None = None) -> None:
         if capacity < 1:
             raise ValueError(f"buffer capacity must be >= 1, got {capacity}")
         self.capacity = capacity
-        self.arrays = {
-            "obs": np.zeros((capacity, n_agents, obs_dim), np.float32),
-            "state": np.zeros((capacity, state_dim), np.float32),
-            "action": np.zeros((capacity, n_agents, act_dim), np.float32),
-            "reward": np.zeros(capacity, np.float32),
-            "next_obs": np.zeros((capacity, n_agents, obs_dim), np.float32),
-            "next_state": np.zeros((capacity, state_dim), np.float32),
-            "terminated": np.zeros(capacity, np.float32),
+        self.obs_from_state = obs_from_state
+        shapes = {
+            "obs": (n_agents, obs_dim), "state": (state_dim,), "action": (n_agents, act_dim), "reward": (),
+            "next_obs": (n_agents, obs_dim), "next_state": (state_dim,), "terminated": (),
         }
+        if obs_from_state is not None:
+            del shapes["obs"], shapes["next_obs"]
+        self.arrays = {name: np.zeros((capacity, *shape), np.float32) for name, shape in shapes.items()}
         self.position = 0
         self.size = 0
 
@@ -65,7 +73,8 @@ class ReplayBuffer:
         """Stores a transition over the oldest one when full; returns its index."""
         index = self.position
         for name, value in zip(Transition._fields, transition):
-            self.arrays[name][index] = value
+            if name in self.arrays:
+                self.arrays[name][index] = value
         self.position = (self.position + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
         return index
@@ -73,7 +82,10 @@ class ReplayBuffer:
     def gather(self, indices: np.ndarray, weights: np.ndarray | None = None) -> Batch:
         """The batch at ``indices``."""
         weights = np.ones(len(indices), np.float32) if weights is None else weights.astype(np.float32)
-        return Batch(*(self.arrays[name][indices] for name in Transition._fields), indices=indices, weights=weights)
+        fields = {name: array[indices] for name, array in self.arrays.items()}
+        if self.obs_from_state is not None:
+            fields["obs"], fields["next_obs"] = self.obs_from_state(fields["state"]), self.obs_from_state(fields["next_state"])
+        return Batch(**fields, indices=indices, weights=weights)
 
     def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
         """A uniform batch (with replacement)."""
@@ -170,8 +182,11 @@ class PrioritizedReplayBuffer(ReplayBuffer):
     (TD errors or forward-model residuals) for the sampled indices.
     """
 
-    def __init__(self, capacity: int, n_agents: int, obs_dim: int, state_dim: int, act_dim: int, alpha: float, eps: float) -> None:
-        super().__init__(capacity, n_agents, obs_dim, state_dim, act_dim)
+    def __init__(
+        self, capacity: int, n_agents: int, obs_dim: int, state_dim: int, act_dim: int, alpha: float, eps: float,
+        obs_from_state: ObsFromState | None = None,
+    ) -> None:
+        super().__init__(capacity, n_agents, obs_dim, state_dim, act_dim, obs_from_state)
         if alpha < 0 or eps <= 0:
             raise ValueError(f"need alpha >= 0 and eps > 0, got alpha={alpha}, eps={eps}")
         self.alpha, self.eps = alpha, eps

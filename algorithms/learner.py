@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from .buffers import Batch, PrioritizedReplayBuffer, ReplayBuffer, Transition, linear_schedule
+from .buffers import Batch, ObsFromState, PrioritizedReplayBuffer, ReplayBuffer, Transition, linear_schedule
 from .config import LearnerConfig
 from .forward_model import ForwardDynamicsModel
 from .networks import StackedMLP, polyak_update
@@ -59,6 +59,7 @@ class OffPolicyLearner:
         seed: int,
         centralized_critic: bool,
         priority: str | None = None,
+        obs_from_state: ObsFromState | None = None,
     ) -> None:
         if priority not in (None, "td", "curiosity"):
             raise ValueError(f"priority must be None, 'td' or 'curiosity', got {priority!r}")
@@ -79,7 +80,10 @@ class OffPolicyLearner:
             self.forward_model = ForwardDynamicsModel(dims.state_dim, n * dims.act_dim, config.forward_hidden_sizes, generator).to(self.device)
             self.forward_opt = torch.optim.Adam(self.forward_model.parameters(), lr=config.forward_lr)
         buffer_args = (config.buffer_size, n, dims.obs_dim, dims.state_dim, dims.act_dim)
-        self.buffer = PrioritizedReplayBuffer(*buffer_args, config.per_alpha, config.per_eps) if priority else ReplayBuffer(*buffer_args)
+        if priority:
+            self.buffer = PrioritizedReplayBuffer(*buffer_args, config.per_alpha, config.per_eps, obs_from_state=obs_from_state)
+        else:
+            self.buffer = ReplayBuffer(*buffer_args, obs_from_state=obs_from_state)
         # Mask selecting agent i's slots in the flat joint action, for member i of the centralized critic.
         own_slots = torch.zeros(n, 1, n * dims.act_dim, dtype=torch.bool)
         for i in range(n):

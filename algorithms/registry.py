@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .buffers import ObsFromState
 from .config import LearnerConfig
 from .learner import Dims, OffPolicyLearner
 
@@ -49,9 +50,9 @@ def get_spec(algo_id: str) -> AlgorithmSpec:
         raise ValueError(f"unknown algorithm {algo_id!r}; known: {', '.join(ALGORITHMS)}") from None
 
 
-def make_learner(algo_id: str, dims: Dims, config: LearnerConfig, seed: int) -> OffPolicyLearner:
-    """Builds a registered algorithm's learner for the given sizes."""
+def make_learner(algo_id: str, dims: Dims, config: LearnerConfig, seed: int, obs_from_state: ObsFromState | None = None) -> OffPolicyLearner:
+    """Builds a registered algorithm's learner for the given sizes (``obs_from_state``: see :class:`ReplayBuffer`)."""
     spec = get_spec(algo_id)
     if not spec.multi_agent and dims.n_agents != 1:
         raise ValueError(f"{algo_id} is single-agent: dims.n_agents must be 1, got {dims.n_agents}")
-    return OffPolicyLearner(dims, config, seed, centralized_critic=spec.centralized_critic, priority=spec.priority)
+    return OffPolicyLearner(dims, config, seed, centralized_critic=spec.centralized_critic, priority=spec.priority, obs_from_state=obs_from_state)

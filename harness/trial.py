@@ -6,6 +6,7 @@ The trial only writes files (see :mod:`harness.store`); a sweep schedules trials
 from __future__ import annotations
 
 import datetime as dt
+import functools
 import importlib.metadata
 import platform
 import subprocess
@@ -73,6 +74,14 @@ def dims_for(env: Any, multi_agent: bool) -> Dims:
     return Dims(1, obs_dim, obs_dim, n)
 
 
+def observation_view(dims: Dims, multi_agent: bool) -> Callable[[np.ndarray], np.ndarray]:
+    """How agent observations ``[batch, n_agents, obs_dim]`` follow from global observations ``[batch, D]``, so the
+    replay need not store them: the per-joint views, or the global observation itself for the single agent."""
+    if multi_agent:
+        return functools.partial(agent_observations, n_agents=dims.n_agents)
+    return functools.partial(np.expand_dims, axis=1)
+
+
 def build_agent(algo: str, env: UR5SuctionEnv, config: RunConfig, seed: int) -> tuple[Any, bool]:
     """The learner (or the scripted reference) for ``algo``, and whether it takes per-joint observations."""
     if algo == SCRIPTED:
@@ -81,7 +90,8 @@ def build_agent(algo: str, env: UR5SuctionEnv, config: RunConfig, seed: int) -> 
         rng = np.random.default_rng(seed)
         return ReferenceAgent(lambda obs: rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)), False
     spec = get_spec(algo)
-    return make_learner(algo, dims_for(env, spec.multi_agent), config.learner, seed), spec.multi_agent
+    dims = dims_for(env, spec.multi_agent)
+    return make_learner(algo, dims, config.learner, seed, obs_from_state=observation_view(dims, spec.multi_agent)), spec.multi_agent
 
 
 def episode_seed(seed: int, episode: int) -> int:

@@ -1,11 +1,13 @@
 """Replay: the sum-tree against brute force, prioritized sampling frequencies, IS weights and the beta schedule."""
 
+import functools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from algorithms.buffers import PrioritizedReplayBuffer, ReplayBuffer, SumTree, Transition, importance_weights, linear_schedule
+from algorithms.buffers import Batch, PrioritizedReplayBuffer, ReplayBuffer, SumTree, Transition, importance_weights, linear_schedule
 
 
 def _transition(i: float, n_agents: int = 1) -> Transition:
@@ -118,3 +120,31 @@ def test_prioritized_buffer_round_trips_its_priorities():
     assert clone.max_priority == buffer.max_priority
     with pytest.raises(ValueError, match="finite"):
         buffer.update_priorities(np.array([0]), np.array([np.nan]))
+
+
+def test_observations_recomputed_from_states_equal_stored_ones_and_are_not_checkpointed():
+    from envs.parallel import agent_observations
+
+    view = functools.partial(agent_observations, n_agents=6)
+    stored = PrioritizedReplayBuffer(64, 6, 25, 18, 1, alpha=0.6, eps=0.01)
+    derived = PrioritizedReplayBuffer(64, 6, 25, 18, 1, alpha=0.6, eps=0.01, obs_from_state=view)
+    rng = np.random.default_rng(0)
+    for _ in range(80):  # wraps around the ring
+        state, next_state = rng.normal(size=(2, 18)).astype(np.float32)
+        t = Transition(view(state), state, rng.uniform(-1, 1, (6, 1)), 0.5, view(next_state), next_state, False)
+        stored.add(t)
+        derived.add(t)
+    a, b = stored.sample(32, np.random.default_rng(1), 0.5), derived.sample(32, np.random.default_rng(1), 0.5)
+    for name in Batch._fields:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert "obs" not in derived.state_dict()["arrays"] and "obs" in stored.state_dict()["arrays"]
+    assert sum(v.nbytes for v in derived.arrays.values()) * 7 < sum(v.nbytes for v in stored.arrays.values())
+
+
+def test_fill_rebuilds_the_same_tree_as_leaf_updates():
+    values = np.random.default_rng(2).random(300)
+    a, b = SumTree(512), SumTree(512)
+    a.update(np.arange(300), values)
+    b.fill(values)
+    np.testing.assert_allclose(a.tree, b.tree, rtol=1e-12)
+    assert a.find(np.array([0.0, 10.0, a.total * 0.999])).tolist() == b.find(np.array([0.0, 10.0, b.total * 0.999])).tolist()
