@@ -96,6 +96,73 @@ def runtime_section(tables_dir: Path, profiles: list[str]) -> str:
     return "\n".join(lines) + "\n" + "\nWith `JOBS=2` two trials run at once, so a sweep takes about half the sum.\n"
 
 
+# Figure -> (what the paper's text says of it, the per-episode column, scale, unit, and the figure file's stem).
+PAPER_FIGURES = (
+    (5, "success rate: CD-MADDPG best; peaks near 13,000 episodes, then fluctuates between 80% and 100%; converges at 96%",
+     "success", 100.0, "%", "fig5_success_rate"),
+    (6, "cumulative reward converges (values lost with the figure)", "return", 1.0, "", "fig6_reward"),
+    (7, "minimum distance: fastest initial descent CD-MADDPG, then DDPG-Single, MADDPG, DDPG; DDPG fails to learn; CD-MADDPG converges to 1.45 cm",
+     "min_horizontal_distance_m", 100.0, " cm", "fig7_min_distance"),
+    (8, "angular error converges (values lost)", "final_angle_deg", 1.0, " deg", "fig8_angular_error"),
+    (9, "height converges (values lost)", "final_height_m", 100.0, " cm", "fig9_height"),
+)
+PAPER_ORDER = ("cd_maddpg", "ddpg_single", "maddpg", "ddpg")
+
+
+def figures_section(tables_dir: Path, profile: str) -> str:
+    """Each of the paper's figures 5-9: what its text says, our values at the end of training, and our figure."""
+    final = pd.read_csv(tables_dir / f"{profile}_final.csv")
+    tail = final[final.source == "train_last_10pct"].set_index(["algo", "metric"])
+    lines = [f"Profile `{profile}`; ours: mean over seeds of the last 10% of training episodes [95% bootstrap interval].", "",
+             "| figure | the paper's text | ours | our figure |", "|---|---|---|---|"]
+    for number, says, metric, scale, unit, stem in PAPER_FIGURES:
+        values = [f"{label(a)} {_interval(tail.loc[(a, metric)], scale, 1)}{unit}" for a in PAPER_ORDER if (a, metric) in tail.index]
+        lines.append(f"| {number} | {says} | {'; '.join(values)} | [{profile}_{stem}.png](figures/{profile}_{stem}.png) |")
+    return "\n".join(lines) + "\n"
+
+
+def paper_estimate_section(tables_dir: Path, measured: str = "quick", target: str = "paper", jobs: int = 2) -> str:
+    """Wall time of one ``target`` trial per algorithm and of the whole sweep, from the seconds per env step that
+    ``measured`` (same update schedule, run with ``--jobs 2``) took, at the target's largest step budget."""
+    from .config import load_run_config
+
+    runtime = pd.read_csv(tables_dir / f"{measured}_runtime.csv").set_index("algo")
+    source, goal = load_run_config(measured), load_run_config(target)
+    if source.learner.train_every != goal.learner.train_every or source.learner.batch_size != goal.learner.batch_size:
+        raise ValueError(f"profiles {measured!r} and {target!r} differ in update schedule: the estimate would not hold")
+    train_steps = goal.train.episodes * goal.env.max_episode_steps
+    eval_steps = (goal.train.episodes // goal.train.eval_every + 1) * goal.train.eval_episodes * goal.env.max_episode_steps
+    lines = [f"From profile `{measured}`'s measured wall time per training env step (same schedule, `--jobs 2`, evaluation included), "
+             f"scaled to `{target}`'s budget: {goal.train.episodes:,} episodes of at most {goal.env.max_episode_steps} steps "
+             f"({train_steps / 1e6:.1f} M steps, an upper bound: successes end episodes early), {goal.train.seeds} seeds, --jobs {jobs}. "
+             f"Evaluation adds up to {eval_steps / 1e6:.2f} M policy-only steps.", "",
+             f"| algorithm | seconds per env step (`{measured}`) | one `{target}` trial (h) |", "|---|---|---|"]
+    total_h = 0.0
+    for algo in PAPER_ORDER:
+        if algo not in runtime.index:
+            continue
+        per_step = runtime.loc[algo, "median_trial_wall_s"] / runtime.loc[algo, "median_env_steps"]
+        hours = per_step * train_steps / 3600
+        total_h += hours * goal.train.seeds
+        lines.append(f"| {label(algo)} | {per_step * 1e3:.2f} ms | {hours:.2f} |")
+    lines.append(f"\nThe whole `{target}` sweep: {total_h:.1f} trial-hours, about **{total_h / jobs:.1f} h** of wall time with --jobs {jobs}.")
+    return "\n".join(lines) + "\n"
+
+
+def bench_section(bench_dir: Path) -> str:
+    """The newest committed benchmark run's summary (targets, ratios and end-to-end shares), from its JSON."""
+    import importlib.util
+
+    runs = sorted(bench_dir.glob("*.json"))
+    if not runs:
+        raise FileNotFoundError(f"no benchmark results under {bench_dir}; run make bench")
+    spec = importlib.util.spec_from_file_location("bench_summarize", ROOT / "tests" / "bench" / "summarize.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    summary = module.summarize(runs[-1])
+    return f"From `results/bench/{runs[-1].name}` (`make bench`):\n\n" + summary.split("\n", 2)[2]
+
+
 RUNTIME_PROFILES = ["smoke", "quick", "quick_dense", "quick_maddpg_schedule", "paper"]
 
 
@@ -112,8 +179,11 @@ def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], s
         f"{profile}_headline": lambda: headline_section(tables_dir, profile),
         f"{profile}_claims": lambda: claims_markdown(table(f"{profile}_claims", keep_default_na=False), profile),
         f"{profile}_ablations": lambda: ablation_markdown(table(f"{profile}_ablations"), profile),
+        f"{profile}_figures": lambda: figures_section(tables_dir, profile),
         "sensitivity": lambda: sensitivity_markdown(table("sensitivity")),
         "runtime": lambda: runtime_section(tables_dir, RUNTIME_PROFILES),
+        "paper_estimate": lambda: paper_estimate_section(tables_dir),
+        "bench": lambda: bench_section(tables_dir.parent / "bench"),
     }
 
 

@@ -41,8 +41,8 @@ class SweepReport:
 
 
 def plan(config: RunConfig, algos: list[str], seeds: list[int], root: Path) -> list[TrialSpec]:
-    """Every (algorithm, seed) trial of the sweep, in a stable order."""
-    return [TrialSpec(a, s, trial_dir(root, config.profile, a, s)) for a in algos for s in seeds]
+    """Every (algorithm, seed) trial of the sweep, seed by seed (a sweep cut short has balanced seeds across algorithms)."""
+    return [TrialSpec(a, s, trial_dir(root, config.profile, a, s)) for s in seeds for a in algos]
 
 
 def _run_safely(spec: TrialSpec, config: RunConfig) -> tuple[TrialSpec, str, str | None]:

@@ -174,6 +174,11 @@ def _git_commit() -> str:
         return "unknown"
 
 
+# The commit of the code this process imported: a long-lived worker that outlives a commit keeps running
+# the code it loaded, so the commit is read once, at import, rather than at each trial's start.
+CODE_COMMIT = _git_commit()
+
+
 def _cpu_model() -> str:
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -207,7 +212,7 @@ def run_trial(algo: str, seed: int, config: RunConfig, run_dir: Path, progress: 
     targets = evaluation_targets(env, train.eval_episodes, train.eval_seed)
     episodes: list[dict] = []
     evals: list[dict] = []
-    start_episode, wall_offset, times, started_at, commit = 0, 0.0, EpisodeTimes(), _now(), _git_commit()
+    start_episode, wall_offset, times, started_at, commit = 0, 0.0, EpisodeTimes(), _now(), CODE_COMMIT
 
     checkpoint_path = run_dir / "checkpoint.pt"
     if checkpoint_path.exists():
