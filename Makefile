@@ -13,7 +13,7 @@ CHECK_ROOT := build/check
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: install test test-all bench reproduce tables figures check baseline clean
+.PHONY: install test test-all bench reproduce tables studies figures check baseline clean
 
 install: $(STAMP)
 
@@ -47,6 +47,16 @@ tables: $(STAMP)  ## results/tables/<PROFILE>_*.csv and .md from the results sto
 	$(PY) -m harness aggregate --profile $(PROFILE)
 	$(PY) -m harness tolerance --profile $(PROFILE)
 	$(PY) -m harness report --profile $(PROFILE)
+
+STUDY_SEEDS ?= 0-2
+studies: $(STAMP)  ## ablations on quick, the schedule and sensitivity variants (configs/quick_*.toml); their tables and doc sections
+	$(PY) -m harness run --profile quick --algos ablations --jobs $(JOBS)
+	$(PY) -m harness run --profile quick_maddpg_schedule --algos all --seeds $(STUDY_SEEDS) --jobs $(JOBS)
+	$(PY) -m harness run --profile quick_reward_equal --algos cd_maddpg,ddpg_single --seeds $(STUDY_SEEDS) --jobs $(JOBS)
+	$(PY) -m harness run --profile quick_episode50 --algos cd_maddpg,ddpg_single --seeds $(STUDY_SEEDS) --jobs $(JOBS)
+	$(PY) -m harness aggregate --profile quick
+	$(PY) -m harness sensitivity
+	$(PY) -m harness report --profile quick
 
 figures: $(STAMP)  ## figures/<PROFILE>_fig5..9 and the scene figures, PNG and PDF
 	$(PY) -m harness figures --profile $(PROFILE)

@@ -11,6 +11,7 @@ import re
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
 import pandas as pd
 
 from .aggregate import label
@@ -163,6 +164,45 @@ def bench_section(bench_dir: Path) -> str:
     return f"From `results/bench/{runs[-1].name}` (`make bench`):\n\n" + summary.split("\n", 2)[2]
 
 
+def tolerance_section(tables_dir: Path, profile: str) -> str:
+    """Final-policy success at the profile's thresholds and with each threshold doubled (from the tolerance table)."""
+    from .config import load_run_config
+
+    table = pd.read_csv(tables_dir / f"{profile}_tolerance.csv")
+    env = load_run_config(profile).env
+    base = {"horizontal_m": env.success_horizontal_m, "height_max_m": env.success_height_max_m, "angle_deg": env.success_angle_deg}
+
+    def rate(algo: str, criterion: str, value: float) -> str:
+        rows = table[(table.algo == algo) & (table.criterion == criterion) & np.isclose(table.threshold, value)]
+        return f"{rows['success_rate'].mean():.2f}" if len(rows) else "-"
+
+    lines = [f"Profile `{profile}`: mean over seeds of the final policies' success on the evaluation targets "
+             f"([figure](figures/{profile}_tolerance.png); table `results/tables/{profile}_tolerance.csv`).", "",
+             f"| algorithm | thresholds as set ({base['horizontal_m'] * 100:g} cm, 0-{base['height_max_m'] * 100:g} cm, {base['angle_deg']:g} deg) "
+             "| horizontal doubled | height band doubled | angle doubled |", "|---|---|---|---|---|"]
+    for algo in PAPER_ORDER + tuple(sorted(set(table.algo) - set(PAPER_ORDER))):
+        if algo in set(table.algo):
+            cells = [rate(algo, "horizontal_m", base["horizontal_m"])] + [rate(algo, c, 2 * v) for c, v in base.items()]
+            lines.append(f"| {label(algo)} | {' | '.join(cells)} |")
+    return "\n".join(lines) + "\n"
+
+
+def sweep_status_section(runs_dir: Path, profile: str) -> str:
+    """Complete trials of a profile per algorithm (committed results only), against the seeds it asks for."""
+    from .config import load_run_config
+    from .store import completed_trials
+
+    seeds = load_run_config(profile).train.seeds
+    done: dict[str, list[int]] = {}
+    for algo, seed, _ in completed_trials(runs_dir, profile):
+        done.setdefault(algo, []).append(seed)
+    lines = [f"| algorithm | complete seeds (of {seeds}) | which |", "|---|---|---|"]
+    for algo in PAPER_ORDER:
+        have = sorted(done.get(algo, []))
+        lines.append(f"| {label(algo)} | {len(have)} | {', '.join(map(str, have)) or '-'} |")
+    return "\n".join(lines) + "\n"
+
+
 RUNTIME_PROFILES = ["smoke", "quick", "quick_dense", "quick_maddpg_schedule", "paper"]
 
 
@@ -180,10 +220,12 @@ def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], s
         f"{profile}_claims": lambda: claims_markdown(table(f"{profile}_claims", keep_default_na=False), profile),
         f"{profile}_ablations": lambda: ablation_markdown(table(f"{profile}_ablations"), profile),
         f"{profile}_figures": lambda: figures_section(tables_dir, profile),
+        f"{profile}_tolerance": lambda: tolerance_section(tables_dir, profile),
         "sensitivity": lambda: sensitivity_markdown(table("sensitivity")),
         "runtime": lambda: runtime_section(tables_dir, RUNTIME_PROFILES),
         "paper_estimate": lambda: paper_estimate_section(tables_dir),
         "bench": lambda: bench_section(tables_dir.parent / "bench"),
+        "paper_status": lambda: sweep_status_section(tables_dir.parent / "runs", "paper"),
     }
 
 

@@ -55,7 +55,7 @@ def _end_to_end(by_name: dict, median: dict, peak: float | None) -> list[str]:
     rows = [(name.split("[")[1].rstrip("]"), b) for name, b in by_name.items() if name.startswith("test_end_to_end_trial[")]
     if not rows:
         return []
-    lines = ["", "## End to end: a 40-episode quick trial (one process, 1 torch thread)", "",
+    lines = ["", "## End to end: a 100-episode quick trial (one process, 1 torch thread)", "",
              "| learner | env steps | updates | steps/s | update share | env share | other | update GFLOP/s | of peak |", "|---|---|---|---|---|---|---|---|---|"]
     for algo, b in rows:
         info = b["extra_info"]

@@ -123,8 +123,8 @@ def test_matmul_peak(benchmark):
 
 
 # ------------------------------------------------------------------------------------------- end to end
-# A short real trial of the quick profile: 40 episodes, updates from step 1000 on, no evaluation to speak of.
-END_TO_END = ["train.episodes=40", "train.eval_every=40", "train.eval_episodes=1", "train.checkpoint_every=1000", "learner.warmup_steps=1000"]
+# A short real trial of the quick profile: 100 episodes, updates from step 1000 on, one evaluation episode.
+END_TO_END = ["train.episodes=100", "train.eval_every=100", "train.eval_episodes=1", "train.checkpoint_every=1000", "learner.warmup_steps=1000"]
 
 
 def _trial_meta(tmp_path, algo: str, seed: int = 0) -> dict:
@@ -141,7 +141,7 @@ def _trial_meta(tmp_path, algo: str, seed: int = 0) -> dict:
 @pytest.mark.parametrize("algo", list(LEARNERS))
 def test_end_to_end_trial(benchmark, tmp_path, algo):
     """Env steps per second of a short real trial and where its wall time goes (updates, env, the rest)."""
-    benchmark.group = "end to end: 40-episode quick trial"
+    benchmark.group = "end to end: 100-episode quick trial"
     meta = benchmark.pedantic(_trial_meta, args=(tmp_path, algo), rounds=3)
     benchmark.extra_info.update(
         env_steps=meta["env_steps"], updates=meta["updates"], wall_time_s=meta["wall_time_s"],
@@ -167,6 +167,7 @@ def _sweep_wall_time(tmp_path, jobs: int) -> float:
 
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_two_trials_with_jobs(benchmark, tmp_path, jobs):
-    """Two MADDPG trials run one after another (--jobs 1) or side by side (--jobs 2), worker start-up included."""
+    """Two MADDPG trials run one after another (--jobs 1) or side by side (--jobs 2). The median of 3 rounds is a
+    round with warm workers (loky reuses them), so worker start-up does not count against --jobs 2."""
     benchmark.group = "sweep of 2 trials: --jobs 1 vs 2"
-    benchmark.pedantic(_sweep_wall_time, args=(tmp_path, jobs), rounds=2)
+    benchmark.pedantic(_sweep_wall_time, args=(tmp_path, jobs), rounds=3)
