@@ -80,6 +80,7 @@ def tolerance_table(root: Path, profile: str) -> pd.DataFrame:
         if algo in REFERENCES:
             continue
         config = RunConfig.from_dict(read_json(folder / "meta.json")["config"])
+        torch.set_num_threads(config.train.torch_threads)  # as in training: never oversubscribe a sweep running beside
         env = UR5SuctionEnv(config.env.replace(**NEVER_SUCCEEDS))
         agent, multi_agent = build_agent(algo, env, config, seed)
         agent.load_policy_state_dict(torch.load(folder / "policy.pt", weights_only=True))
