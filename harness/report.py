@@ -122,31 +122,32 @@ def figures_section(tables_dir: Path, profile: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def paper_estimate_section(tables_dir: Path, measured: str = "quick", target: str = "paper", jobs: int = 2) -> str:
-    """Wall time of one ``target`` trial per algorithm and of the whole sweep, from the seconds per env step that
-    ``measured`` (same update schedule, run with ``--jobs 2``) took, at the target's largest step budget."""
+def paper_estimate_section(tables_dir: Path, measured: tuple[str, ...] = ("quick", "quick_dense", "quick_maddpg_schedule"),
+                           target: str = "paper", jobs: int = 2) -> str:
+    """Wall time of one ``target`` trial per algorithm and of the whole sweep under each measured profile's update
+    schedule, from the seconds per env step that profile's trials took (run with ``--jobs 2``), at the target's budget."""
     from .config import load_run_config
 
-    runtime = pd.read_csv(tables_dir / f"{measured}_runtime.csv").set_index("algo")
-    source, goal = load_run_config(measured), load_run_config(target)
-    if source.learner.train_every != goal.learner.train_every or source.learner.batch_size != goal.learner.batch_size:
-        raise ValueError(f"profiles {measured!r} and {target!r} differ in update schedule: the estimate would not hold")
+    goal = load_run_config(target)
     train_steps = goal.train.episodes * goal.env.max_episode_steps
-    eval_steps = (goal.train.episodes // goal.train.eval_every + 1) * goal.train.eval_episodes * goal.env.max_episode_steps
-    lines = [f"From profile `{measured}`'s measured wall time per training env step (same schedule, `--jobs 2`, evaluation included), "
-             f"scaled to `{target}`'s budget: {goal.train.episodes:,} episodes of at most {goal.env.max_episode_steps} steps "
-             f"({train_steps / 1e6:.1f} M steps, an upper bound: successes end episodes early), {goal.train.seeds} seeds, --jobs {jobs}. "
-             f"Evaluation adds up to {eval_steps / 1e6:.2f} M policy-only steps.", "",
-             f"| algorithm | seconds per env step (`{measured}`) | one `{target}` trial (h) |", "|---|---|---|"]
-    total_h = 0.0
-    for algo in PAPER_ORDER:
-        if algo not in runtime.index:
+    lines = [f"From each profile's measured wall time per training env step (`--jobs 2`, evaluation included), scaled to "
+             f"`{target}`'s budget: {goal.train.episodes:,} episodes of at most {goal.env.max_episode_steps} steps "
+             f"({train_steps / 1e6:.1f} M steps, an upper bound: successes end episodes early), {goal.train.seeds} seeds, "
+             f"--jobs {jobs}. `{target}` itself uses one gradient step per {goal.learner.train_every} env steps.", "",
+             "| update schedule (measured on) | " + " | ".join(f"{label(a)} trial (h)" for a in PAPER_ORDER) + " | whole sweep (h) |",
+             "|---|" + "---|" * (len(PAPER_ORDER) + 1)]
+    for profile in measured:
+        path = tables_dir / f"{profile}_runtime.csv"
+        if not path.exists():
             continue
-        per_step = runtime.loc[algo, "median_trial_wall_s"] / runtime.loc[algo, "median_env_steps"]
-        hours = per_step * train_steps / 3600
-        total_h += hours * goal.train.seeds
-        lines.append(f"| {label(algo)} | {per_step * 1e3:.2f} ms | {hours:.2f} |")
-    lines.append(f"\nThe whole `{target}` sweep: {total_h:.1f} trial-hours, about **{total_h / jobs:.1f} h** of wall time with --jobs {jobs}.")
+        runtime = pd.read_csv(path).set_index("algo")
+        if not set(PAPER_ORDER) <= set(runtime.index):
+            continue
+        learner = load_run_config(profile).learner
+        hours = {a: runtime.loc[a, "median_trial_wall_s"] / runtime.loc[a, "median_env_steps"] * train_steps / 3600 for a in PAPER_ORDER}
+        sweep = sum(hours.values()) * goal.train.seeds / jobs
+        lines.append(f"| 1 step of {learner.batch_size} per {learner.train_every} (`{profile}`) | "
+                     + " | ".join(f"{hours[a]:.2f}" for a in PAPER_ORDER) + f" | **{sweep:.1f}** |")
     return "\n".join(lines) + "\n"
 
 
