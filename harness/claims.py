@@ -70,10 +70,10 @@ def _curves(episodes: pd.DataFrame, algo: str, column: str) -> tuple[np.ndarray,
 
 
 def initial_descent(episodes: pd.DataFrame, algo: str) -> np.ndarray:
-    """Per seed: how far the smoothed minimum-distance curve falls (m) from its first point to ``DESCENT_FRACTION`` of training."""
+    """Per seed: how far the smoothed minimum-distance curve falls (m) from its first full window to ``DESCENT_FRACTION`` of training."""
     x, curves = _curves(episodes, algo, "min_horizontal_distance_m")
     k = max(1, int(DESCENT_FRACTION * len(x))) - 1
-    return curves[:, 0] - curves[:, k]
+    return curves[:, min(smoothing_window(len(x)), k + 1) - 1] - curves[:, k]
 
 
 def late_trend(episodes: pd.DataFrame, algo: str, column: str) -> np.ndarray:

@@ -28,14 +28,14 @@ def _store(root, seeds, profile="unit"):
     for algo, fall in drop.items():
         for seed in range(seeds):
             folder = root / profile / algo / f"seed_{seed}"
-            distance = 0.2 - fall * np.minimum(np.arange(100) / 10, 1.0) + 0.001 * seed
+            distance = 0.2 - fall * np.minimum(np.arange(400) / 100, 1.0) + 0.001 * seed
             write_table(folder / "episodes.parquet", pd.DataFrame({
-                "episode": np.arange(1, 101), "success": 0.0, "return": -1.0, "min_horizontal_distance_m": distance,
+                "episode": np.arange(1, 401), "success": 0.0, "return": -1.0, "min_horizontal_distance_m": distance,
                 "final_horizontal_distance_m": distance, "final_angle_deg": 5.0, "final_height_m": 0.01,
             }))
             rate = 1.0 if algo == "cd_maddpg" else 0.5
             write_table(folder / "evals.parquet", pd.DataFrame({
-                "episode": [0, 100], "success_rate": [0.0, rate], "return": 0.0, "min_horizontal_distance_m": 0.02,
+                "episode": [0, 400], "success_rate": [0.0, rate], "return": 0.0, "min_horizontal_distance_m": 0.02,
                 "final_horizontal_distance_m": 0.03, "final_angle_deg": 4.0, "final_height_m": 0.01,
             }))
             write_json(folder / "meta.json", {"algo": algo, "seed": seed, "status": "complete"})
@@ -53,7 +53,7 @@ def test_claims_on_a_synthetic_store(tmp_path):
     assert table.loc["success rate: CD-MADDPG over DDPG-Single (absolute points)", "verdict"] == "reproduced"  # +50 points
     assert table.filter(like="initial descent", axis=0)["verdict"].item() == "reproduced"
     assert table.loc["CD-MADDPG has the best success rate of the four (figure 5)", "verdict"] == "reproduced"
-    assert table.filter(like="peaks near 13,000", axis=0)["verdict"].item() == "not testable"  # 100 episodes
+    assert table.filter(like="peaks near 13,000", axis=0)["verdict"].item() == "not testable"  # 400 episodes
 
 
 def test_too_few_seeds_are_not_judged(tmp_path):
