@@ -148,7 +148,6 @@ class SumTree:
 
     def __init__(self, capacity: int) -> None:
         self.capacity = 1 << max(0, int(capacity - 1).bit_length())
-        self.depth = self.capacity.bit_length() - 1
         self.tree = np.zeros(2 * self.capacity, np.float64)
 
     @property

@@ -18,6 +18,7 @@ from .aggregate import label, smoothing_window  # noqa: E402
 from .config import load_run_config  # noqa: E402
 from .stats import mean_and_band, smooth  # noqa: E402
 from .store import RESULTS_DIR, load_tables  # noqa: E402
+from .tolerance import thresholds_of  # noqa: E402
 from .trial import RANDOM, REFERENCES, SCRIPTED  # noqa: E402
 
 # One colour per algorithm, everywhere (the Okabe-Ito palette reads in colour-blind vision too).
@@ -128,8 +129,7 @@ def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = RE
         paths += _save(fig, out_dir, f"{profile}_{stem}")
     tolerance_csv = tables_dir / f"{profile}_tolerance.csv"
     if tolerance_csv.exists():
-        env = load_run_config(profile).env
-        defaults = {"horizontal_m": env.success_horizontal_m, "height_max_m": env.success_height_max_m, "angle_deg": env.success_angle_deg}
+        defaults = thresholds_of(load_run_config(profile).env)
         title = (f"Success tolerance, profile {profile}: final policies on the evaluation targets, one threshold varied "
                  "(dotted: the profile's value)\nmean over seeds, 95% bootstrap band")
         fig, _ = tolerance_figure(pd.read_csv(tolerance_csv), defaults, title)

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from .aggregate import label
+from .claims import PAPER_ORDER
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -107,7 +108,6 @@ PAPER_FIGURES = (
     (8, "angular error converges (values lost)", "final_angle_deg", 1.0, " deg", "fig8_angular_error"),
     (9, "height converges (values lost)", "final_height_m", 100.0, " cm", "fig9_height"),
 )
-PAPER_ORDER = ("cd_maddpg", "ddpg_single", "maddpg", "ddpg")
 
 
 def figures_section(tables_dir: Path, profile: str) -> str:
@@ -170,8 +170,9 @@ def tolerance_section(tables_dir: Path, profile: str) -> str:
     from .config import load_run_config
 
     table = pd.read_csv(tables_dir / f"{profile}_tolerance.csv")
-    env = load_run_config(profile).env
-    base = {"horizontal_m": env.success_horizontal_m, "height_max_m": env.success_height_max_m, "angle_deg": env.success_angle_deg}
+    from .tolerance import thresholds_of
+
+    base = thresholds_of(load_run_config(profile).env)
 
     def rate(algo: str, criterion: str, value: float) -> str:
         rows = table[(table.algo == algo) & (table.criterion == criterion) & np.isclose(table.threshold, value)]

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from envs import UR5SuctionEnv
+from envs import EnvConfig, UR5SuctionEnv
 
 from .config import RunConfig
 from .store import completed_trials, read_json
@@ -59,10 +59,15 @@ def success_under(metrics: np.ndarray, horizontal_m: float, height_min_m: float,
     return meets.any(axis=-1)
 
 
+def thresholds_of(env: EnvConfig) -> dict[str, float]:
+    """An env configuration's value of each criterion of :data:`GRID`."""
+    return {"horizontal_m": env.success_horizontal_m, "height_max_m": env.success_height_max_m, "angle_deg": env.success_angle_deg}
+
+
 def tolerance_rows(metrics: np.ndarray, config: RunConfig) -> list[dict]:
     """Success rate for every threshold of :data:`GRID`, the other criteria at the profile's values."""
     env = config.env
-    base = {"horizontal_m": env.success_horizontal_m, "height_max_m": env.success_height_max_m, "angle_deg": env.success_angle_deg}
+    base = thresholds_of(env)
     rows = []
     for criterion, values in GRID.items():
         for value in values:
