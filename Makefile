@@ -32,7 +32,7 @@ BENCH_OUT := results/bench/$(shell date +%Y-%m-%d)-$(shell hostname)
 bench: $(STAMP)  ## speed benchmarks (pytest-benchmark) -> results/bench/<date>-<host>.json and .md
 	@mkdir -p results/bench
 	$(PY) -m pytest tests/bench -m bench -p no:cacheprovider --benchmark-json=$(BENCH_OUT).json
-	$(PY) tests/bench/summarize.py $(BENCH_OUT).json > $(BENCH_OUT).md
+	$(PY) -m harness.bench $(BENCH_OUT).json > $(BENCH_OUT).md
 	@cat $(BENCH_OUT).md
 
 reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 [SEEDS=0-4] [ALGOS=all]: run or resume the sweep, then tables and figures

@@ -47,6 +47,12 @@ def per_seed_final(episodes: pd.DataFrame, evals: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["algo", "seed", "source", "metric", "value"])
 
 
+def seed_values(finals: pd.DataFrame, algo: str, source: str, metric: str) -> np.ndarray:
+    """One algorithm's per-seed values of a :func:`per_seed_final` quantity, in seed order."""
+    pick = finals[(finals.algo == algo) & (finals.source == source) & (finals.metric == metric)]
+    return pick.sort_values("seed")["value"].to_numpy(np.float64)
+
+
 def final_table(finals: pd.DataFrame) -> pd.DataFrame:
     """Mean, std, IQM and 95% bootstrap interval over seeds for each algorithm, source and metric."""
     rows = []
@@ -81,9 +87,7 @@ def headline_table(finals: pd.DataFrame, ours: str = "cd_maddpg", baseline: str 
     rows = []
     for source in ("train_last_10pct", "final_eval"):
         for metric, better in (("success", +1), ("min_horizontal_distance_m", -1)):
-            pick = finals[(finals.source == source) & (finals.metric == metric)]
-            a = pick[pick.algo == ours]["value"].to_numpy()
-            b = pick[pick.algo == baseline]["value"].to_numpy()
+            a, b = seed_values(finals, ours, source, metric), seed_values(finals, baseline, source, metric)
             if a.size == 0 or b.size == 0:
                 continue
             absolute = difference_ci(better * a, better * b, relative=False)

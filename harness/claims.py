@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .aggregate import label, per_seed_final, smoothing_window
+from .aggregate import label, per_seed_final, seed_values, smoothing_window
 from .stats import difference_ci, smooth, summarize
 from .store import load_tables
 from .trial import RANDOM
@@ -56,11 +56,6 @@ def ordering_verdict(pair_intervals: dict[tuple[str, str], tuple[float, float]])
 
 def _interval(s: dict, scale: float = 1.0, unit: str = "") -> str:
     return f"{s['mean'] * scale:.3g}{unit} [{s['ci_low'] * scale:.3g}, {s['ci_high'] * scale:.3g}]"
-
-
-def _per_seed(finals: pd.DataFrame, algo: str, source: str, metric: str) -> np.ndarray:
-    pick = finals[(finals.algo == algo) & (finals.source == source) & (finals.metric == metric)]
-    return pick.sort_values("seed")["value"].to_numpy(np.float64)
 
 
 def _curves(episodes: pd.DataFrame, algo: str, column: str) -> tuple[np.ndarray, np.ndarray]:
@@ -101,10 +96,10 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
         return all(a in present for a in algos)
 
     if needs("cd_maddpg"):
-        success = summarize(_per_seed(finals, "cd_maddpg", "final_eval", "success"))
+        success = summarize(seed_values(finals, "cd_maddpg", "final_eval", "success"))
         add("CD-MADDPG final success rate", "96%", _interval(success, 100, "%"), str(success["n"]),
             verdict(success["ci_low"], success["ci_high"], 0.96, True), "final evaluation of the deterministic policy on the fixed targets")
-        distance = summarize(_per_seed(finals, "cd_maddpg", "train_last_10pct", "min_horizontal_distance_m"))
+        distance = summarize(seed_values(finals, "cd_maddpg", "train_last_10pct", "min_horizontal_distance_m"))
         add("CD-MADDPG converged minimum distance", "1.45 cm", _interval(distance, 100, " cm"), str(distance["n"]),
             verdict(distance["ci_low"], distance["ci_high"], 0.0145, False), "mean over the last 10% of training episodes")
 
@@ -116,7 +111,7 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
             ("min_horizontal_distance_m", -1, 0.44, True, "distance accuracy: CD-MADDPG over DDPG-Single (relative)"),
         ):
             source = "final_eval" if metric == "success" else "train_last_10pct"
-            a, b = _per_seed(finals, "cd_maddpg", source, metric), _per_seed(finals, "ddpg_single", source, metric)
+            a, b = seed_values(finals, "cd_maddpg", source, metric), seed_values(finals, "ddpg_single", source, metric)
             d = difference_ci(better * a, better * b, relative=relative)
             ours = f"{d['estimate'] * 100:+.3g}% [{d['ci_low'] * 100:+.3g}, {d['ci_high'] * 100:+.3g}]"
             if relative and b.mean() == 0:
@@ -136,8 +131,8 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
             f"drop of the smoothed minimum distance over the first {DESCENT_FRACTION:.0%} of training; verdict from the six pairwise intervals")
 
     if needs("ddpg", RANDOM):
-        ddpg = _per_seed(finals, "ddpg", "train_last_10pct", "min_horizontal_distance_m")
-        rand = _per_seed(finals, RANDOM, "train_last_10pct", "min_horizontal_distance_m")
+        ddpg = seed_values(finals, "ddpg", "train_last_10pct", "min_horizontal_distance_m")
+        rand = seed_values(finals, RANDOM, "train_last_10pct", "min_horizontal_distance_m")
         d = difference_ci(ddpg, rand, relative=False)  # >= 0: DDPG no closer than random, as claimed
         add("DDPG fails to learn (its distance does not improve on chance)", "no better than random",
             f"DDPG minus random {d['estimate'] * 100:+.3g} cm [{d['ci_low'] * 100:+.3g}, {d['ci_high'] * 100:+.3g}]", f"{ddpg.size} / {rand.size}",
@@ -145,7 +140,7 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
 
     if needs(*PAPER_ORDER):
         others = ("ddpg", "ddpg_single", "maddpg")
-        success = {a: _per_seed(finals, a, "final_eval", "success") for a in PAPER_ORDER}
+        success = {a: seed_values(finals, a, "final_eval", "success") for a in PAPER_ORDER}
         pairs = {("cd_maddpg", o): difference_ci(success["cd_maddpg"], success[o], relative=False) for o in others}
         ours = ", ".join(f"vs {label(o)} {pairs[('cd_maddpg', o)]['estimate'] * 100:+.3g} points" for o in others)
         anyone = any(np.any(v > 0) for v in success.values())

@@ -153,15 +153,12 @@ def paper_estimate_section(tables_dir: Path, measured: tuple[str, ...] = ("quick
 
 def bench_section(bench_dir: Path) -> str:
     """The newest committed benchmark run's summary (targets, ratios and end-to-end shares), from its JSON."""
-    import importlib.util
+    from .bench import summarize
 
     runs = sorted(bench_dir.glob("*.json"))
     if not runs:
         raise FileNotFoundError(f"no benchmark results under {bench_dir}; run make bench")
-    spec = importlib.util.spec_from_file_location("bench_summarize", ROOT / "tests" / "bench" / "summarize.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    summary = module.summarize(runs[-1])
+    summary = summarize(runs[-1])
     return f"From `results/bench/{runs[-1].name}` (`make bench`):\n\n" + summary.split("\n", 2)[2]
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .aggregate import label, per_seed_final
+from .aggregate import label, per_seed_final, seed_values
 from .stats import difference_ci, summarize
 from .store import load_tables
 
@@ -39,11 +39,6 @@ def _finals(root: Path, profile: str) -> pd.DataFrame:
     return per_seed_final(load_tables(root, profile, "episodes"), load_tables(root, profile, "evals"))
 
 
-def _values(finals: pd.DataFrame, algo: str, source: str, metric: str):
-    pick = finals[(finals.algo == algo) & (finals.source == source) & (finals.metric == metric)]
-    return pick.sort_values("seed")["value"].to_numpy(float)
-
-
 def ablation_table(finals: pd.DataFrame) -> pd.DataFrame:
     """Each contrast of :data:`ABLATION_CONTRASTS` whose two algorithms were run: the difference (positive = the
     first is better) in converged minimum distance (m) and in final evaluation success, with 95% intervals."""
@@ -54,10 +49,10 @@ def ablation_table(finals: pd.DataFrame) -> pd.DataFrame:
             continue
         row = {"contrast": what, "algo": a, "against": b}
         for source, metric, better in MEASURES:
-            x, y = _values(finals, a, source, metric), _values(finals, b, source, metric)
+            x, y = seed_values(finals, a, source, metric), seed_values(finals, b, source, metric)
             d = difference_ci(better * x, better * y, relative=False)
             row.update({f"{metric}_gain": d["estimate"], f"{metric}_ci_low": d["ci_low"], f"{metric}_ci_high": d["ci_high"]})
-        row["n"] = f"{len(_values(finals, a, *MEASURES[0][:2]))} / {len(_values(finals, b, *MEASURES[0][:2]))}"
+        row["n"] = f"{len(seed_values(finals, a, *MEASURES[0][:2]))} / {len(seed_values(finals, b, *MEASURES[0][:2]))}"
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -74,9 +69,9 @@ def sensitivity_table(root: Path, base: str = "quick", variants: dict = SENSITIV
         row = {"profile": profile, "assumption": assumption, "value": value}
         for algo in HEADLINE_ALGOS:
             for source, metric, _ in MEASURES:
-                s = summarize(_values(finals, algo, source, metric))
+                s = summarize(seed_values(finals, algo, source, metric))
                 row.update({f"{algo}_{metric}": s["mean"], f"{algo}_{metric}_ci_low": s["ci_low"], f"{algo}_{metric}_ci_high": s["ci_high"], f"{algo}_n": s["n"]})
-        a, b = (_values(finals, algo, "train_last_10pct", "min_horizontal_distance_m") for algo in HEADLINE_ALGOS)
+        a, b = (seed_values(finals, algo, "train_last_10pct", "min_horizontal_distance_m") for algo in HEADLINE_ALGOS)
         d = difference_ci(-a, -b, relative=True)
         row.update(distance_improvement=d["estimate"], distance_improvement_ci_low=d["ci_low"], distance_improvement_ci_high=d["ci_high"])
         rows.append(row)

@@ -1,7 +1,7 @@
 """Speed benchmarks (pytest-benchmark; `make bench`, never in `make test`).
 
 Absolute times drift on shared machines, so every comparison that matters is a ratio against a reference
-measured in the same run; `bench_summary.py` turns the JSON into medians, ratios and achieved GFLOP/s.
+measured in the same run; `harness/bench.py` turns the JSON into medians, ratios and achieved GFLOP/s.
 """
 
 from __future__ import annotations

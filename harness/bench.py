@@ -1,6 +1,6 @@
 """Turns a pytest-benchmark JSON file into a Markdown summary: medians, same-run ratios, achieved GFLOP/s.
 
-    python tests/bench/summarize.py results/bench/DATE-HOST.json > results/bench/DATE-HOST.md
+    python -m harness.bench results/bench/DATE-HOST.json > results/bench/DATE-HOST.md
 """
 
 from __future__ import annotations
