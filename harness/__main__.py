@@ -143,8 +143,9 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{t.algo} seed {t.seed} -> {t.run_dir}")
             return 0
         report = run_sweep(config, trials, args.jobs, args.backend, args.scheduler, show_progress=not args.no_progress)
-        counts = {s: list(report.statuses.values()).count(s) for s in ("complete", "skipped", "failed")}
-        print(f"{len(trials)} trial(s): {counts['complete']} run, {counts['skipped']} already complete, {counts['failed']} failed")
+        counts = {s: list(report.statuses.values()).count(s) for s in ("complete", "skipped", "busy", "failed")}
+        print(f"{len(trials)} trial(s): {counts['complete']} run, {counts['skipped']} already complete, "
+              f"{counts['busy']} being trained by another process, {counts['failed']} failed")
         return 0 if report.ok else 1
 
     if args.command == "aggregate":

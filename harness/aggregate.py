@@ -84,12 +84,14 @@ def episodes_to_threshold(episodes: pd.DataFrame, threshold: float = SUCCESS_THR
 
 def headline_table(finals: pd.DataFrame, ours: str = "cd_maddpg", baseline: str = "ddpg_single") -> pd.DataFrame:
     """The paper's two comparisons as improvements of ``ours`` over ``baseline`` (positive = better), absolute and relative."""
+    columns = ["source", "metric", f"{ours}_mean", f"{baseline}_mean", f"n_{ours}", f"n_{baseline}", "improvement_abs", "abs_ci_low",
+               "abs_ci_high", "improvement_rel", "rel_ci_low", "rel_ci_high", "paper_improvement"]
     rows = []
     for source in ("train_last_10pct", "final_eval"):
         for metric, better in (("success", +1), ("min_horizontal_distance_m", -1)):
             a, b = seed_values(finals, ours, source, metric), seed_values(finals, baseline, source, metric)
             if a.size == 0 or b.size == 0:
-                continue
+                continue  # the table keeps its columns, so a profile without one of the two still reads back
             absolute = difference_ci(better * a, better * b, relative=False)
             relative = difference_ci(better * a, better * b, relative=True)
             rows.append({
@@ -99,7 +101,7 @@ def headline_table(finals: pd.DataFrame, ours: str = "cd_maddpg", baseline: str 
                 "improvement_rel": relative["estimate"], "rel_ci_low": relative["ci_low"], "rel_ci_high": relative["ci_high"],
                 "paper_improvement": PAPER_HEADLINE[metric],
             })
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=columns)
 
 
 def runtime_table(meta: pd.DataFrame) -> pd.DataFrame:

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from .aggregate import label, per_seed_final, seed_values, smoothing_window
-from .stats import difference_ci, smooth, summarize
+from .stats import difference_ci, format_ci, smooth, summarize
 from .store import load_tables
 from .trial import RANDOM
 
@@ -28,6 +28,14 @@ PEAK_EPISODE, PEAK_BAND = 13_000, (0.8, 1.0)
 DESCENT_FRACTION = 0.1  # "initial descent": the drop of the distance curve over the first 10% of training
 CONVERGENCE_FRACTION = 0.1  # "converges": last 10% of training against the 10% before it
 MIN_SEEDS = 3  # below this a bootstrap interval over seeds means nothing: the verdict is "not testable"
+# The claims' wording, shared by their rows and by the rows that say a claim cannot be judged yet.
+CLAIM_SUCCESS = "CD-MADDPG final success rate"
+CLAIM_DISTANCE = "CD-MADDPG converged minimum distance"
+CLAIM_DESCENT = "initial descent of the distance curve: CD-MADDPG > DDPG-Single > MADDPG > DDPG"
+CLAIM_DDPG_FAILS = "DDPG fails to learn (its distance does not improve on chance)"
+CLAIM_BEST = "CD-MADDPG has the best success rate of the four (figure 5)"
+CLAIM_PEAK = "CD-MADDPG's success peaks near 13,000 episodes, then stays within 80-100%"
+ORDER_TEXT, PEAK_TEXT = " > ".join(label(a) for a in PAPER_ORDER), "peak ~13,000; 80-100% after"
 
 
 def verdict(ci_low: float, ci_high: float, paper: float, higher_is_better: bool) -> str:
@@ -55,7 +63,7 @@ def ordering_verdict(pair_intervals: dict[tuple[str, str], tuple[float, float]])
 
 
 def _interval(s: dict, scale: float = 1.0, unit: str = "") -> str:
-    return f"{s['mean'] * scale:.3g}{unit} [{s['ci_low'] * scale:.3g}, {s['ci_high'] * scale:.3g}]"
+    return format_ci(s["mean"], s["ci_low"], s["ci_high"], scale, ".3g", unit)
 
 
 def _curves(episodes: pd.DataFrame, algo: str, column: str) -> tuple[np.ndarray, np.ndarray]:
@@ -92,65 +100,71 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
             result, note = "not testable", f"fewer than {MIN_SEEDS} seeds: no interval to judge by ({result} on the point values); {note}"
         rows.append({"claim": claim, "paper": paper, "ours": ours, "n_seeds": n, "verdict": result, "note": note})
 
-    def needs(*algos: str) -> bool:
-        return all(a in present for a in algos)
+    def available(claims: tuple[tuple[str, str], ...], *algos: str) -> bool:
+        """True when every algorithm has trials; otherwise each claim gets a "not testable" row naming what is missing."""
+        missing = [label(a) for a in algos if a not in present]
+        for claim, paper in claims if missing else ():
+            add(claim, paper, "-", "0", "not testable", f"no complete trial of {', '.join(missing)} in profile `{profile}` yet")
+        return not missing
 
-    if needs("cd_maddpg"):
+    if available(((CLAIM_SUCCESS, "96%"), (CLAIM_DISTANCE, "1.45 cm")), "cd_maddpg"):
         success = summarize(seed_values(finals, "cd_maddpg", "final_eval", "success"))
-        add("CD-MADDPG final success rate", "96%", _interval(success, 100, "%"), str(success["n"]),
+        add(CLAIM_SUCCESS, "96%", _interval(success, 100, "%"), str(success["n"]),
             verdict(success["ci_low"], success["ci_high"], 0.96, True), "final evaluation of the deterministic policy on the fixed targets")
         distance = summarize(seed_values(finals, "cd_maddpg", "train_last_10pct", "min_horizontal_distance_m"))
-        add("CD-MADDPG converged minimum distance", "1.45 cm", _interval(distance, 100, " cm"), str(distance["n"]),
+        add(CLAIM_DISTANCE, "1.45 cm", _interval(distance, 100, " cm"), str(distance["n"]),
             verdict(distance["ci_low"], distance["ci_high"], 0.0145, False), "mean over the last 10% of training episodes")
 
-    if needs("cd_maddpg", "ddpg_single"):
-        # The paper's "+19%" success could be points or relative; its "+44%" distance accuracy can only be relative.
-        for metric, better, paper, relative, claim in (
-            ("success", 1, 0.19, False, "success rate: CD-MADDPG over DDPG-Single (absolute points)"),
-            ("success", 1, 0.19, True, "success rate: CD-MADDPG over DDPG-Single (relative)"),
-            ("min_horizontal_distance_m", -1, 0.44, True, "distance accuracy: CD-MADDPG over DDPG-Single (relative)"),
-        ):
+    # The paper's "+19%" success could be points or relative; its "+44%" distance accuracy can only be relative.
+    improvements = (
+        ("success", 1, 0.19, False, "success rate: CD-MADDPG over DDPG-Single (absolute points)"),
+        ("success", 1, 0.19, True, "success rate: CD-MADDPG over DDPG-Single (relative)"),
+        ("min_horizontal_distance_m", -1, 0.44, True, "distance accuracy: CD-MADDPG over DDPG-Single (relative)"),
+    )
+    if available(tuple((claim, f"+{paper:.0%}") for _, _, paper, _, claim in improvements), "cd_maddpg", "ddpg_single"):
+        for metric, better, paper, relative, claim in improvements:
             source = "final_eval" if metric == "success" else "train_last_10pct"
             a, b = seed_values(finals, "cd_maddpg", source, metric), seed_values(finals, "ddpg_single", source, metric)
             d = difference_ci(better * a, better * b, relative=relative)
-            ours = f"{d['estimate'] * 100:+.3g}% [{d['ci_low'] * 100:+.3g}, {d['ci_high'] * 100:+.3g}]"
+            ours = format_ci(d["estimate"], d["ci_low"], d["ci_high"], 100, "+.3g", "%")
             if relative and b.mean() == 0:
                 add(claim, f"+{paper:.0%}", "-", f"{a.size} / {b.size}", "not testable", "DDPG-Single's rate is 0: a relative change is undefined")
             else:
                 what = "final evaluation success" if metric == "success" else "converged minimum distance (last 10% of training)"
                 add(claim, f"+{paper:.0%}", ours, f"{a.size} / {b.size}", verdict(d["ci_low"], d["ci_high"], paper, True), what)
 
-    if needs(*PAPER_ORDER):
+    if available(((CLAIM_DESCENT, ORDER_TEXT),), *PAPER_ORDER):
         drops = {algo: initial_descent(episodes, algo) for algo in PAPER_ORDER}
         pairs = {(a, b): difference_ci(drops[a], drops[b], relative=False) for a, b in itertools.combinations(PAPER_ORDER, 2)}
         ours_order = sorted(PAPER_ORDER, key=lambda algo: -drops[algo].mean())
         ours = " > ".join(f"{label(a)} {drops[a].mean() * 100:.1f} cm" for a in ours_order)
-        add("initial descent of the distance curve: CD-MADDPG > DDPG-Single > MADDPG > DDPG",
-            " > ".join(label(a) for a in PAPER_ORDER), ours, "/".join(str(drops[a].size) for a in ours_order),
+        add(CLAIM_DESCENT, ORDER_TEXT, ours, "/".join(str(drops[a].size) for a in ours_order),
             ordering_verdict({k: (v["ci_low"], v["ci_high"]) for k, v in pairs.items()}),
             f"drop of the smoothed minimum distance over the first {DESCENT_FRACTION:.0%} of training; verdict from the six pairwise intervals")
 
-    if needs("ddpg", RANDOM):
+    if available(((CLAIM_DDPG_FAILS, "no better than random"),), "ddpg", RANDOM):
         ddpg = seed_values(finals, "ddpg", "train_last_10pct", "min_horizontal_distance_m")
         rand = seed_values(finals, RANDOM, "train_last_10pct", "min_horizontal_distance_m")
         d = difference_ci(ddpg, rand, relative=False)  # >= 0: DDPG no closer than random, as claimed
-        add("DDPG fails to learn (its distance does not improve on chance)", "no better than random",
-            f"DDPG minus random {d['estimate'] * 100:+.3g} cm [{d['ci_low'] * 100:+.3g}, {d['ci_high'] * 100:+.3g}]", f"{ddpg.size} / {rand.size}",
+        add(CLAIM_DDPG_FAILS, "no better than random",
+            f"DDPG minus random {format_ci(d['estimate'], d['ci_low'], d['ci_high'], 100, '+.3g', ' cm')}", f"{ddpg.size} / {rand.size}",
             verdict(d["ci_low"], d["ci_high"], 0.0, True), "converged minimum distance against the uniform random policy run as a trial")
 
-    if needs(*PAPER_ORDER):
+    if available(((CLAIM_BEST, "best"),), *PAPER_ORDER):
         others = ("ddpg", "ddpg_single", "maddpg")
         success = {a: seed_values(finals, a, "final_eval", "success") for a in PAPER_ORDER}
         pairs = {("cd_maddpg", o): difference_ci(success["cd_maddpg"], success[o], relative=False) for o in others}
         ours = ", ".join(f"vs {label(o)} {pairs[('cd_maddpg', o)]['estimate'] * 100:+.3g} points" for o in others)
         anyone = any(np.any(v > 0) for v in success.values())
-        add("CD-MADDPG has the best success rate of the four (figure 5)", "best", ours, str(success["cd_maddpg"].size),
+        add(CLAIM_BEST, "best", ours, str(success["cd_maddpg"].size),
             ordering_verdict({k: (v["ci_low"], v["ci_high"]) for k, v in pairs.items()}) if anyone else "not testable",
             "final evaluation success, CD-MADDPG minus each other algorithm" if anyone else "no algorithm succeeds at this budget")
 
-    if needs("cd_maddpg"):
+    convergence = (("return", "reward"), ("final_angle_deg", "angular error"), ("final_height_m", "height"))
+    late_claims = ((CLAIM_PEAK, PEAK_TEXT), *((f"CD-MADDPG's {what} converges (figures 6, 8, 9)", "converges (values lost)") for _, what in convergence))
+    if available(late_claims, "cd_maddpg"):
         if budget < PEAK_EPISODE:
-            add("CD-MADDPG's success peaks near 13,000 episodes, then stays within 80-100%", "peak ~13,000; 80-100% after", "-", "-",
+            add(CLAIM_PEAK, PEAK_TEXT, "-", "-",
                 "not testable", f"profile `{profile}` trains {budget:,} episodes")
         else:
             x, curves = _curves(episodes, "cd_maddpg", "success")
@@ -159,11 +173,11 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
             after = mean_curve[x >= peak]
             inside = PEAK_BAND[0] <= after.min() and after.max() <= PEAK_BAND[1]
             near = abs(peak - PEAK_EPISODE) <= 0.2 * PEAK_EPISODE
-            add("CD-MADDPG's success peaks near 13,000 episodes, then stays within 80-100%", "peak ~13,000; 80-100% after",
+            add(CLAIM_PEAK, PEAK_TEXT,
                 f"peak at episode {peak:,} ({mean_curve.max():.2f}); after it {after.min():.2f}-{after.max():.2f}", str(curves.shape[0]),
                 "reproduced" if inside and near else "not reproduced",
                 "seed-mean of the smoothed training success; 'near' = within 20% of 13,000 episodes")
-        for column, what in (("return", "reward"), ("final_angle_deg", "angular error"), ("final_height_m", "height")):
+        for column, what in convergence:
             trend = summarize(late_trend(episodes, "cd_maddpg", column))
             scale, unit = (100, " cm") if column == "final_height_m" else (1, "")
             add(f"CD-MADDPG's {what} converges (figures 6, 8, 9)", "converges (values lost)",

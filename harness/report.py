@@ -16,6 +16,8 @@ import pandas as pd
 
 from .aggregate import label
 from .claims import PAPER_ORDER
+from .stats import format_ci
+from .trial import RANDOM
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -33,7 +35,7 @@ def _percent(value: float) -> str:
 
 
 def _interval(row: pd.Series, scale: float = 1.0, digits: int = 2) -> str:
-    return f"{row['mean'] * scale:.{digits}f} [{row['ci_low'] * scale:.{digits}f}, {row['ci_high'] * scale:.{digits}f}]"
+    return format_ci(row["mean"], row["ci_low"], row["ci_high"], scale, f".{digits}f")
 
 
 def results_section(tables_dir: Path, profile: str) -> str:
@@ -63,11 +65,12 @@ def results_section(tables_dir: Path, profile: str) -> str:
 def headline_section(tables_dir: Path, profile: str) -> str:
     """The paper's two comparisons, CD-MADDPG against DDPG-Single, absolute and relative, with intervals."""
     head = pd.read_csv(tables_dir / f"{profile}_headline.csv")
-    lines = [
-        f"Profile `{profile}`; positive = CD-MADDPG better. Paper: +19% success rate, +44% distance accuracy.",
-        "",
-        "| measured on | quantity | CD-MADDPG | DDPG-Single | improvement (absolute) | improvement (relative) | paper |",
-        "|---|---|---|---|---|---|---|",
+    lines = [f"Profile `{profile}`; positive = CD-MADDPG better. Paper: +19% success rate, +44% distance accuracy.", ""]
+    if head.empty:
+        return "\n".join(lines + [f"No complete trials of both CD-MADDPG and DDPG-Single in profile `{profile}` yet."]) + "\n"
+    lines += [
+        "| measured on | quantity | CD-MADDPG | DDPG-Single | improvement (absolute) | improvement (relative) | n | paper |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for _, row in head.iterrows():
         success = row["metric"] == "success"
@@ -76,9 +79,9 @@ def headline_section(tables_dir: Path, profile: str) -> str:
         lines.append(
             f"| {'final evaluation' if row['source'] == 'final_eval' else 'last 10% of training'} | {name} | "
             f"{row['cd_maddpg_mean'] * scale:.2f}{unit} | {row['ddpg_single_mean'] * scale:.2f}{unit} | "
-            f"{row['improvement_abs'] * scale:+.2f}{unit} [{row['abs_ci_low'] * scale:+.2f}, {row['abs_ci_high'] * scale:+.2f}] | "
+            f"{format_ci(row['improvement_abs'], row['abs_ci_low'], row['abs_ci_high'], scale, '+.2f', unit)} | "
             f"{_percent(row['improvement_rel'])} [{_percent(row['rel_ci_low'])}, {_percent(row['rel_ci_high'])}] | "
-            f"+{row['paper_improvement'] * 100:.0f}% |"
+            f"{row['n_cd_maddpg']} / {row['n_ddpg_single']} | +{row['paper_improvement'] * 100:.0f}% |"
         )
     return "\n".join(lines) + "\n"
 
@@ -114,7 +117,8 @@ def figures_section(tables_dir: Path, profile: str) -> str:
     """Each of the paper's figures 5-9: what its text says, our values at the end of training, and our figure."""
     final = pd.read_csv(tables_dir / f"{profile}_final.csv")
     tail = final[final.source == "train_last_10pct"].set_index(["algo", "metric"])
-    lines = [f"Profile `{profile}`; ours: mean over seeds of the last 10% of training episodes [95% bootstrap interval].", "",
+    seeds = ", ".join(f"{label(a)} {int(tail.loc[(a, 'success'), 'n'])}" if (a, "success") in tail.index else f"{label(a)} 0" for a in PAPER_ORDER)
+    lines = [f"Profile `{profile}`; ours: mean over seeds of the last 10% of training episodes [95% bootstrap interval]; seeds: {seeds}.", "",
              "| figure | the paper's text | ours | our figure |", "|---|---|---|---|"]
     for number, says, metric, scale, unit, stem in PAPER_FIGURES:
         values = [f"{label(a)} {_interval(tail.loc[(a, metric)], scale, 1)}{unit}" for a in PAPER_ORDER if (a, metric) in tail.index]
@@ -196,7 +200,7 @@ def sweep_status_section(runs_dir: Path, profile: str) -> str:
     for algo, seed, _ in completed_trials(runs_dir, profile):
         done.setdefault(algo, []).append(seed)
     lines = [f"| algorithm | complete seeds (of {seeds}) | which |", "|---|---|---|"]
-    for algo in PAPER_ORDER:
+    for algo in (*PAPER_ORDER, RANDOM):  # the random policy: the floor the claim "DDPG fails to learn" is judged against
         have = sorted(done.get(algo, []))
         lines.append(f"| {label(algo)} | {len(have)} | {', '.join(map(str, have)) or '-'} |")
     return "\n".join(lines) + "\n"

@@ -27,13 +27,19 @@ def iqm(x: np.ndarray) -> np.ndarray:
 def bootstrap_ci(values: np.ndarray, statistic: Statistic = mean, reps: int = BOOTSTRAP_REPS, level: float = 0.95, seed: int = 0) -> tuple[float, float]:
     """Percentile bootstrap interval of ``statistic`` over the seeds in ``values [n_seeds]``."""
     values = np.asarray(values, np.float64)
-    if values.size == 0:
+    if values.size < 2:  # resampling one seed gives a zero-width "interval": there is none
         return (np.nan, np.nan)
     rng = np.random.default_rng(seed)
     resampled = statistic(values[rng.integers(0, values.size, size=(reps, values.size))])
     alpha = (1 - level) / 2
     low, high = np.quantile(resampled, [alpha, 1 - alpha])
     return float(low), float(high)
+
+
+def format_ci(value: float, low: float, high: float, scale: float = 1.0, fmt: str = ".2f", unit: str = "") -> str:
+    """How every table writes an estimate with its interval: ``value[unit] [low, high]``, or ``[n/a]`` without one (one seed)."""
+    interval = f"[{low * scale:{fmt}}, {high * scale:{fmt}}]" if np.isfinite(low) and np.isfinite(high) else "[n/a]"
+    return f"{value * scale:{fmt}}{unit} {interval}"
 
 
 def summarize(values: np.ndarray, seed: int = 0) -> dict[str, float]:
@@ -60,6 +66,9 @@ def difference_ci(a: np.ndarray, b: np.ndarray, relative: bool, reps: int = BOOT
 
     if a.size == 0 or b.size == 0:
         return {"estimate": np.nan, "ci_low": np.nan, "ci_high": np.nan}
+    if a.size < 2 or b.size < 2:  # as in bootstrap_ci: no interval from one seed
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return {"estimate": float(estimate(a, b)), "ci_low": np.nan, "ci_high": np.nan}
     rng = np.random.default_rng(seed)
     ra = a[rng.integers(0, a.size, size=(reps, a.size))]
     rb = b[rng.integers(0, b.size, size=(reps, b.size))]
@@ -100,6 +109,8 @@ def first_crossing(x: np.ndarray, values: np.ndarray, threshold: float) -> float
 def mean_and_band(curves: np.ndarray, reps: int = 2_000, level: float = 0.95, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean over seeds of ``curves [n_seeds, n_points]`` and a pointwise bootstrap band of that mean."""
     curves = np.asarray(curves, np.float64)
+    if curves.shape[0] < 2:  # one seed: no band, as in bootstrap_ci
+        return curves.mean(axis=0), np.full(curves.shape[1], np.nan), np.full(curves.shape[1], np.nan)
     rng = np.random.default_rng(seed)
     picks = rng.integers(0, curves.shape[0], size=(reps, curves.shape[0]))
     resampled = curves[picks].mean(axis=1)  # [reps, n_points]

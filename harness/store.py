@@ -7,11 +7,13 @@ holds ``checkpoint.pt`` (full learner state, replay included: never committed) a
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import pandas as pd
 
@@ -35,6 +37,27 @@ def _atomic(path: Path, write: Callable[[Path], None]) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+@contextlib.contextmanager
+def claim_trial(run_dir: Path) -> Iterator[bool]:
+    """Holds an exclusive lock on the trial folder; yields False (and holds nothing) if another process has it.
+
+    Two sweeps over one store (a sweep restarted while its old workers still run, or two machines on a shared
+    disk) then never train the same trial at once. The lock is an ``flock`` on ``.lock``: the OS releases it
+    when its process dies, so a killed trial leaves nothing to clean up.
+    """
+    run_dir.mkdir(parents=True, exist_ok=True)
+    with open(run_dir / ".lock", "w") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            yield False
+            return
+        try:
+            yield True
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def write_json(path: Path, payload: dict[str, Any]) -> None:

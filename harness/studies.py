@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 
 from .aggregate import label, per_seed_final, seed_values
-from .stats import difference_ci, summarize
+from .stats import difference_ci, format_ci, summarize
 from .store import load_tables
 
 # (what the contrast isolates, algorithm, the algorithm it is measured against)
@@ -79,8 +79,7 @@ def sensitivity_table(root: Path, base: str = "quick", variants: dict = SENSITIV
 
 
 def _ci(value: float, low: float, high: float, scale: float = 1.0, signed: bool = False, digits: int = 2) -> str:
-    sign = "+" if signed else ""
-    return f"{value * scale:{sign}.{digits}f} [{low * scale:{sign}.{digits}f}, {high * scale:{sign}.{digits}f}]"
+    return format_ci(value, low, high, scale, f"{'+' if signed else ''}.{digits}f")
 
 
 def ablation_markdown(table: pd.DataFrame, profile: str) -> str:

@@ -7,6 +7,7 @@ checkpoints, so rerunning a sweep continues it.
 
 from __future__ import annotations
 
+import signal
 import threading
 import traceback
 from contextlib import nullcontext
@@ -52,6 +53,10 @@ def _run_safely(spec: TrialSpec, config: RunConfig) -> tuple[TrialSpec, str, str
         return spec, "failed", traceback.format_exc()
 
 
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def run_sweep(
     config: RunConfig,
     trials: list[TrialSpec],
@@ -82,6 +87,9 @@ def run_sweep(
         from dask.distributed import Client
 
         client = Client(scheduler)
+    # `kill PID` (SIGTERM) then stops the workers too: joblib terminates them on KeyboardInterrupt, whereas a
+    # plain SIGTERM leaves them training, orphaned, beside the next sweep (each trial's lock keeps that safe).
+    previous = signal.signal(signal.SIGTERM, _interrupt) if threading.current_thread() is threading.main_thread() else None
     try:
         context = parallel_config(backend="dask") if backend == "dask" else nullcontext()
         with context:
@@ -93,6 +101,8 @@ def run_sweep(
                     tqdm.write(f"FAILED {spec.algo} seed {spec.seed}:\n{error}")
                 bar.set_description(f"{config.profile}: {done}/{len(trials)} trials")
     finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
         stop.set()
         poller.join()
         bar.n = sum(trial_progress(t.run_dir) for t in trials)

@@ -24,7 +24,7 @@ from envs import ScriptedIKPolicy, UR5SuctionEnv
 from envs.parallel import agent_observations
 
 from .config import RunConfig
-from .store import is_complete, read_json, write_json, write_table, write_torch
+from .store import claim_trial, is_complete, read_json, write_json, write_table, write_torch
 
 SCRIPTED = "scripted_ik"
 RANDOM = "random"
@@ -198,12 +198,23 @@ def _now() -> str:
 
 
 def run_trial(algo: str, seed: int, config: RunConfig, run_dir: Path, progress: Callable[[int], None] | None = None) -> str:
-    """Trains and evaluates one trial into ``run_dir``; resumes from its checkpoint; returns 'complete' or 'skipped'."""
+    """Trains and evaluates one trial into ``run_dir``, resuming from its checkpoint.
+
+    Returns 'complete', 'skipped' (already complete) or 'busy' (another process is training it right now).
+    """
     run_dir = Path(run_dir)
-    if is_complete(run_dir):
-        if RunConfig.from_dict(read_json(run_dir / "meta.json")["config"]) != config:
-            raise ValueError(f"{run_dir} holds a complete trial of another configuration; use another --root or delete it")
-        return "skipped"
+    with claim_trial(run_dir) as claimed:
+        if not claimed:
+            return "busy"
+        if is_complete(run_dir):
+            if RunConfig.from_dict(read_json(run_dir / "meta.json")["config"]) != config:
+                raise ValueError(f"{run_dir} holds a complete trial of another configuration; use another --root or delete it")
+            return "skipped"
+        return _train(algo, seed, config, run_dir, progress)
+
+
+def _train(algo: str, seed: int, config: RunConfig, run_dir: Path, progress: Callable[[int], None] | None) -> str:
+    """The body of :func:`run_trial`, run while holding the trial's lock."""
     torch.set_num_threads(config.train.torch_threads)
     torch.manual_seed(seed)
     train = config.train

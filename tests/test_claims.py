@@ -59,3 +59,18 @@ def test_claims_on_a_synthetic_store(tmp_path):
 def test_too_few_seeds_are_not_judged(tmp_path):
     table = claims_table(_store(tmp_path, seeds=MIN_SEEDS - 1), "unit")
     assert set(table["verdict"]) == {"not testable"}
+
+
+def test_every_claim_has_a_row_while_algorithms_are_missing(tmp_path):
+    full = claims_table(_store(tmp_path / "full", seeds=MIN_SEEDS), "unit")
+    partial_root = _store(tmp_path / "partial", seeds=MIN_SEEDS)
+    for algo in ("maddpg", "random"):
+        for meta in (partial_root / "unit" / algo).glob("seed_*/meta.json"):
+            meta.unlink()  # no longer a complete trial
+    partial = claims_table(partial_root, "unit").set_index("claim")
+    assert list(partial.index) == list(full["claim"])
+    waiting = partial[partial["note"].str.startswith("no complete trial of")]
+    assert set(waiting["verdict"]) == {"not testable"}
+    assert len(waiting) == 3 and waiting.filter(like="DDPG fails", axis=0)["note"].item().startswith("no complete trial of random")
+    assert "MADDPG" in waiting.filter(like="initial descent", axis=0)["note"].item()
+    assert partial.loc["CD-MADDPG final success rate", "verdict"] == "reproduced"  # judged: CD-MADDPG is there

@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 
 from harness.aggregate import episodes_to_threshold, final_table, headline_table, per_seed_final, write_tables
-from harness.stats import bootstrap_ci, difference_ci, first_crossing, iqm, mean_and_band, smooth, summarize, tail_mean
+from harness.stats import bootstrap_ci, difference_ci, first_crossing, format_ci, iqm, mean_and_band, smooth, summarize, tail_mean
 from harness.store import write_json, write_table
 
 
@@ -34,6 +34,15 @@ def test_bootstrap_intervals_are_seeded_and_sensible():
     middle, low_band, high_band = mean_and_band(np.array([[0.0, 1.0], [2.0, 3.0]]))
     np.testing.assert_allclose(middle, [1.0, 2.0])
     assert np.all(low_band <= middle) and np.all(middle <= high_band)
+
+
+def test_one_seed_has_no_interval():
+    assert np.isnan(bootstrap_ci(np.array([0.7]))).all()
+    d = difference_ci(np.array([0.9]), np.array([0.7, 0.8]), relative=False)
+    assert d["estimate"] == pytest.approx(0.15) and np.isnan([d["ci_low"], d["ci_high"]]).all()
+    assert np.isnan(mean_and_band(np.array([[0.0, 1.0]]))[1]).all()
+    assert format_ci(0.8, np.nan, np.nan, 100, ".1f", "%") == "80.0% [n/a]"
+    assert format_ci(-0.034, -0.05, 0.01, 100, "+.1f", " cm") == "-3.4 cm [-5.0, +1.0]"
 
 
 def _synthetic_store(root, profile="unit"):

@@ -12,7 +12,7 @@ import pytest
 
 from harness import sweep as sweep_module
 from harness.config import RunConfig
-from harness.store import is_complete, read_json, trial_dir
+from harness.store import claim_trial, is_complete, read_json, trial_dir
 from harness.sweep import plan, run_sweep
 from harness.trial import EPISODE_COLUMNS, EVAL_COLUMNS, run_trial
 from harness_helpers import TINY, tables_equal_but_wall_time, tiny_config
@@ -83,6 +83,40 @@ def test_a_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
     resumed = _tables(folder)
     whole = _tables(trial_dir(tmp_path / "whole", "smoke", "cd_maddpg", 0))
     assert tables_equal_but_wall_time(resumed[0], whole[0]) and resumed[1].equals(whole[1])
+
+
+def test_a_trial_another_process_is_training_is_left_alone(tmp_path):
+    folder = tmp_path / "t"
+    with claim_trial(folder) as claimed:
+        assert claimed
+        with claim_trial(folder) as again:
+            assert not again  # flock: a second open file description conflicts, even in this process
+        assert run_trial("ddpg", 0, tiny_config(), folder) == "busy" and not (folder / "episodes.parquet").exists()
+    assert run_trial("ddpg", 0, tiny_config(), folder) == "complete"
+
+
+def test_sigterm_stops_the_sweep_and_its_workers(tmp_path):
+    args = [sys.executable, "-m", "harness", "run", "--profile", "smoke", "--algos", "ddpg,maddpg", "--seeds", "0", "--jobs", "2",
+            "--no-progress", "--root", str(tmp_path), "--set", "train.episodes=2000"]
+    args += [a for t in TINY if not t.startswith("train.episodes") for a in ("--set", t)]
+    folders = [trial_dir(tmp_path, "smoke", algo, 0) for algo in ("ddpg", "maddpg")]
+    process = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while not all((f / "progress.json").exists() for f in folders) and time.time() < deadline:
+        time.sleep(0.05)
+    assert all((f / "progress.json").exists() for f in folders), "both trials must be training when the signal lands"
+    process.send_signal(signal.SIGTERM)
+    assert process.wait(timeout=60) != 0
+    deadline = time.time() + 30
+    while time.time() < deadline:  # a worker still training would still hold its trial's lock
+        free = []
+        for folder in folders:
+            with claim_trial(folder) as claimed:
+                free.append(claimed)
+        if all(free):
+            break
+        time.sleep(0.2)
+    assert all(free) and not any(is_complete(f) for f in folders)
 
 
 def test_dask_backend_on_a_local_cluster_equals_the_local_run(tmp_path):
