@@ -99,6 +99,8 @@ def run_sweep(
                 if error:
                     report.failures[(spec.algo, spec.seed)] = error
                     tqdm.write(f"FAILED {spec.algo} seed {spec.seed}:\n{error}")
+                else:  # one line per trial, so a sweep run in the background logs its progress
+                    tqdm.write(f"{status} {spec.algo} seed {spec.seed} ({done}/{len(trials)})")
                 bar.set_description(f"{config.profile}: {done}/{len(trials)} trials")
     finally:
         if previous is not None:

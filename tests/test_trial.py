@@ -133,7 +133,7 @@ def test_dask_backend_on_a_local_cluster_equals_the_local_run(tmp_path):
         assert tables_equal_but_wall_time(ta[0], tb[0]) and ta[1].equals(tb[1])
 
 
-def test_a_failing_trial_is_reported_and_the_sweep_goes_on(tmp_path, monkeypatch):
+def test_a_failing_trial_is_reported_and_the_sweep_goes_on(tmp_path, monkeypatch, capsys):
     real = sweep_module.run_trial
 
     def flaky(algo, seed, config, run_dir):
@@ -147,6 +147,8 @@ def test_a_failing_trial_is_reported_and_the_sweep_goes_on(tmp_path, monkeypatch
     assert not report.ok
     assert "simulated crash" in report.failures[("ddpg", 0)] and "Traceback" in report.failures[("ddpg", 0)]
     assert report.statuses[("ddpg_single", 0)] == "complete"
+    logged = capsys.readouterr().out  # one line per trial, with or without the progress bar
+    assert "FAILED ddpg seed 0" in logged and "complete ddpg_single seed 0 (2/2)" in logged
 
 
 def test_cli_exits_non_zero_when_a_trial_fails(tmp_path):
