@@ -97,7 +97,7 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
     def add(claim: str, paper: str, ours: str, n: str, result: str, note: str) -> None:
         counts = [int(v) for v in n.split("/") if v.strip().isdigit()]
         if counts and min(counts) < MIN_SEEDS and result != "not testable":
-            result, note = "not testable", f"fewer than {MIN_SEEDS} seeds: no interval to judge by ({result} on the point values); {note}"
+            result, note = "not testable", f"fewer than {MIN_SEEDS} seeds: no interval to judge by; {note}"
         rows.append({"claim": claim, "paper": paper, "ours": ours, "n_seeds": n, "verdict": result, "note": note})
 
     def available(claims: tuple[tuple[str, str], ...], *algos: str) -> bool:

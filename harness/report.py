@@ -34,6 +34,10 @@ def _percent(value: float) -> str:
     return f"{value * 100:+.0f}%" if pd.notna(value) and abs(value) != float("inf") else "n/a"
 
 
+def _percent_interval(low: float, high: float) -> str:
+    return f"[{_percent(low)}, {_percent(high)}]" if pd.notna(low) and pd.notna(high) else "[n/a]"
+
+
 def _interval(row: pd.Series, scale: float = 1.0, digits: int = 2) -> str:
     return format_ci(row["mean"], row["ci_low"], row["ci_high"], scale, f".{digits}f")
 
@@ -80,7 +84,7 @@ def headline_section(tables_dir: Path, profile: str) -> str:
             f"| {'final evaluation' if row['source'] == 'final_eval' else 'last 10% of training'} | {name} | "
             f"{row['cd_maddpg_mean'] * scale:.2f}{unit} | {row['ddpg_single_mean'] * scale:.2f}{unit} | "
             f"{format_ci(row['improvement_abs'], row['abs_ci_low'], row['abs_ci_high'], scale, '+.2f', unit)} | "
-            f"{_percent(row['improvement_rel'])} [{_percent(row['rel_ci_low'])}, {_percent(row['rel_ci_high'])}] | "
+            f"{_percent(row['improvement_rel'])} {_percent_interval(row['rel_ci_low'], row['rel_ci_high'])} | "
             f"{row['n_cd_maddpg']} / {row['n_ddpg_single']} | +{row['paper_improvement'] * 100:.0f}% |"
         )
     return "\n".join(lines) + "\n"
