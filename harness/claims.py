@@ -35,6 +35,7 @@ CLAIM_DESCENT = "initial descent of the distance curve: CD-MADDPG > DDPG-Single 
 CLAIM_DDPG_FAILS = "DDPG fails to learn (its distance does not improve on chance)"
 CLAIM_BEST = "CD-MADDPG has the best success rate of the four (figure 5)"
 CLAIM_PEAK = "CD-MADDPG's success peaks near 13,000 episodes, then stays within 80-100%"
+CLAIM_CONVERGES = "CD-MADDPG's {} converges (figures 6, 8, 9)"  # reward, angular error, height
 ORDER_TEXT, PEAK_TEXT = " > ".join(label(a) for a in PAPER_ORDER), "peak ~13,000; 80-100% after"
 
 
@@ -161,7 +162,7 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
             "final evaluation success, CD-MADDPG minus each other algorithm" if anyone else "no algorithm succeeds at this budget")
 
     convergence = (("return", "reward"), ("final_angle_deg", "angular error"), ("final_height_m", "height"))
-    late_claims = ((CLAIM_PEAK, PEAK_TEXT), *((f"CD-MADDPG's {what} converges (figures 6, 8, 9)", "converges (values lost)") for _, what in convergence))
+    late_claims = ((CLAIM_PEAK, PEAK_TEXT), *((CLAIM_CONVERGES.format(what), "converges (values lost)") for _, what in convergence))
     if available(late_claims, "cd_maddpg"):
         if budget < PEAK_EPISODE:
             add(CLAIM_PEAK, PEAK_TEXT, "-", "-",
@@ -180,7 +181,7 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
         for column, what in convergence:
             trend = summarize(late_trend(episodes, "cd_maddpg", column))
             scale, unit = (100, " cm") if column == "final_height_m" else (1, "")
-            add(f"CD-MADDPG's {what} converges (figures 6, 8, 9)", "converges (values lost)",
+            add(CLAIM_CONVERGES.format(what), "converges (values lost)",
                 f"change over the last {CONVERGENCE_FRACTION:.0%}: {_interval(trend, scale, unit)}", str(trend["n"]),
                 "within CI" if trend["ci_low"] <= 0 <= trend["ci_high"] else "not reproduced",
                 "converged = no change between the last two tenths of training: the claim is the value 0, so at best within CI")
