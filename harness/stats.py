@@ -66,15 +66,15 @@ def difference_ci(a: np.ndarray, b: np.ndarray, relative: bool, reps: int = BOOT
 
     if a.size == 0 or b.size == 0:
         return {"estimate": np.nan, "ci_low": np.nan, "ci_high": np.nan}
+    with np.errstate(divide="ignore", invalid="ignore"):
+        point = float(estimate(a, b))
     if a.size < 2 or b.size < 2:  # as in bootstrap_ci: no interval from one seed
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return {"estimate": float(estimate(a, b)), "ci_low": np.nan, "ci_high": np.nan}
+        return {"estimate": point, "ci_low": np.nan, "ci_high": np.nan}
     rng = np.random.default_rng(seed)
     ra = a[rng.integers(0, a.size, size=(reps, a.size))]
     rb = b[rng.integers(0, b.size, size=(reps, b.size))]
     with np.errstate(divide="ignore", invalid="ignore"):
         resampled = estimate(ra, rb)
-        point = float(estimate(a, b))
     alpha = (1 - level) / 2
     finite = resampled[np.isfinite(resampled)]
     if finite.size == 0:
