@@ -34,16 +34,19 @@ def smoothing_window(episodes: int) -> int:
 
 
 def per_seed_final(episodes: pd.DataFrame, evals: pd.DataFrame) -> pd.DataFrame:
-    """One row per (algo, seed, source, metric): the last 10% of training episodes, and the final evaluation."""
+    """One row per (algo, seed, source, metric): the last 10% of training episodes, the final evaluation, and the
+    mean of the last 10% of evaluations (one evaluation is a noisy snapshot of a policy that still changes)."""
     rows = []
     for (algo, seed), frame in episodes.groupby(["algo", "seed"], sort=True):
         frame = frame.sort_values("episode")
         for metric in TRAIN_METRICS:
             rows.append((algo, seed, "train_last_10pct", metric, tail_mean(frame[metric].to_numpy(), TAIL_FRACTION)))
     for (algo, seed), frame in evals.groupby(["algo", "seed"], sort=True):
-        last = frame.sort_values("episode").iloc[-1]
+        frame = frame.sort_values("episode")
         for metric in EVAL_METRICS:
-            rows.append((algo, seed, "final_eval", "success" if metric == "success_rate" else metric, float(last[metric])))
+            name = "success" if metric == "success_rate" else metric
+            rows.append((algo, seed, "final_eval", name, float(frame[metric].iloc[-1])))
+            rows.append((algo, seed, "eval_last_10pct", name, tail_mean(frame[metric].to_numpy(), TAIL_FRACTION)))
     return pd.DataFrame(rows, columns=["algo", "seed", "source", "metric", "value"])
 
 
@@ -87,11 +90,14 @@ def headline_table(finals: pd.DataFrame, ours: str = "cd_maddpg", baseline: str 
     columns = ["source", "metric", f"{ours}_mean", f"{baseline}_mean", f"n_{ours}", f"n_{baseline}", "improvement_abs", "abs_ci_low",
                "abs_ci_high", "improvement_rel", "rel_ci_low", "rel_ci_high", "paper_improvement"]
     rows = []
-    for source in ("train_last_10pct", "final_eval"):
+    for source in ("train_last_10pct", "final_eval", "eval_last_10pct"):
         for metric, better in (("success", +1), ("min_horizontal_distance_m", -1)):
             a, b = seed_values(finals, ours, source, metric), seed_values(finals, baseline, source, metric)
             if a.size == 0 or b.size == 0:
                 continue  # the table keeps its columns, so a profile without one of the two still reads back
+            if source == "eval_last_10pct" and all(np.array_equal(v, seed_values(finals, algo, "final_eval", metric))
+                                                   for v, algo in ((a, ours), (b, baseline))):
+                continue  # one evaluation in the last 10%: the row would repeat the final evaluation's
             absolute = difference_ci(better * a, better * b, relative=False)
             relative = difference_ci(better * a, better * b, relative=True)
             rows.append({
@@ -137,7 +143,8 @@ def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
     tables = {
         "final": (final_table(finals), "Final values over seeds",
                   f"Profile `{profile}`; seeds per algorithm: {seed_note}. `train_last_10pct`: mean over the last 10% of training "
-                  "episodes; `final_eval`: the last evaluation of the deterministic policy on the fixed targets. Interval: 95% "
+                  "episodes; `final_eval`: the last evaluation of the deterministic policy on the fixed targets; `eval_last_10pct`: "
+                  "the mean of the last 10% of those evaluations (at least one). Interval: 95% "
                   "percentile bootstrap of the mean over seeds. Distances and heights in metres, angles in degrees."),
         "to80": (episodes_to_threshold(learners), "Episodes to 80% training success",
                  f"Profile `{profile}`. Trailing-mean smoothed training success (window in the table); seeds that never reach 80% "

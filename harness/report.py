@@ -46,24 +46,29 @@ def results_section(tables_dir: Path, profile: str) -> str:
     """Final evaluation success and minimum distance per algorithm, with 95% intervals, seeds and run time."""
     final = pd.read_csv(tables_dir / f"{profile}_final.csv")
     runtime = pd.read_csv(tables_dir / f"{profile}_runtime.csv").set_index("algo")
-    pick = final[final.source == "final_eval"].set_index(["algo", "metric"])
-    train = final[final.source == "train_last_10pct"].set_index(["algo", "metric"])
+    pick, late, train = (final[final.source == source].set_index(["algo", "metric"])
+                         for source in ("final_eval", "eval_last_10pct", "train_last_10pct"))
     lines = [
         f"Profile `{profile}`: mean over seeds [95% bootstrap interval]; final evaluation = the deterministic policy on the fixed "
-        "evaluation targets after the last training episode; training = the last 10% of training episodes.",
+        "evaluation targets after the last training episode; late evaluations = the mean of the last 10% of the evaluations "
+        "(a single one where evaluations are sparse, then the same as the final one); training = the last 10% of training episodes.",
         "",
-        "| algorithm | seeds | final eval success | final eval min. distance (cm) | training success | training min. distance (cm) | median trial wall time (s) |",
-        "|---|---|---|---|---|---|---|",
+        "| algorithm | seeds | final eval success | late eval success | final eval min. distance (cm) | training success | "
+        "training min. distance (cm) | median trial wall time (s) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for algo in sorted({a for a, _ in pick.index}, key=lambda a: (a in ("scripted_ik", "random"), a)):
         success, distance = pick.loc[(algo, "success")], pick.loc[(algo, "min_horizontal_distance_m")]
         t_success, t_distance = train.loc[(algo, "success")], train.loc[(algo, "min_horizontal_distance_m")]
         wall = runtime.loc[algo, "median_trial_wall_s"] if algo in runtime.index else float("nan")
         lines.append(
-            f"| {label(algo)} | {int(success['n'])} | {_interval(success)} | {_interval(distance, 100, 1)} | "
-            f"{_interval(t_success)} | {_interval(t_distance, 100, 1)} | {wall:.0f} |"
+            f"| {label(algo)} | {int(success['n'])} | {_interval(success)} | {_interval(late.loc[(algo, 'success')])} | "
+            f"{_interval(distance, 100, 1)} | {_interval(t_success)} | {_interval(t_distance, 100, 1)} | {wall:.0f} |"
         )
     return "\n".join(lines) + "\n"
+
+
+SOURCE_NAMES = {"final_eval": "final evaluation", "eval_last_10pct": "last 10% of evaluations", "train_last_10pct": "last 10% of training"}
 
 
 def headline_section(tables_dir: Path, profile: str) -> str:
@@ -81,7 +86,7 @@ def headline_section(tables_dir: Path, profile: str) -> str:
         scale, unit = (1.0, "") if success else (100.0, " cm")
         name = "success rate" if success else "min. distance"
         lines.append(
-            f"| {'final evaluation' if row['source'] == 'final_eval' else 'last 10% of training'} | {name} | "
+            f"| {SOURCE_NAMES[row['source']]} | {name} | "
             f"{row['cd_maddpg_mean'] * scale:.2f}{unit} | {row['ddpg_single_mean'] * scale:.2f}{unit} | "
             f"{format_ci(row['improvement_abs'], row['abs_ci_low'], row['abs_ci_high'], scale, '+.2f', unit)} | "
             f"{_percent(row['improvement_rel'])} {_percent_interval(row['rel_ci_low'], row['rel_ci_high'])} | "

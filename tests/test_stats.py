@@ -100,6 +100,19 @@ def test_aggregate_tables_match_hand_computed_values(tmp_path):
     assert (tmp_path / "tables" / "unit_headline.csv").read_bytes() == first  # byte-stable for the same inputs
 
 
+def test_late_evaluations_average_the_last_tenth_of_evaluations():
+    """``eval_last_10pct`` is the mean of the last 10% of evaluations; ``final_eval`` is the last one alone."""
+    success = np.r_[np.zeros(16), 0.8, 0.6, 1.0, 0.2]  # 20 evaluations: the last 2 average to 0.6
+    evals = pd.DataFrame({"algo": "maddpg", "seed": 0, "episode": np.arange(20) * 50, "success_rate": success,
+                          **{m: 0.0 for m in ("return", "min_horizontal_distance_m", "final_horizontal_distance_m",
+                                              "final_angle_deg", "final_height_m")}})
+    episodes = pd.DataFrame({"algo": "maddpg", "seed": 0, "episode": [1], **{m: [0.0] for m in (
+        "success", "return", "min_horizontal_distance_m", "final_horizontal_distance_m", "final_angle_deg", "final_height_m")}})
+    finals = per_seed_final(episodes, evals.sample(frac=1.0, random_state=0)).set_index(["source", "metric"])["value"]
+    assert finals[("final_eval", "success")] == pytest.approx(0.2)
+    assert finals[("eval_last_10pct", "success")] == pytest.approx(0.6)
+
+
 def test_check_fails_on_a_degraded_result_and_passes_otherwise(tmp_path, capsys):
     from harness.check import run_check
 
