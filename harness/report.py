@@ -199,19 +199,36 @@ def tolerance_section(tables_dir: Path, profile: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def sweep_status_section(runs_dir: Path, profile: str) -> str:
-    """Complete trials of a profile per algorithm (committed results only), against the seeds it asks for."""
+def sweep_status_section(runs_dir: Path, profile: str, jobs: int = 2) -> str:
+    """Complete trials of a profile per algorithm (committed results only), against the seeds it asks for, and the
+    compute left at the median wall time of each algorithm's complete trials."""
     from .config import load_run_config
-    from .store import completed_trials
+    from .store import load_meta
 
     seeds = load_run_config(profile).train.seeds
-    done: dict[str, list[int]] = {}
-    for algo, seed, _ in completed_trials(runs_dir, profile):
-        done.setdefault(algo, []).append(seed)
-    lines = [f"| algorithm | complete seeds (of {seeds}) | which |", "|---|---|---|"]
+    try:
+        meta = load_meta(runs_dir, profile)
+    except FileNotFoundError:
+        meta = pd.DataFrame(columns=["algo", "seed", "wall_time_s"])
+    lines = [f"| algorithm | complete seeds (of {seeds}) | which | median trial wall time (min) | trials left |", "|---|---|---|---|---|"]
+    left_trials, left_s, unknown = 0, 0.0, []
     for algo in (*PAPER_ORDER, RANDOM):  # the random policy: the floor the claim "DDPG fails to learn" is judged against
-        have = sorted(done.get(algo, []))
-        lines.append(f"| {label(algo)} | {len(have)} | {', '.join(map(str, have)) or '-'} |")
+        rows = meta[meta.algo == algo]
+        have, median = sorted(int(s) for s in rows.seed), float(rows.wall_time_s.median()) if len(rows) else float("nan")
+        left = max(0, seeds - len(have))
+        left_trials += left
+        if left and np.isnan(median):
+            unknown.append(label(algo))
+        elif left:
+            left_s += left * median
+        wall = f"{median / 60:.0f}" if not np.isnan(median) else "-"
+        lines.append(f"| {label(algo)} | {len(have)} | {', '.join(map(str, have)) or '-'} | {wall} | {left} |")
+    if left_trials and len(unknown) < len(PAPER_ORDER) + 1:
+        lines += ["", f"Left: {left_trials} trials, at the median wall times above about {left_s / 3600:.1f} h of one core, "
+                      f"{left_s / 3600 / jobs:.1f} h with `--jobs {jobs}`"
+                      + (f" (not counting {', '.join(unknown)}: no complete trial to time yet)." if unknown else ".")]
+    elif left_trials:
+        lines += ["", f"Left: {left_trials} trials (none complete yet to time)."]
     return "\n".join(lines) + "\n"
 
 

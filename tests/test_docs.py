@@ -53,3 +53,20 @@ def test_replace_section_refuses_missing_markers():
     )
     with pytest.raises(ValueError, match="no generated section 'y'"):
         replace_section("text", "y", "new")
+
+
+def test_sweep_status_counts_the_complete_trials_and_the_compute_left(tmp_path):
+    from harness.report import sweep_status_section
+    from harness.store import write_json
+
+    for algo, seed, wall, status in (("cd_maddpg", 0, 600.0, "complete"), ("cd_maddpg", 1, 1800.0, "complete"),
+                                     ("ddpg", 0, 7200.0, "complete"), ("ddpg", 1, 1.0, "running")):
+        write_json(tmp_path / "smoke" / algo / f"seed_{seed}" / "meta.json",
+                   {"algo": algo, "seed": seed, "status": status, "wall_time_s": wall})
+    text = sweep_status_section(tmp_path, "smoke")  # smoke asks for 3 seeds
+    assert "| CD-MADDPG | 2 | 0, 1 | 20 | 1 |" in text  # median of 10 and 30 min
+    assert "| DDPG | 1 | 0 | 120 | 2 |" in text  # the unfinished trial is neither counted nor timed
+    assert "| random | 0 | - | - | 3 |" in text
+    # 1 x 20 min + 2 x 120 min = 4.33 h; DDPG-Single, MADDPG and random have nothing to time
+    assert "Left: 12 trials, at the median wall times above about 4.3 h of one core, 2.2 h with `--jobs 2` (not counting" in text
+    assert "Left: 15 trials (none complete yet to time)." in sweep_status_section(tmp_path / "empty", "smoke")
