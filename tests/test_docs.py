@@ -43,6 +43,21 @@ def test_generated_sections_of_the_docs_match_the_committed_tables():
             assert replace_section(text, name, builders[name]()) == text, f"{doc}: section {name} is stale; run make tables"
 
 
+def test_committed_tables_match_the_committed_runs(tmp_path):
+    """Every profile's tables regenerate byte for byte from results/runs (tolerance tables, which roll policies out,
+    aside): a trial committed without rerunning ``make tables`` fails here. Mid-sweep, a trial that has landed but is
+    not yet aggregated fails it too, on purpose."""
+    import filecmp
+
+    from harness.aggregate import write_tables
+
+    tables = ROOT / "results/tables"
+    for profile in sorted({p.name.split("_final.csv")[0] for p in tables.glob("*_final.csv")}):
+        paths = write_tables(ROOT / "results/runs", profile, tmp_path / profile)
+        stale = [p.name for p in paths if not filecmp.cmp(p, tables / p.name, shallow=False)]
+        assert not stale, f"{stale} differ from results/runs; run make tables PROFILE={profile}"
+
+
 def test_replace_section_refuses_missing_markers():
     import pytest
 
