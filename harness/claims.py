@@ -27,7 +27,7 @@ PAPER_ORDER = ("cd_maddpg", "ddpg_single", "maddpg", "ddpg")  # initial descent 
 PEAK_EPISODE, PEAK_BAND = 13_000, (0.8, 1.0)
 DESCENT_FRACTION = 0.1  # "initial descent": the drop of the distance curve over the first 10% of training
 CONVERGENCE_FRACTION = 0.1  # "converges": last 10% of training against the 10% before it
-MIN_SEEDS = 3  # below this a bootstrap interval over seeds means nothing: the verdict is "not testable"
+MIN_SEEDS = 3  # below this a bootstrap over seeds only spans the seeds' own values: the verdict is "not testable"
 # The claims' wording, shared by their rows and by the rows that say a claim cannot be judged yet.
 CLAIM_SUCCESS = "CD-MADDPG final success rate"
 CLAIM_DISTANCE = "CD-MADDPG converged minimum distance"
@@ -98,7 +98,7 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
     def add(claim: str, paper: str, ours: str, n: str, result: str, note: str) -> None:
         counts = [int(v) for v in n.split("/") if v.strip().isdigit()]
         if counts and min(counts) < MIN_SEEDS and result != "not testable":
-            result, note = "not testable", f"fewer than {MIN_SEEDS} seeds: no interval to judge by; {note}"
+            result, note = "not testable", f"fewer than {MIN_SEEDS} seeds: too few to judge by; {note}"
         rows.append({"claim": claim, "paper": paper, "ours": ours, "n_seeds": n, "verdict": result, "note": note})
 
     def available(claims: tuple[tuple[str, str], ...], *algos: str) -> bool:
