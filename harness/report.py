@@ -211,8 +211,9 @@ def sweep_status_section(runs_dir: Path, profile: str, jobs: int = 2) -> str:
     except FileNotFoundError:
         meta = pd.DataFrame(columns=["algo", "seed", "wall_time_s"])
     lines = [f"| algorithm | complete seeds (of {seeds}) | which | median trial wall time (min) | trials left |", "|---|---|---|---|---|"]
+    algos = (*PAPER_ORDER, RANDOM)  # the random policy: the floor the claim "DDPG fails to learn" is judged against
     left_trials, left_s, unknown = 0, 0.0, []
-    for algo in (*PAPER_ORDER, RANDOM):  # the random policy: the floor the claim "DDPG fails to learn" is judged against
+    for algo in algos:
         rows = meta[meta.algo == algo]
         have, median = sorted(int(s) for s in rows.seed), float(rows.wall_time_s.median()) if len(rows) else float("nan")
         left = max(0, seeds - len(have))
@@ -223,7 +224,7 @@ def sweep_status_section(runs_dir: Path, profile: str, jobs: int = 2) -> str:
             left_s += left * median
         wall = f"{median / 60:.0f}" if not np.isnan(median) else "-"
         lines.append(f"| {label(algo)} | {len(have)} | {', '.join(map(str, have)) or '-'} | {wall} | {left} |")
-    if left_trials and len(unknown) < len(PAPER_ORDER) + 1:
+    if left_trials and len(unknown) < len(algos):
         lines += ["", f"Left: {left_trials} trials, at the median wall times above about {left_s / 3600:.1f} h of one core, "
                       f"{left_s / 3600 / jobs:.1f} h with `--jobs {jobs}`"
                       + (f" (not counting {', '.join(unknown)}: no complete trial to time yet)." if unknown else ".")]
