@@ -200,7 +200,7 @@ def tolerance_section(tables_dir: Path, profile: str) -> str:
 
 
 def sweep_status_section(runs_dir: Path, profile: str, jobs: int = 2) -> str:
-    """Complete trials of a profile per algorithm (committed results only), against the seeds it asks for, and the
+    """Complete trials of a profile per algorithm (those in ``runs_dir``), against the seeds it asks for, and the
     compute left at the median wall time of each algorithm's complete trials."""
     from .config import load_run_config
     from .store import load_meta
@@ -215,7 +215,8 @@ def sweep_status_section(runs_dir: Path, profile: str, jobs: int = 2) -> str:
     left_trials, left_s, unknown = 0, 0.0, []
     for algo in algos:
         rows = meta[meta.algo == algo]
-        have, median = sorted(int(s) for s in rows.seed), float(rows.wall_time_s.median()) if len(rows) else float("nan")
+        have = sorted(int(s) for s in rows.seed)
+        median = float(rows.wall_time_s.median()) if len(rows) else float("nan")
         left = max(0, seeds - len(have))
         left_trials += left
         if left and np.isnan(median):
