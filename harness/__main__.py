@@ -103,6 +103,9 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--baseline", type=Path, default=None, help="default: results/baselines/<profile>.json")
     check.add_argument("--write-baseline", action="store_true", help="regenerate the baseline from the current results")
 
+    guard = commands.add_parser("guard", help="retrain the first episodes of guarded committed trials and compare (see harness.guard)")
+    guard.add_argument("--write", action="store_true", help="record this CPU's retrained prefixes in results/reference/reproduction_guard.parquet")
+
     commands.add_parser("list", help="profiles, algorithms and complete trials")
     return parser
 
@@ -181,6 +184,26 @@ def main(argv: list[str] | None = None) -> int:
         for path in update_documents(args.tables, args.profile):
             print(f"updated {path}")
         return 0
+
+    if args.command == "guard":
+        from .guard import GUARDED, expected_prefix, retrain_prefix, write_reference
+
+        if args.write:
+            print(f"wrote {write_reference()}")
+            return 0
+        failed = 0
+        for profile, algo, seed in GUARDED:
+            expected = expected_prefix(profile, algo, seed)
+            if expected is None:
+                print(f"{profile} {algo} seed {seed}: no reference for this CPU (run with --write)")
+                failed += 1
+                continue
+            retrained = retrain_prefix(RUNS_DIR / profile / algo / f"seed_{seed}")
+            columns = [c for c in expected[0].columns if c != "wall_time_s"]
+            same = retrained[columns].equals(expected[0][columns])
+            failed += not same
+            print(f"{profile} {algo} seed {seed}: {'equal to' if same else 'DIFFERS from'} {expected[1]}")
+        return 1 if failed else 0
 
     if args.command == "check":
         from .check import run_check

@@ -179,7 +179,8 @@ def _git_commit() -> str:
 CODE_COMMIT = _git_commit()
 
 
-def _cpu_model() -> str:
+def cpu_model() -> str:
+    """The CPU's model name (/proc/cpuinfo): float32 kernels, and so trajectories, differ between CPU kinds."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):
@@ -265,7 +266,7 @@ def _train(algo: str, seed: int, config: RunConfig, run_dir: Path, progress: Cal
     write_torch(run_dir / "policy.pt", agent.policy_state_dict())
     write_json(run_dir / "meta.json", {
         "algo": algo, "seed": seed, "profile": config.profile, "config": config.to_dict(),
-        "versions": _versions(), "git_commit": commit, "host": platform.node(), "cpu": _cpu_model(),
+        "versions": _versions(), "git_commit": commit, "host": platform.node(), "cpu": cpu_model(),
         "torch_threads": torch.get_num_threads(), "started_at": started_at, "finished_at": _now(),
         "wall_time_s": wall_time, "env_time_s": times.env_s, "update_time_s": times.update_s,
         "env_steps": agent.env_steps, "updates": agent.updates, "status": "complete",
