@@ -32,7 +32,7 @@ BENCH_OUT := results/bench/$(shell date +%Y-%m-%d)-$(shell hostname)
 bench: $(STAMP)  ## speed benchmarks (pytest-benchmark) -> results/bench/<date>-<host>.json and .md
 	@mkdir -p results/bench
 	$(PY) -m pytest tests/bench -m bench -p no:cacheprovider --benchmark-json=$(BENCH_OUT).json
-	$(PY) -m harness.bench $(BENCH_OUT).json > $(BENCH_OUT).md
+	$(PY) -m harness.analysis.bench $(BENCH_OUT).json > $(BENCH_OUT).md
 	@cat $(BENCH_OUT).md
 
 reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 [SEEDS=0-4] [ALGOS=all]: run or resume the sweep, then tables and figures
@@ -42,6 +42,7 @@ reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 [SEEDS=0-4] [ALGOS=all]
 	$(PY) -m harness tolerance --profile $(PROFILE)
 	$(PY) -m harness report --profile $(PROFILE)
 	$(PY) -m harness figures --profile $(PROFILE)
+	$(PY) -m harness scenes
 
 tables: $(STAMP)  ## results/tables/<PROFILE>_*.csv and .md from the results store, and the generated sections of the docs
 	$(PY) -m harness aggregate --profile $(PROFILE)
@@ -58,8 +59,9 @@ studies: $(STAMP)  ## ablations on quick, the schedule and sensitivity variants 
 	$(PY) -m harness sensitivity
 	$(PY) -m harness report --profile quick
 
-figures: $(STAMP)  ## figures/<PROFILE>_fig5..9 and the scene figures, PNG and PDF
+figures: $(STAMP)  ## figures/<PROFILE>_fig5..9 and the tolerance figure (from files), and the scene figures 3-4 (rendered), PNG and PDF
 	$(PY) -m harness figures --profile $(PROFILE)
+	$(PY) -m harness scenes
 
 check: $(STAMP)  ## train the smoke profile afresh and compare with results/baselines/smoke.json
 	rm -rf $(CHECK_ROOT)

@@ -1,6 +1,6 @@
 """The algorithms the harness can run: the paper's four, two ablations, and how each wires the core.
 
-A new variant is one entry here: it picks per-joint agents or one agent, a local or centralized critic,
+A new variant is one entry here (and its display name, one line in ``harness/cast.py``): it picks per-joint agents or one agent, a local or centralized critic,
 and uniform, TD-error or curiosity-prioritized replay.
 """
 
@@ -18,7 +18,6 @@ class AlgorithmSpec:
     """Capabilities of a registered algorithm."""
 
     id: str
-    label: str
     multi_agent: bool
     """One agent per joint on agent observations (True) or one agent on the global observation (False)."""
     centralized_critic: bool
@@ -31,12 +30,12 @@ class AlgorithmSpec:
 ALGORITHMS: dict[str, AlgorithmSpec] = {
     spec.id: spec
     for spec in (
-        AlgorithmSpec("ddpg", "DDPG", True, False, None, "six independent per-joint DDPG learners, each critic on its own obs and action"),
-        AlgorithmSpec("ddpg_single", "DDPG-Single", False, False, None, "one DDPG agent driving all six joints from the global observation"),
-        AlgorithmSpec("maddpg", "MADDPG", True, True, None, "six per-joint actors, centralized critics Q_i(s, a_1..a_6), uniform replay"),
-        AlgorithmSpec("cd_maddpg", "CD-MADDPG", True, True, "curiosity", "MADDPG with curiosity-driven prioritized replay (CD-PER)"),
-        AlgorithmSpec("maddpg_td_per", "MADDPG + TD-PER", True, True, "td", "ablation: MADDPG with TD-error prioritized replay"),
-        AlgorithmSpec("ddpg_single_cd_per", "DDPG-Single + CD-PER", False, False, "curiosity", "ablation: the single agent with CD-PER"),
+        AlgorithmSpec("ddpg", True, False, None, "six independent per-joint DDPG learners, each critic on its own obs and action"),
+        AlgorithmSpec("ddpg_single", False, False, None, "one DDPG agent driving all six joints from the global observation"),
+        AlgorithmSpec("maddpg", True, True, None, "six per-joint actors, centralized critics Q_i(s, a_1..a_6), uniform replay"),
+        AlgorithmSpec("cd_maddpg", True, True, "curiosity", "MADDPG with curiosity-driven prioritized replay (CD-PER)"),
+        AlgorithmSpec("maddpg_td_per", True, True, "td", "ablation: MADDPG with TD-error prioritized replay"),
+        AlgorithmSpec("ddpg_single_cd_per", False, False, "curiosity", "ablation: the single agent with CD-PER"),
     )
 }
 PAPER_ALGORITHMS = ("ddpg", "ddpg_single", "maddpg", "cd_maddpg")

@@ -1,10 +1,13 @@
-"""Command line: ``python -m harness {run, aggregate, tolerance, figures, check, report, list}``.
+"""Command line over both wings: ``python -m harness {run, tolerance, scenes, guard, aggregate, figures, sensitivity, report, check, list}``.
+
+Running (builds envs and learners): run, tolerance, scenes, guard. Analysing (reads files only, needs neither
+torch nor pybullet): aggregate, figures, sensitivity, report, check.
 
     python -m harness run --profile quick --algos all --seeds 0-4 --jobs 2
     python -m harness run --profile smoke --set train.episodes=20 --dry-run
     python -m harness aggregate --profile quick
     python -m harness tolerance --profile quick
-    python -m harness figures --profile quick
+    python -m harness figures --profile quick ; python -m harness scenes
     python -m harness check --profile smoke
     python -m harness report --profile quick
     python -m harness list
@@ -16,11 +19,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from algorithms import ALGORITHMS, PAPER_ALGORITHMS
-
-from .config import available_profiles, load_run_config
-from .store import RESULTS_DIR, RUNS_DIR
-from .trial import RANDOM, REFERENCES, SCRIPTED
+from .cast import ABLATIONS, ENTRANTS, PAPER_ALGORITHMS, REFERENCE_DESCRIPTIONS
+from .profiles import available_profiles
+from .store import RESULTS_DIR, RUNS_DIR, TABLES_DIR
 
 FIGURES_DIR = Path(__file__).resolve().parents[1] / "figures"
 
@@ -46,12 +47,12 @@ def parse_seeds(text: str) -> list[int]:
 
 def parse_algos(text: str) -> list[str]:
     """Comma list of registered ids and the references scripted_ik, random; 'all' is the paper's four, 'ablations' the ablations."""
-    groups = {"all": list(PAPER_ALGORITHMS), "ablations": [a for a in ALGORITHMS if a not in PAPER_ALGORITHMS]}
+    groups = {"all": list(PAPER_ALGORITHMS), "ablations": list(ABLATIONS)}
     algos: list[str] = []
     for token in text.split(","):
         for algo in groups.get(token, [token]):
-            if algo not in ALGORITHMS and algo not in REFERENCES:
-                known = ", ".join(["all", "ablations", *ALGORITHMS, *REFERENCES])
+            if algo not in ENTRANTS:
+                known = ", ".join(["all", "ablations", *ENTRANTS])
                 raise argparse.ArgumentTypeError(f"unknown algorithm {algo!r}; known: {known}")
             if algo not in algos:
                 algos.append(algo)
@@ -82,20 +83,22 @@ def build_parser() -> argparse.ArgumentParser:
         sub = commands.add_parser(name, help=help_text)
         _profile_arg(sub)
         sub.add_argument("--root", type=Path, default=RUNS_DIR)
-        sub.add_argument("--out", type=Path, default=RESULTS_DIR / "tables" if name == "aggregate" else FIGURES_DIR)
+        sub.add_argument("--out", type=Path, default=TABLES_DIR if name == "aggregate" else FIGURES_DIR)
+    scenes = commands.add_parser("scenes", help="render the scene figures 3-4 (figures/fig3_scene_front, fig4_scene_top)")
+    scenes.add_argument("--out", type=Path, default=FIGURES_DIR)
 
     tolerance = commands.add_parser("tolerance", help="roll out the final policies: results/tables/<profile>_tolerance.csv (success vs thresholds)")
     _profile_arg(tolerance)
     tolerance.add_argument("--root", type=Path, default=RUNS_DIR)
-    tolerance.add_argument("--out", type=Path, default=RESULTS_DIR / "tables")
+    tolerance.add_argument("--out", type=Path, default=TABLES_DIR)
 
     sensitivity = commands.add_parser("sensitivity", help="results/tables/sensitivity.csv and .md: the headline under the quick profile's variants")
     sensitivity.add_argument("--root", type=Path, default=RUNS_DIR)
-    sensitivity.add_argument("--out", type=Path, default=RESULTS_DIR / "tables")
+    sensitivity.add_argument("--out", type=Path, default=TABLES_DIR)
 
     report = commands.add_parser("report", help="rewrite the generated sections of README.md and paper_repro.md from the tables")
     _profile_arg(report)
-    report.add_argument("--tables", type=Path, default=RESULTS_DIR / "tables")
+    report.add_argument("--tables", type=Path, default=TABLES_DIR)
 
     check = commands.add_parser("check", help="fail when a final success rate falls below the committed baseline")
     _profile_arg(check)
@@ -103,7 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--baseline", type=Path, default=None, help="default: results/baselines/<profile>.json")
     check.add_argument("--write-baseline", action="store_true", help="regenerate the baseline from the current results")
 
-    guard = commands.add_parser("guard", help="retrain the first episodes of guarded committed trials and compare (see harness.guard)")
+    guard = commands.add_parser("guard", help="retrain the first episodes of guarded committed trials and compare (see harness.run.guard)")
     guard.add_argument("--write", action="store_true", help="record this CPU's retrained prefixes in results/reference/reproduction_guard.parquet")
 
     commands.add_parser("list", help="profiles, algorithms and complete trials")
@@ -113,13 +116,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "list":
+        from algorithms import ALGORITHMS
+
         from .store import completed_trials
 
         print("profiles:", ", ".join(available_profiles()))
-        for spec in ALGORITHMS.values():
-            print(f"  {spec.id:20s} {spec.label:22s} {spec.description}")
-        print(f"  {SCRIPTED:20s} {'scripted IK':22s} damped-least-squares reference controller (the ceiling)")
-        print(f"  {RANDOM:20s} {'random':22s} uniform random actions (the floor)")
+        for entrant in ENTRANTS.values():
+            description = ALGORITHMS[entrant.id].description if entrant.id in ALGORITHMS else REFERENCE_DESCRIPTIONS[entrant.id]
+            print(f"  {entrant.id:20s} {entrant.label:22s} {description}")
         for profile in available_profiles():
             trials = completed_trials(RUNS_DIR, profile)
             print(f"{profile}: {len(trials)} complete trial(s)")
@@ -129,7 +133,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.jobs < 1:
             print("--jobs must be >= 1", file=sys.stderr)
             return 2
-        from .sweep import plan, run_sweep
+        from .config import load_run_config
+        from .run.sweep import plan, run_sweep
 
         try:
             config = load_run_config(args.profile, args.overrides)
@@ -152,41 +157,48 @@ def main(argv: list[str] | None = None) -> int:
         return 0 if report.ok else 1
 
     if args.command == "aggregate":
-        from .aggregate import write_tables
+        from .analysis.tables import write_tables
 
         for path in write_tables(args.root, args.profile, args.out):
             print(path)
         return 0
 
     if args.command == "figures":
-        from .figures import write_figures
+        from .analysis.figures import write_figures
 
         for path in write_figures(args.root, args.profile, args.out):
             print(path)
         return 0
 
+    if args.command == "scenes":
+        from .run.scenes import write_scene_figures
+
+        for path in write_scene_figures(args.out):
+            print(path)
+        return 0
+
     if args.command == "tolerance":
-        from .tolerance import write_tolerance_table
+        from .run.tolerance import write_tolerance_table
 
         print(write_tolerance_table(args.root, args.profile, args.out))
         return 0
 
     if args.command == "sensitivity":
-        from .studies import write_sensitivity
+        from .analysis.studies import write_sensitivity
 
         for path in write_sensitivity(args.root, args.out):
             print(path)
         return 0
 
     if args.command == "report":
-        from .report import update_documents
+        from .analysis.report import update_documents
 
         for path in update_documents(args.tables, args.profile):
             print(f"updated {path}")
         return 0
 
     if args.command == "guard":
-        from .guard import GUARDED, expected_prefix, retrain_prefix, write_reference
+        from .run.guard import GUARDED, expected_prefix, retrain_prefix, write_reference
 
         if args.write:
             print(f"wrote {write_reference()}")
@@ -206,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1 if failed else 0
 
     if args.command == "check":
-        from .check import run_check
+        from .analysis.check import run_check
 
         baseline = args.baseline or RESULTS_DIR / "baselines" / f"{args.profile}.json"
         return run_check(args.root, args.profile, baseline, write=args.write_baseline)

@@ -15,13 +15,12 @@ from __future__ import annotations
 import dataclasses
 import tomllib
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from algorithms import LearnerConfig
 from envs import EnvConfig
 
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
+from .profiles import available_profiles, profile_path
 
 
 @dataclass(frozen=True)
@@ -79,14 +78,6 @@ def _build(cls: type, values: dict[str, Any], section: str) -> Any:
     if unknown:
         raise ValueError(f"unknown key(s) in [{section}]: {', '.join(unknown)} (known: {', '.join(sorted(known))})")
     return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
-
-
-def profile_path(profile: str) -> Path:
-    return CONFIG_DIR / f"{profile}.toml"
-
-
-def available_profiles() -> list[str]:
-    return sorted(p.stem for p in CONFIG_DIR.glob("*.toml"))
 
 
 def parse_override(text: str) -> tuple[str, str, Any]:

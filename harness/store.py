@@ -19,6 +19,16 @@ import pandas as pd
 
 RESULTS_DIR = Path(__file__).resolve().parents[1] / "results"
 RUNS_DIR = RESULTS_DIR / "runs"
+TABLES_DIR = RESULTS_DIR / "tables"
+# The columns of a trial's tables: one row per training episode, one per evaluation (means over the fixed targets).
+EPISODE_COLUMNS = [
+    "episode", "env_steps", "updates", "return", "success", "collision", "min_horizontal_distance_m",
+    "final_horizontal_distance_m", "final_height_m", "final_angle_deg", "length", "wall_time_s",
+]
+EVAL_COLUMNS = [
+    "episode", "env_steps", "success_rate", "collision_rate", "return", "min_horizontal_distance_m",
+    "final_horizontal_distance_m", "final_height_m", "final_angle_deg", "length",
+]
 
 
 def trial_dir(root: Path, profile: str, algo: str, seed: int) -> Path:
@@ -105,6 +115,15 @@ def load_tables(root: Path, profile: str, name: str) -> pd.DataFrame:
     if not frames:
         raise FileNotFoundError(f"no complete trials of profile {profile!r} under {root}")
     return pd.concat(frames, ignore_index=True)
+
+
+def profile_config(root: Path, profile: str) -> dict[str, Any]:
+    """The resolved configuration (every default filled in) that the complete trials of a profile recorded: how
+    analysis learns a profile's budget and thresholds from files, without building it from the profile's TOML."""
+    trials = completed_trials(root, profile)
+    if not trials:
+        raise FileNotFoundError(f"no complete trials of profile {profile!r} under {root}")
+    return read_json(trials[0][2] / "meta.json")["config"]
 
 
 def load_meta(root: Path, profile: str) -> pd.DataFrame:

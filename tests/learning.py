@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from algorithms import Transition, get_spec, make_learner
 from envs.parallel import agent_observations
-from harness.trial import dims_for
+from harness.run.agents import dims_for
 
 
 def train(env, algo_id: str, config, seed: int, episodes: int) -> tuple[object, list[bool], list[dict]]:

@@ -3,7 +3,7 @@
 import numpy as np
 import pandas as pd
 
-from harness.claims import MIN_SEEDS, claims_table, initial_descent, ordering_verdict, verdict
+from harness.analysis.claims import MIN_SEEDS, claims_table, initial_descent, ordering_verdict, verdict
 from harness.store import load_tables, write_json, write_table
 
 

@@ -30,7 +30,7 @@ def test_paper_repro_quotes_the_committed_env_report():
 def test_generated_sections_of_the_docs_match_the_committed_tables():
     import re
 
-    from harness.report import replace_section, section_builders
+    from harness.analysis.report import replace_section, section_builders
 
     tables = ROOT / "results/tables"
     builders = {}
@@ -49,7 +49,7 @@ def test_committed_tables_match_the_committed_runs(tmp_path):
     not yet aggregated fails it too, on purpose."""
     import filecmp
 
-    from harness.aggregate import write_tables
+    from harness.analysis.tables import write_tables
 
     tables = ROOT / "results/tables"
     for profile in sorted({p.name.split("_final.csv")[0] for p in tables.glob("*_final.csv")}):
@@ -61,7 +61,7 @@ def test_committed_tables_match_the_committed_runs(tmp_path):
 def test_replace_section_refuses_missing_markers():
     import pytest
 
-    from harness.report import replace_section
+    from harness.analysis.report import replace_section
 
     assert replace_section("a\n<!-- BEGIN generated:x -->\nold\n<!-- END generated:x -->\nb", "x", "new") == (
         "a\n<!-- BEGIN generated:x -->\nnew\n<!-- END generated:x -->\nb"
@@ -71,17 +71,17 @@ def test_replace_section_refuses_missing_markers():
 
 
 def test_sweep_status_counts_the_complete_trials_and_the_compute_left(tmp_path):
-    from harness.report import sweep_status_section
+    from harness.analysis.report import sweep_status_section
     from harness.store import write_json
 
     for algo, seed, wall, status in (("cd_maddpg", 0, 600.0, "complete"), ("cd_maddpg", 1, 1800.0, "complete"),
                                      ("ddpg", 0, 7200.0, "complete"), ("ddpg", 1, 1.0, "running")):
         write_json(tmp_path / "smoke" / algo / f"seed_{seed}" / "meta.json",
                    {"algo": algo, "seed": seed, "status": status, "wall_time_s": wall})
-    text = sweep_status_section(tmp_path, "smoke")  # smoke asks for 3 seeds
+    text = sweep_status_section(tmp_path, "smoke", seeds=3)
     assert "| CD-MADDPG | 2 | 0, 1 | 20 | 1 |" in text  # median of 10 and 30 min
     assert "| DDPG | 1 | 0 | 120 | 2 |" in text  # the unfinished trial is neither counted nor timed
     assert "| random | 0 | - | - | 3 |" in text
     # 1 x 20 min + 2 x 120 min = 4.33 h; DDPG-Single, MADDPG and random have nothing to time
     assert "Left: 12 trials, at the median wall times above about 4.3 h of one core, 2.2 h with `--jobs 2` (not counting" in text
-    assert "Left: 15 trials (none complete yet to time)." in sweep_status_section(tmp_path / "empty", "smoke")
+    assert "Left: 15 trials (none complete yet to time)." in sweep_status_section(tmp_path / "empty", "smoke", seeds=3)

@@ -53,9 +53,9 @@ def test_unknown_profile_is_refused():
 
 
 def test_a_profile_extends_another_and_cycles_are_refused(tmp_path, monkeypatch):
-    import harness.config
+    import harness.profiles
 
-    monkeypatch.setattr(harness.config, "CONFIG_DIR", tmp_path)
+    monkeypatch.setattr(harness.profiles, "CONFIG_DIR", tmp_path)
     (tmp_path / "base.toml").write_text("[train]\nepisodes = 7\nseeds = 2\n[learner]\ngamma = 0.9\n")
     (tmp_path / "child.toml").write_text('extends = "base"\n[train]\nseeds = 3\n[env]\nmax_episode_steps = 20\n')
     child = load_run_config("child")

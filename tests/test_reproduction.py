@@ -3,14 +3,14 @@
 Every committed table rests on trials run by earlier commits. Retraining the start of one trial per learner
 family (and the random floor) from its recorded config must give the committed episode rows exactly (wall time
 aside): a change that moves any number fails here and must say so, and rerun what it invalidates. Bit-equality
-holds per CPU kind (see :mod:`harness.guard`).
+holds per CPU kind (see :mod:`harness.run.guard`).
 """
 
 import pytest
 
-from harness.guard import GUARD_EPISODES, GUARDED, expected_prefix, retrain_prefix
+from harness.run.guard import GUARD_EPISODES, GUARDED, expected_prefix, retrain_prefix
 from harness.store import RUNS_DIR
-from harness.trial import cpu_model
+from harness.run.provenance import cpu_model
 
 
 @pytest.mark.parametrize(("profile", "algo", "seed"), GUARDED, ids=[f"{p}-{a}-{s}" for p, a, s in GUARDED])

@@ -4,8 +4,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from harness.aggregate import episodes_to_threshold, final_table, headline_table, per_seed_final, write_tables
-from harness.stats import bootstrap_ci, difference_ci, first_crossing, format_ci, iqm, mean_and_band, smooth, summarize, tail_mean
+from harness.analysis.finals import per_seed_final
+from harness.analysis.tables import episodes_to_threshold, final_table, headline_table, write_tables
+from harness.analysis.stats import bootstrap_ci, difference_ci, first_crossing, format_ci, iqm, mean_and_band, smooth, summarize, tail_mean
 from harness.store import write_json, write_table
 
 
@@ -114,7 +115,7 @@ def test_late_evaluations_average_the_last_tenth_of_evaluations():
 
 
 def test_check_fails_on_a_degraded_result_and_passes_otherwise(tmp_path, capsys):
-    from harness.check import run_check
+    from harness.analysis.check import run_check
 
     root = _synthetic_store(tmp_path)
     baseline = tmp_path / "baseline.json"
@@ -128,10 +129,18 @@ def test_check_fails_on_a_degraded_result_and_passes_otherwise(tmp_path, capsys)
 
 
 def test_figures_are_written_headless(tmp_path):
-    from harness.figures import write_figures
+    from harness.analysis.figures import write_figures
 
     root = _synthetic_store(tmp_path)
     paths = write_figures(root, "unit", tmp_path / "figs")
     names = {p.name for p in paths}
-    assert {"unit_fig5_success_rate.png", "unit_fig7_min_distance.pdf", "fig3_scene_front.png", "fig4_scene_top.png"} <= names
+    assert {"unit_fig5_success_rate.png", "unit_fig7_min_distance.pdf"} <= names
+    assert all(p.stat().st_size > 5_000 for p in paths)
+
+
+def test_scene_figures_are_rendered_headless(tmp_path):
+    from harness.run.scenes import write_scene_figures
+
+    paths = write_scene_figures(tmp_path)
+    assert {p.name for p in paths} == {"fig3_scene_front.png", "fig3_scene_front.pdf", "fig4_scene_top.png", "fig4_scene_top.pdf"}
     assert all(p.stat().st_size > 5_000 for p in paths)

@@ -4,8 +4,9 @@ import numpy as np
 
 from envs import EnvConfig, ScriptedIKPolicy, UR5SuctionEnv
 from harness.config import load_run_config
-from harness.tolerance import GRID, NEVER_SUCCEEDS, rollout_metrics, success_under, tolerance_rows
-from harness.trial import ReferenceAgent, evaluate, evaluation_targets
+from harness.run.tolerance import GRID, NEVER_SUCCEEDS, rollout_metrics, success_under, tolerance_rows
+from harness.run.agents import ReferenceAgent
+from harness.run.rollout import evaluate, evaluation_targets
 
 
 def test_success_needs_one_step_meeting_every_threshold():

@@ -10,11 +10,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from harness import sweep as sweep_module
+from harness.run import sweep as sweep_module
 from harness.config import RunConfig
 from harness.store import claim_trial, is_complete, read_json, trial_dir
-from harness.sweep import plan, run_sweep
-from harness.trial import EPISODE_COLUMNS, EVAL_COLUMNS, run_trial
+from harness.run.sweep import plan, run_sweep
+from harness.run.trial import run_trial
+from harness.store import EPISODE_COLUMNS, EVAL_COLUMNS
 from harness_helpers import TINY, tables_equal_but_wall_time, tiny_config
 
 ROOT = Path(__file__).resolve().parents[1]

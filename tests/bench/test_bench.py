@@ -130,7 +130,7 @@ END_TO_END = ["train.episodes=100", "train.eval_every=100", "train.eval_episodes
 def _trial_meta(tmp_path, algo: str, seed: int = 0) -> dict:
     from harness.config import load_run_config
     from harness.store import read_json
-    from harness.trial import run_trial
+    from harness.run.trial import run_trial
 
     run_dir = tmp_path / algo / f"seed_{seed}"
     shutil.rmtree(run_dir, ignore_errors=True)  # every round trains afresh
@@ -154,7 +154,7 @@ def _sweep_wall_time(tmp_path, jobs: int) -> float:
     import time
 
     from harness.config import load_run_config
-    from harness.sweep import plan, run_sweep
+    from harness.run.sweep import plan, run_sweep
 
     config = load_run_config("quick", END_TO_END)
     root = tmp_path / f"jobs_{jobs}"

@@ -14,12 +14,17 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from .aggregate import label
-from .claims import PAPER_ORDER
+from ..cast import RANDOM, label
+from ..store import load_meta, profile_config
+from . import paper
+from .bench import summarize as summarize_bench
+from .claims import claims_markdown
 from .stats import format_ci
-from .trial import RANDOM
+from .studies import ablation_markdown, sensitivity_markdown
+from .thresholds import thresholds_of
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
+PAPER_ORDER = paper.DESCENT_ORDER
 
 
 def replace_section(text: str, name: str, content: str) -> str:
@@ -74,7 +79,9 @@ SOURCE_NAMES = {"final_eval": "final evaluation", "eval_last_10pct": "last 10% o
 def headline_section(tables_dir: Path, profile: str) -> str:
     """The paper's two comparisons, CD-MADDPG against DDPG-Single, absolute and relative, with intervals."""
     head = pd.read_csv(tables_dir / f"{profile}_headline.csv")
-    lines = [f"Profile `{profile}`; positive = CD-MADDPG better. Paper: +19% success rate, +44% distance accuracy.", ""]
+    claimed = paper.HEADLINE
+    lines = [f"Profile `{profile}`; positive = CD-MADDPG better. Paper: +{claimed['success']:.0%} success rate, "
+             f"+{claimed['min_horizontal_distance_m']:.0%} distance accuracy.", ""]
     if head.empty:
         return "\n".join(lines + [f"No complete trials of both CD-MADDPG and DDPG-Single in profile `{profile}` yet."]) + "\n"
     lines += [
@@ -110,18 +117,6 @@ def runtime_section(tables_dir: Path, profiles: list[str]) -> str:
     return "\n".join(lines) + "\n" + "\nWith `JOBS=2` two trials run at once, so a sweep takes about half the sum.\n"
 
 
-# Figure -> (what the paper's text says of it, the per-episode column, scale, unit, and the figure file's stem).
-PAPER_FIGURES = (
-    (5, "success rate: CD-MADDPG best; peaks near 13,000 episodes, then fluctuates between 80% and 100%; converges at 96%",
-     "success", 100.0, "%", "fig5_success_rate"),
-    (6, "cumulative reward converges (values lost with the figure)", "return", 1.0, "", "fig6_reward"),
-    (7, "minimum distance: fastest initial descent CD-MADDPG, then DDPG-Single, MADDPG, DDPG; DDPG fails to learn; CD-MADDPG converges to 1.45 cm",
-     "min_horizontal_distance_m", 100.0, " cm", "fig7_min_distance"),
-    (8, "angular error converges (values lost)", "final_angle_deg", 1.0, " deg", "fig8_angular_error"),
-    (9, "height converges (values lost)", "final_height_m", 100.0, " cm", "fig9_height"),
-)
-
-
 def figures_section(tables_dir: Path, profile: str) -> str:
     """Each of the paper's figures 5-9: what its text says, our values at the end of training, and our figure."""
     final = pd.read_csv(tables_dir / f"{profile}_final.csv")
@@ -129,9 +124,9 @@ def figures_section(tables_dir: Path, profile: str) -> str:
     seeds = ", ".join(f"{label(a)} {int(tail.loc[(a, 'success'), 'n'])}" if (a, "success") in tail.index else f"{label(a)} 0" for a in PAPER_ORDER)
     lines = [f"Profile `{profile}`; ours: mean over seeds of the last 10% of training episodes [95% bootstrap interval]; seeds: {seeds}.", "",
              "| figure | the paper's text | ours | our figure |", "|---|---|---|---|"]
-    for number, says, metric, scale, unit, stem in PAPER_FIGURES:
-        values = [f"{label(a)} {_interval(tail.loc[(a, metric)], scale, 1)}{unit}" for a in PAPER_ORDER if (a, metric) in tail.index]
-        lines.append(f"| {number} | {says} | {'; '.join(values)} | [{profile}_{stem}.png](figures/{profile}_{stem}.png) |")
+    for f in paper.FIGURES:
+        values = [f"{label(a)} {_interval(tail.loc[(a, f.column)], f.table_scale, 1)}{f.unit}" for a in PAPER_ORDER if (a, f.column) in tail.index]
+        lines.append(f"| {f.number} | {f.says} | {'; '.join(values)} | [{profile}_{f.stem}.png](figures/{profile}_{f.stem}.png) |")
     return "\n".join(lines) + "\n"
 
 
@@ -139,14 +134,14 @@ def paper_estimate_section(tables_dir: Path, measured: tuple[str, ...] = ("quick
                            target: str = "paper", jobs: int = 2) -> str:
     """Wall time of one ``target`` trial per algorithm and of the whole sweep under each measured profile's update
     schedule, from the seconds per env step that profile's trials took (run with ``--jobs 2``), at the target's budget."""
-    from .config import load_run_config
-
-    goal = load_run_config(target)
-    train_steps = goal.train.episodes * goal.env.max_episode_steps
+    runs = tables_dir.parent / "runs"
+    goal = profile_config(runs, target)
+    episodes, steps, seeds = goal["train"]["episodes"], goal["env"]["max_episode_steps"], goal["train"]["seeds"]
+    train_steps = episodes * steps
     lines = [f"From each profile's measured wall time per training env step (`--jobs 2`, evaluation included), scaled to "
-             f"`{target}`'s budget: {goal.train.episodes:,} episodes of at most {goal.env.max_episode_steps} steps "
-             f"({train_steps / 1e6:.1f} M steps, an upper bound: successes end episodes early), {goal.train.seeds} seeds, "
-             f"--jobs {jobs}. `{target}` itself uses one gradient step per {goal.learner.train_every} env steps.", "",
+             f"`{target}`'s budget: {episodes:,} episodes of at most {steps} steps "
+             f"({train_steps / 1e6:.1f} M steps, an upper bound: successes end episodes early), {seeds} seeds, "
+             f"--jobs {jobs}. `{target}` itself uses one gradient step per {goal['learner']['train_every']} env steps.", "",
              "| update schedule (measured on) | " + " | ".join(f"{label(a)} trial (h)" for a in PAPER_ORDER) + " | whole sweep (h) |",
              "|---|" + "---|" * (len(PAPER_ORDER) + 1)]
     for profile in measured:
@@ -156,33 +151,27 @@ def paper_estimate_section(tables_dir: Path, measured: tuple[str, ...] = ("quick
         runtime = pd.read_csv(path).set_index("algo")
         if not set(PAPER_ORDER) <= set(runtime.index):
             continue
-        learner = load_run_config(profile).learner
+        learner = profile_config(runs, profile)["learner"]
         hours = {a: runtime.loc[a, "median_trial_wall_s"] / runtime.loc[a, "median_env_steps"] * train_steps / 3600 for a in PAPER_ORDER}
-        sweep = sum(hours.values()) * goal.train.seeds / jobs
-        lines.append(f"| 1 step of {learner.batch_size} per {learner.train_every} (`{profile}`) | "
+        sweep = sum(hours.values()) * seeds / jobs
+        lines.append(f"| 1 step of {learner['batch_size']} per {learner['train_every']} (`{profile}`) | "
                      + " | ".join(f"{hours[a]:.2f}" for a in PAPER_ORDER) + f" | **{sweep:.1f}** |")
     return "\n".join(lines) + "\n"
 
 
 def bench_section(bench_dir: Path) -> str:
     """The newest committed benchmark run's summary (targets, ratios and end-to-end shares), from its JSON."""
-    from .bench import summarize
-
     runs = sorted(bench_dir.glob("*.json"))
     if not runs:
         raise FileNotFoundError(f"no benchmark results under {bench_dir}; run make bench")
-    summary = summarize(runs[-1])
+    summary = summarize_bench(runs[-1])
     return f"From `results/bench/{runs[-1].name}` (`make bench`):\n\n" + summary.split("\n", 2)[2]
 
 
 def tolerance_section(tables_dir: Path, profile: str) -> str:
     """Final-policy success at the profile's thresholds and with each threshold doubled (from the tolerance table)."""
-    from .config import load_run_config
-
     table = pd.read_csv(tables_dir / f"{profile}_tolerance.csv")
-    from .tolerance import thresholds_of
-
-    base = thresholds_of(load_run_config(profile).env)
+    base = thresholds_of(profile_config(tables_dir.parent / "runs", profile)["env"])
 
     def rate(algo: str, criterion: str, value: float) -> str:
         rows = table[(table.algo == algo) & (table.criterion == criterion) & np.isclose(table.threshold, value)]
@@ -199,13 +188,12 @@ def tolerance_section(tables_dir: Path, profile: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def sweep_status_section(runs_dir: Path, profile: str, jobs: int = 2) -> str:
-    """Complete trials of a profile per algorithm (those in ``runs_dir``), against the seeds it asks for, and the
-    compute left at the median wall time of each algorithm's complete trials."""
-    from .config import load_run_config
-    from .store import load_meta
-
-    seeds = load_run_config(profile).train.seeds
+def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None, jobs: int = 2) -> str:
+    """Complete trials of a profile per algorithm (those in ``runs_dir``), against the ``seeds`` it asks for (by
+    default the number its trials recorded), and the compute left at the median wall time of each algorithm's
+    complete trials."""
+    if seeds is None:
+        seeds = int(profile_config(runs_dir, profile)["train"]["seeds"])
     try:
         meta = load_meta(runs_dir, profile)
     except FileNotFoundError:
@@ -239,9 +227,6 @@ RUNTIME_PROFILES = ["smoke", "quick", "quick_dense", "quick_maddpg_schedule", "p
 
 def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], str]]:
     """Name -> builder of every generated section that ``profile``'s tables (and the shared ones) can fill."""
-    from .claims import claims_markdown
-    from .studies import ablation_markdown, sensitivity_markdown
-
     def table(name: str, **kwargs) -> pd.DataFrame:
         return pd.read_csv(tables_dir / f"{name}.csv", **kwargs)
 

@@ -17,8 +17,8 @@ from pathlib import Path
 from joblib import Parallel, delayed, parallel_config
 from tqdm import tqdm
 
-from .config import RunConfig
-from .store import trial_dir
+from ..config import RunConfig
+from ..store import trial_dir
 from .trial import run_trial, trial_progress
 
 

@@ -18,13 +18,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .aggregate import label, per_seed_final, seed_values, smoothing_window
+from ..cast import RANDOM, label
+from ..store import load_tables
+from . import paper
+from .finals import per_seed_final, seed_values, smoothing_window
 from .stats import difference_ci, format_ci, smooth, summarize
-from .store import load_tables
-from .trial import RANDOM
 
-PAPER_ORDER = ("cd_maddpg", "ddpg_single", "maddpg", "ddpg")  # initial descent of the distance curve, fastest first
-PEAK_EPISODE, PEAK_BAND = 13_000, (0.8, 1.0)
+PAPER_ORDER = paper.DESCENT_ORDER
+PEAK_EPISODE, PEAK_BAND = paper.PEAK_EPISODE, paper.PEAK_BAND
 DESCENT_FRACTION = 0.1  # "initial descent": the drop of the distance curve over the first 10% of training
 CONVERGENCE_FRACTION = 0.1  # "converges": last 10% of training against the 10% before it
 MIN_SEEDS = 3  # below this a bootstrap over seeds only spans the seeds' own values: the verdict is "not testable"
@@ -39,11 +40,11 @@ CLAIM_CONVERGES = "CD-MADDPG's {} converges (figures 6, 8, 9)"  # reward, angula
 ORDER_TEXT, PEAK_TEXT = " > ".join(label(a) for a in PAPER_ORDER), "peak ~13,000; 80-100% after"
 
 
-def verdict(ci_low: float, ci_high: float, paper: float, higher_is_better: bool) -> str:
+def verdict(ci_low: float, ci_high: float, claimed: float, higher_is_better: bool) -> str:
     """The verdict of an interval against the paper's value (module docstring)."""
     if not (np.isfinite(ci_low) and np.isfinite(ci_high)):
         return "not testable"
-    low, high, target = (ci_low, ci_high, paper) if higher_is_better else (-ci_high, -ci_low, -paper)
+    low, high, target = (ci_low, ci_high, claimed) if higher_is_better else (-ci_high, -ci_low, -claimed)
     if low >= target:
         return "reproduced"
     if high < target:
@@ -95,44 +96,45 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
     present = set(episodes["algo"])
     rows: list[dict] = []
 
-    def add(claim: str, paper: str, ours: str, n: str, result: str, note: str) -> None:
+    def add(claim: str, claimed: str, ours: str, n: str, result: str, note: str) -> None:
         counts = [int(v) for v in n.split("/") if v.strip().isdigit()]
         if counts and min(counts) < MIN_SEEDS and result != "not testable":
             result, note = "not testable", f"fewer than {MIN_SEEDS} seeds: too few to judge by; {note}"
-        rows.append({"claim": claim, "paper": paper, "ours": ours, "n_seeds": n, "verdict": result, "note": note})
+        rows.append({"claim": claim, "paper": claimed, "ours": ours, "n_seeds": n, "verdict": result, "note": note})
 
     def available(claims: tuple[tuple[str, str], ...], *algos: str) -> bool:
         """True when every algorithm has trials; otherwise each claim gets a "not testable" row naming what is missing."""
         missing = [label(a) for a in algos if a not in present]
-        for claim, paper in claims if missing else ():
-            add(claim, paper, "-", "0", "not testable", f"no complete trial of {', '.join(missing)} in profile `{profile}` yet")
+        for claim, claimed in claims if missing else ():
+            add(claim, claimed, "-", "0", "not testable", f"no complete trial of {', '.join(missing)} in profile `{profile}` yet")
         return not missing
 
-    if available(((CLAIM_SUCCESS, "96%"), (CLAIM_DISTANCE, "1.45 cm")), "cd_maddpg"):
+    success_text, distance_text = f"{paper.SUCCESS_RATE:.0%}", f"{paper.MIN_DISTANCE_M * 100:g} cm"
+    if available(((CLAIM_SUCCESS, success_text), (CLAIM_DISTANCE, distance_text)), "cd_maddpg"):
         success = summarize(seed_values(finals, "cd_maddpg", "final_eval", "success"))
-        add(CLAIM_SUCCESS, "96%", _interval(success, 100, "%"), str(success["n"]),
-            verdict(success["ci_low"], success["ci_high"], 0.96, True), "final evaluation of the deterministic policy on the fixed targets")
+        add(CLAIM_SUCCESS, success_text, _interval(success, 100, "%"), str(success["n"]),
+            verdict(success["ci_low"], success["ci_high"], paper.SUCCESS_RATE, True), "final evaluation of the deterministic policy on the fixed targets")
         distance = summarize(seed_values(finals, "cd_maddpg", "train_last_10pct", "min_horizontal_distance_m"))
-        add(CLAIM_DISTANCE, "1.45 cm", _interval(distance, 100, " cm"), str(distance["n"]),
-            verdict(distance["ci_low"], distance["ci_high"], 0.0145, False), "mean over the last 10% of training episodes")
+        add(CLAIM_DISTANCE, distance_text, _interval(distance, 100, " cm"), str(distance["n"]),
+            verdict(distance["ci_low"], distance["ci_high"], paper.MIN_DISTANCE_M, False), "mean over the last 10% of training episodes")
 
     # The paper's "+19%" success could be points or relative; its "+44%" distance accuracy can only be relative.
     improvements = (
-        ("success", 1, 0.19, False, "success rate: CD-MADDPG over DDPG-Single (absolute points)"),
-        ("success", 1, 0.19, True, "success rate: CD-MADDPG over DDPG-Single (relative)"),
-        ("min_horizontal_distance_m", -1, 0.44, True, "distance accuracy: CD-MADDPG over DDPG-Single (relative)"),
+        ("success", 1, paper.HEADLINE["success"], False, "success rate: CD-MADDPG over DDPG-Single (absolute points)"),
+        ("success", 1, paper.HEADLINE["success"], True, "success rate: CD-MADDPG over DDPG-Single (relative)"),
+        ("min_horizontal_distance_m", -1, paper.HEADLINE["min_horizontal_distance_m"], True, "distance accuracy: CD-MADDPG over DDPG-Single (relative)"),
     )
-    if available(tuple((claim, f"+{paper:.0%}") for _, _, paper, _, claim in improvements), "cd_maddpg", "ddpg_single"):
-        for metric, better, paper, relative, claim in improvements:
+    if available(tuple((claim, f"+{claimed:.0%}") for _, _, claimed, _, claim in improvements), "cd_maddpg", "ddpg_single"):
+        for metric, better, claimed, relative, claim in improvements:
             source = "final_eval" if metric == "success" else "train_last_10pct"
             a, b = seed_values(finals, "cd_maddpg", source, metric), seed_values(finals, "ddpg_single", source, metric)
             d = difference_ci(better * a, better * b, relative=relative)
             ours = format_ci(d["estimate"], d["ci_low"], d["ci_high"], 100, "+.3g", "%")
             if relative and b.mean() == 0:
-                add(claim, f"+{paper:.0%}", "-", f"{a.size} / {b.size}", "not testable", "DDPG-Single's rate is 0: a relative change is undefined")
+                add(claim, f"+{claimed:.0%}", "-", f"{a.size} / {b.size}", "not testable", "DDPG-Single's rate is 0: a relative change is undefined")
             else:
                 what = "final evaluation success" if metric == "success" else "converged minimum distance (last 10% of training)"
-                add(claim, f"+{paper:.0%}", ours, f"{a.size} / {b.size}", verdict(d["ci_low"], d["ci_high"], paper, True), what)
+                add(claim, f"+{claimed:.0%}", ours, f"{a.size} / {b.size}", verdict(d["ci_low"], d["ci_high"], claimed, True), what)
 
     if available(((CLAIM_DESCENT, ORDER_TEXT),), *PAPER_ORDER):
         drops = {algo: initial_descent(episodes, algo) for algo in PAPER_ORDER}

@@ -10,9 +10,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from .aggregate import label, per_seed_final, seed_values
+from ..cast import label
+from ..store import load_tables
+from .finals import per_seed_final, seed_values
 from .stats import difference_ci, format_ci, summarize
-from .store import load_tables
 
 # (what the contrast isolates, algorithm, the algorithm it is measured against)
 ABLATION_CONTRASTS = (

@@ -1,6 +1,7 @@
-"""Tables from the results store: final values with intervals, episodes to 80% success, the headline comparison.
+"""Tables from the results store: final values with intervals, episodes to 80% success, the headline comparison,
+run time, and (from :mod:`.claims` and :mod:`.studies`) the claims and ablations.
 
-Reads only files; writes ``results/tables/<profile>_{final,to80,headline}.{csv,md}``.
+Reads only files; writes ``<out>/<profile>_{final,to80,headline,runtime,claims,ablations}.{csv,md}``.
 """
 
 from __future__ import annotations
@@ -10,50 +11,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from algorithms import ALGORITHMS
+from ..cast import REFERENCES, label
+from ..store import load_meta, load_tables
+from . import paper
+from .claims import claims_markdown, claims_table
+from .finals import per_seed_final, seed_values, smoothing_window
+from .stats import difference_ci, first_crossing, smooth, summarize
+from .studies import ablation_markdown, ablation_table
 
-from .stats import difference_ci, first_crossing, smooth, summarize, tail_mean
-from .store import load_meta, load_tables
-from .trial import RANDOM, REFERENCES, SCRIPTED
-
-TRAIN_METRICS = ("success", "return", "min_horizontal_distance_m", "final_horizontal_distance_m", "final_angle_deg", "final_height_m")
-EVAL_METRICS = ("success_rate", "return", "min_horizontal_distance_m", "final_horizontal_distance_m", "final_angle_deg", "final_height_m")
-TAIL_FRACTION = 0.1
 SUCCESS_THRESHOLD = 0.8
-# The paper's headline: CD-MADDPG against the non-decoupled single agent.
-PAPER_HEADLINE = {"success": 0.19, "min_horizontal_distance_m": 0.44}
-
-
-def label(algo: str) -> str:
-    return ALGORITHMS[algo].label if algo in ALGORITHMS else {SCRIPTED: "scripted IK", RANDOM: "random"}[algo]
-
-
-def smoothing_window(episodes: int) -> int:
-    """Trailing window (episodes) for success curves: 2% of the budget, at least 10."""
-    return max(10, episodes // 50)
-
-
-def per_seed_final(episodes: pd.DataFrame, evals: pd.DataFrame) -> pd.DataFrame:
-    """One row per (algo, seed, source, metric): the last 10% of training episodes, the final evaluation, and the
-    mean of the last 10% of evaluations (one evaluation is a noisy snapshot of a policy that still changes)."""
-    rows = []
-    for (algo, seed), frame in episodes.groupby(["algo", "seed"], sort=True):
-        frame = frame.sort_values("episode")
-        for metric in TRAIN_METRICS:
-            rows.append((algo, seed, "train_last_10pct", metric, tail_mean(frame[metric].to_numpy(), TAIL_FRACTION)))
-    for (algo, seed), frame in evals.groupby(["algo", "seed"], sort=True):
-        frame = frame.sort_values("episode")
-        for metric in EVAL_METRICS:
-            name = "success" if metric == "success_rate" else metric
-            rows.append((algo, seed, "final_eval", name, float(frame[metric].iloc[-1])))
-            rows.append((algo, seed, "eval_last_10pct", name, tail_mean(frame[metric].to_numpy(), TAIL_FRACTION)))
-    return pd.DataFrame(rows, columns=["algo", "seed", "source", "metric", "value"])
-
-
-def seed_values(finals: pd.DataFrame, algo: str, source: str, metric: str) -> np.ndarray:
-    """One algorithm's per-seed values of a :func:`per_seed_final` quantity, in seed order."""
-    pick = finals[(finals.algo == algo) & (finals.source == source) & (finals.metric == metric)]
-    return pick.sort_values("seed")["value"].to_numpy(np.float64)
 
 
 def final_table(finals: pd.DataFrame) -> pd.DataFrame:
@@ -105,7 +71,7 @@ def headline_table(finals: pd.DataFrame, ours: str = "cd_maddpg", baseline: str 
                 f"n_{ours}": a.size, f"n_{baseline}": b.size,
                 "improvement_abs": absolute["estimate"], "abs_ci_low": absolute["ci_low"], "abs_ci_high": absolute["ci_high"],
                 "improvement_rel": relative["estimate"], "rel_ci_low": relative["ci_low"], "rel_ci_high": relative["ci_high"],
-                "paper_improvement": PAPER_HEADLINE[metric],
+                "paper_improvement": paper.HEADLINE[metric],
             })
     return pd.DataFrame(rows, columns=columns)
 
@@ -165,10 +131,7 @@ def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
         frame.to_csv(csv_path, index=False, float_format="%.6g")
         md_path.write_text(_markdown(frame, title, note))
         paths += [csv_path, md_path]
-    # Claims and ablations have their own Markdown layout (harness.claims, harness.studies).
-    from .claims import claims_markdown, claims_table
-    from .studies import ablation_markdown, ablation_table
-
+    # Claims and ablations have their own Markdown layout (.claims, .studies).
     studies = {"claims": (claims_table(root, profile), claims_markdown, "The paper's claims")}
     ablations = ablation_table(finals)
     if len(ablations):

@@ -16,9 +16,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from .config import RunConfig
-from .store import RESULTS_DIR, RUNS_DIR, read_json, write_table
-from .trial import cpu_model, run_trial
+from ..config import RunConfig
+from ..store import RESULTS_DIR, RUNS_DIR, read_json, write_table
+from .provenance import cpu_model
+from .trial import run_trial
 
 GUARD_EPISODES = 50
 # One trial per learner family (the single agent, independent per-joint learners, centralized critics, curiosity

@@ -14,11 +14,15 @@ import numpy as np
 import pandas as pd
 import torch
 
-from envs import EnvConfig, UR5SuctionEnv
+from envs import UR5SuctionEnv
+from envs.parallel import agent_observations
 
-from .config import RunConfig
-from .store import completed_trials, read_json
-from .trial import REFERENCES, build_agent, evaluation_targets
+from ..analysis.thresholds import thresholds_of
+from ..cast import REFERENCES
+from ..config import RunConfig
+from ..store import completed_trials, read_json
+from .agents import build_agent
+from .rollout import evaluation_targets
 
 # (criterion, thresholds swept); the other two criteria stay at the profile's values.
 GRID = {
@@ -34,8 +38,6 @@ NEVER_SUCCEEDS = {"success_horizontal_m": 1e-9}
 def rollout_metrics(env: UR5SuctionEnv, agent, multi_agent: bool, targets: np.ndarray, seed: int) -> np.ndarray:
     """Per-step (horizontal m, height m, angle deg) of the deterministic policy on each target, ``[targets, steps, 3]``;
     steps after a collision or the time limit are NaN."""
-    from envs.parallel import agent_observations
-
     n = env.action_space.shape[0]
     out = np.full((len(targets), env.config.max_episode_steps, 3), np.nan)
     for i, xy in enumerate(targets):
@@ -59,15 +61,10 @@ def success_under(metrics: np.ndarray, horizontal_m: float, height_min_m: float,
     return meets.any(axis=-1)
 
 
-def thresholds_of(env: EnvConfig) -> dict[str, float]:
-    """An env configuration's value of each criterion of :data:`GRID`."""
-    return {"horizontal_m": env.success_horizontal_m, "height_max_m": env.success_height_max_m, "angle_deg": env.success_angle_deg}
-
-
 def tolerance_rows(metrics: np.ndarray, config: RunConfig) -> list[dict]:
     """Success rate for every threshold of :data:`GRID`, the other criteria at the profile's values."""
     env = config.env
-    base = thresholds_of(env)
+    base = thresholds_of(env.to_dict())
     rows = []
     for criterion, values in GRID.items():
         for value in values:

@@ -1,6 +1,6 @@
 """Turns a pytest-benchmark JSON file into a Markdown summary: medians, same-run ratios, achieved GFLOP/s.
 
-    python -m harness.bench results/bench/DATE-HOST.json > results/bench/DATE-HOST.md
+    python -m harness.analysis.bench results/bench/DATE-HOST.json > results/bench/DATE-HOST.md
 """
 
 from __future__ import annotations

@@ -9,9 +9,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .aggregate import label, per_seed_final
-from .store import load_tables, read_json, write_json
-from .trial import REFERENCES
+from ..cast import REFERENCES, label
+from ..store import load_tables, read_json, write_json
+from .finals import per_seed_final
 
 MIN_TOLERANCE = 0.15
 

@@ -1,0 +1,101 @@
+"""The paper's data figures, regenerated headless (Agg) from the store: convergence curves (figures 5-9) and the
+success tolerance. The scene renders (figures 3-4) need the simulator and live in :mod:`harness.run.scenes`.
+
+Plotting functions return ``(fig, ax)`` and never choose paths; :func:`write_figures` does.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from ..cast import REFERENCES, colour, label  # noqa: E402
+from ..store import TABLES_DIR, load_tables, profile_config  # noqa: E402
+from . import paper  # noqa: E402
+from .finals import smoothing_window  # noqa: E402
+from .stats import mean_and_band, smooth  # noqa: E402
+from .thresholds import thresholds_of  # noqa: E402
+
+
+def convergence_figure(episodes: pd.DataFrame, column: str, ylabel: str, scale: float, title: str, window: int):
+    """Mean over seeds of the smoothed per-episode ``column`` against episodes, with a 95% bootstrap band."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), layout="constrained")
+    for algo, frame in episodes.groupby("algo", sort=True):
+        if algo in REFERENCES:
+            continue
+        pivot = frame.pivot_table(index="seed", columns="episode", values=column).dropna(axis=1)
+        curves = smooth(pivot.to_numpy(np.float64) * scale, window)
+        middle, low, high = mean_and_band(curves)
+        x = pivot.columns.to_numpy()
+        color = colour(algo)
+        ax.plot(x, middle, color=color, label=f"{label(algo)} (n={len(pivot)})", linewidth=1.5)
+        ax.fill_between(x, low, high, color=color, alpha=0.2, linewidth=0)
+    ax.set_xlabel("training episode")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig, ax
+
+
+TOLERANCE_AXES = {  # criterion of harness.run.tolerance.GRID -> (x label, scale to display units)
+    "horizontal_m": ("horizontal threshold (cm)", 100.0),
+    "height_max_m": ("upper height threshold (cm)", 100.0),
+    "angle_deg": ("angle threshold (deg)", 1.0),
+}
+
+
+def tolerance_figure(table: pd.DataFrame, defaults: dict[str, float], title: str):
+    """Final-policy success rate against each success threshold (the others at the profile's values), mean over seeds, 95% band."""
+    fig, axes = plt.subplots(1, 3, figsize=(11.0, 3.6), layout="constrained", sharey=True)
+    for ax, (criterion, (xlabel, scale)) in zip(axes, TOLERANCE_AXES.items()):
+        rows = table[table.criterion == criterion]
+        for algo, frame in rows.groupby("algo", sort=True):
+            pivot = frame.pivot_table(index="seed", columns="threshold", values="success_rate")
+            middle, low, high = mean_and_band(pivot.to_numpy(np.float64))
+            x = pivot.columns.to_numpy() * scale
+            ax.plot(x, middle, marker="o", markersize=3, color=colour(algo), label=f"{label(algo)} (n={len(pivot)})")
+            ax.fill_between(x, low, high, color=colour(algo), alpha=0.2, linewidth=0)
+        ax.axvline(defaults[criterion] * scale, color="k", linestyle=":", linewidth=1)
+        ax.set_xlabel(xlabel)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("final-policy success rate")
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    return fig, axes
+
+
+def save_figure(fig, out_dir: Path, stem: str) -> list[Path]:
+    """Writes ``fig`` as PNG and PDF (without a creation date, so regenerating it changes no byte) and closes it."""
+    paths = [out_dir / f"{stem}.png", out_dir / f"{stem}.pdf"]
+    for path in paths:
+        fig.savefig(path, dpi=150, metadata={"CreationDate": None} if path.suffix == ".pdf" else None)
+    plt.close(fig)
+    return paths
+
+
+def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = TABLES_DIR) -> list[Path]:
+    """Writes figures 5-9 for a profile as PNG and PDF, and the tolerance figure when its table exists; returns the paths."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    episodes = load_tables(root, profile, "episodes")
+    budget = int(episodes["episode"].max())
+    window = smoothing_window(budget)
+    paths = []
+    for figure in paper.FIGURES:
+        title = f"Fig. {figure.number}, profile {profile}: mean over seeds (n in legend)\n95% bootstrap band, {window}-episode trailing mean"
+        fig, _ = convergence_figure(episodes, figure.column, figure.ylabel, figure.plot_scale, title, window)
+        paths += save_figure(fig, out_dir, f"{profile}_{figure.stem}")
+    tolerance_csv = tables_dir / f"{profile}_tolerance.csv"
+    if tolerance_csv.exists():
+        defaults = thresholds_of(profile_config(root, profile)["env"])
+        title = (f"Success tolerance, profile {profile}: final policies on the evaluation targets, one threshold varied "
+                 "(dotted: the profile's value)\nmean over seeds, 95% bootstrap band")
+        fig, _ = tolerance_figure(pd.read_csv(tolerance_csv), defaults, title)
+        paths += save_figure(fig, out_dir, f"{profile}_tolerance")
+    return paths

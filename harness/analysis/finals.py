@@ -1,0 +1,40 @@
+"""Per-seed final values: what every table, claim and study reduces a trial to (pure functions of the episode rows)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from .stats import tail_mean
+
+TRAIN_METRICS = ("success", "return", "min_horizontal_distance_m", "final_horizontal_distance_m", "final_angle_deg", "final_height_m")
+EVAL_METRICS = ("success_rate", "return", "min_horizontal_distance_m", "final_horizontal_distance_m", "final_angle_deg", "final_height_m")
+TAIL_FRACTION = 0.1
+
+
+def smoothing_window(episodes: int) -> int:
+    """Trailing window (episodes) for success curves: 2% of the budget, at least 10."""
+    return max(10, episodes // 50)
+
+
+def per_seed_final(episodes: pd.DataFrame, evals: pd.DataFrame) -> pd.DataFrame:
+    """One row per (algo, seed, source, metric): the last 10% of training episodes, the final evaluation, and the
+    mean of the last 10% of evaluations (one evaluation is a noisy snapshot of a policy that still changes)."""
+    rows = []
+    for (algo, seed), frame in episodes.groupby(["algo", "seed"], sort=True):
+        frame = frame.sort_values("episode")
+        for metric in TRAIN_METRICS:
+            rows.append((algo, seed, "train_last_10pct", metric, tail_mean(frame[metric].to_numpy(), TAIL_FRACTION)))
+    for (algo, seed), frame in evals.groupby(["algo", "seed"], sort=True):
+        frame = frame.sort_values("episode")
+        for metric in EVAL_METRICS:
+            name = "success" if metric == "success_rate" else metric
+            rows.append((algo, seed, "final_eval", name, float(frame[metric].iloc[-1])))
+            rows.append((algo, seed, "eval_last_10pct", name, tail_mean(frame[metric].to_numpy(), TAIL_FRACTION)))
+    return pd.DataFrame(rows, columns=["algo", "seed", "source", "metric", "value"])
+
+
+def seed_values(finals: pd.DataFrame, algo: str, source: str, metric: str) -> np.ndarray:
+    """One algorithm's per-seed values of a :func:`per_seed_final` quantity, in seed order."""
+    pick = finals[(finals.algo == algo) & (finals.source == source) & (finals.metric == metric)]
+    return pick.sort_values("seed")["value"].to_numpy(np.float64)

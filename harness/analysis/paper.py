@@ -1,0 +1,44 @@
+"""What the paper reports, in one place: the claims, figures and docs read their values from here."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+SUCCESS_RATE = 0.96
+"""CD-MADDPG's final success rate."""
+MIN_DISTANCE_M = 0.0145
+"""CD-MADDPG's converged minimum distance (1.45 cm)."""
+HEADLINE = {"success": 0.19, "min_horizontal_distance_m": 0.44}
+"""CD-MADDPG's improvement over the single-agent DDPG: +19% success rate, +44% distance accuracy."""
+DESCENT_ORDER = ("cd_maddpg", "ddpg_single", "maddpg", "ddpg")
+"""The initial descent of the distance curve (figure 7), fastest first; also the order the docs list the four in."""
+PEAK_EPISODE, PEAK_BAND = 13_000, (0.8, 1.0)
+"""CD-MADDPG's success peaks near 13,000 episodes, then stays within 80-100% (figure 5)."""
+
+
+class PaperFigure(NamedTuple):
+    """One of the paper's convergence figures: what its text says, and how we draw and tabulate the same quantity."""
+
+    number: int
+    says: str
+    column: str
+    """The per-episode column it plots."""
+    stem: str
+    """Our figure file's name after ``<profile>_``."""
+    ylabel: str
+    plot_scale: float
+    table_scale: float
+    unit: str
+    """Of the tabulated value."""
+
+
+FIGURES = (
+    PaperFigure(5, "success rate: CD-MADDPG best; peaks near 13,000 episodes, then fluctuates between 80% and 100%; converges at 96%",
+                "success", "fig5_success_rate", "success rate", 1.0, 100.0, "%"),
+    PaperFigure(6, "cumulative reward converges (values lost with the figure)", "return", "fig6_reward", "episode return", 1.0, 1.0, ""),
+    PaperFigure(7, "minimum distance: fastest initial descent CD-MADDPG, then DDPG-Single, MADDPG, DDPG; DDPG fails to learn; "
+                "CD-MADDPG converges to 1.45 cm", "min_horizontal_distance_m", "fig7_min_distance", "minimum horizontal distance (cm)",
+                100.0, 100.0, " cm"),
+    PaperFigure(8, "angular error converges (values lost)", "final_angle_deg", "fig8_angular_error", "final angular error (deg)", 1.0, 1.0, " deg"),
+    PaperFigure(9, "height converges (values lost)", "final_height_m", "fig9_height", "final height above the target (cm)", 100.0, 100.0, " cm"),
+)

@@ -1,0 +1,52 @@
+"""Every entrant the harness runs or shows - learners, ablations and references - named once: id, label, colour, role.
+
+A new entrant is one line in :data:`ENTRANTS` (a learner also needs its entry in :mod:`algorithms.registry`).
+Pure data: both wings import it, and it imports nothing of theirs. An id not listed here (an outside learner's
+results) is shown under its own id, in grey.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Entrant:
+    """How one entrant is named and drawn."""
+
+    id: str
+    label: str
+    colour: str
+    """Okabe-Ito palette (readable in colour-blind vision too)."""
+    role: str
+    """'paper' (the paper's four learners), 'ablation' or 'reference' (fixed policies: the ceiling and the floor)."""
+
+
+SCRIPTED, RANDOM = "scripted_ik", "random"
+ENTRANTS: dict[str, Entrant] = {
+    e.id: e
+    for e in (
+        Entrant("ddpg", "DDPG", "#E69F00", "paper"),
+        Entrant("ddpg_single", "DDPG-Single", "#56B4E9", "paper"),
+        Entrant("maddpg", "MADDPG", "#009E73", "paper"),
+        Entrant("cd_maddpg", "CD-MADDPG", "#D55E00", "paper"),
+        Entrant("maddpg_td_per", "MADDPG + TD-PER", "#CC79A7", "ablation"),
+        Entrant("ddpg_single_cd_per", "DDPG-Single + CD-PER", "#0072B2", "ablation"),
+        Entrant(SCRIPTED, "scripted IK", "#000000", "reference"),
+        Entrant(RANDOM, "random", "#999999", "reference"),
+    )
+}
+PAPER_ALGORITHMS = tuple(e.id for e in ENTRANTS.values() if e.role == "paper")
+ABLATIONS = tuple(e.id for e in ENTRANTS.values() if e.role == "ablation")
+REFERENCES = tuple(e.id for e in ENTRANTS.values() if e.role == "reference")
+REFERENCE_DESCRIPTIONS = {SCRIPTED: "damped-least-squares reference controller (the ceiling)", RANDOM: "uniform random actions (the floor)"}
+UNKNOWN_COLOUR = "#555555"
+
+
+def label(algo: str) -> str:
+    """The display name of an entrant; an unlisted id is its own label."""
+    return ENTRANTS[algo].label if algo in ENTRANTS else algo
+
+
+def colour(algo: str) -> str:
+    return ENTRANTS[algo].colour if algo in ENTRANTS else UNKNOWN_COLOUR

@@ -1,0 +1,54 @@
+"""Provenance of a trial: the code's commit, the CPU, the package versions, the time."""
+
+from __future__ import annotations
+
+import datetime as dt
+import functools
+import importlib.metadata
+import platform
+import subprocess
+from pathlib import Path
+
+DEPENDENCIES = ("numpy", "torch", "pybullet", "gymnasium", "pettingzoo", "pandas", "joblib", "scipy")
+
+
+REPOSITORY = Path(__file__).resolve().parents[2]
+
+
+@functools.cache
+def code_commit() -> str:
+    """HEAD of the checkout the code runs from, with '-dirty' when its code or configs differ from HEAD.
+
+    Read once per process, when its first trial starts: a long-lived worker that outlives a commit keeps running
+    the code it loaded, so later trials of that process report the commit of that code, not of the new HEAD.
+    """
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], capture_output=True, text=True, cwd=REPOSITORY, timeout=10).stdout.strip()
+
+    try:
+        commit = git("rev-parse", "HEAD") or "unknown"
+        code = ("envs", "algorithms", "harness", "configs", "pyproject.toml")
+        return commit + ("-dirty" if git("status", "--porcelain", "--untracked-files=no", "--", *code) else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def cpu_model() -> str:
+    """The CPU's model name (/proc/cpuinfo): float32 kernels, and so trajectories, differ between CPU kinds."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def versions() -> dict[str, str]:
+    """Installed versions of the packages a trial's numbers depend on."""
+    return {name: importlib.metadata.version(name) for name in DEPENDENCIES}
+
+
+def now() -> str:
+    """UTC, to the second."""
+    return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")

@@ -1,0 +1,140 @@
+"""One trial = (algorithm, seed, profile): train, evaluate on the fixed targets, record, checkpoint, resume.
+
+The trial only writes files (see :mod:`harness.store`); a sweep schedules trials and analysis reads files.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from pathlib import Path
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import pandas as pd
+import torch
+
+from envs import UR5SuctionEnv
+
+from ..config import RunConfig
+from ..store import EPISODE_COLUMNS, EVAL_COLUMNS, claim_trial, is_complete, read_json, write_json, write_table, write_torch
+from . import provenance
+from .agents import build_agent
+from .rollout import EpisodeTimes, episode_seed, evaluate, evaluation_targets, run_episode
+
+
+def run_trial(algo: str, seed: int, config: RunConfig, run_dir: Path, progress: Callable[[int], None] | None = None) -> str:
+    """Trains and evaluates one trial into ``run_dir``, resuming from its checkpoint.
+
+    Returns 'complete', 'skipped' (already complete) or 'busy' (another process is training it right now).
+    """
+    run_dir = Path(run_dir)
+    with claim_trial(run_dir) as claimed:
+        if not claimed:
+            return "busy"
+        if is_complete(run_dir):
+            if RunConfig.from_dict(read_json(run_dir / "meta.json")["config"]) != config:
+                raise ValueError(f"{run_dir} holds a complete trial of another configuration; use another --root or delete it")
+            return "skipped"
+        return _train(algo, seed, config, run_dir, progress)
+
+
+@dataclass
+class Progress:
+    """Everything of a trial in progress besides the agent: its rows so far and its clock (saved in a checkpoint)."""
+
+    episodes: list[dict] = field(default_factory=list)
+    evals: list[dict] = field(default_factory=list)
+    next_episode: int = 0
+    wall_time_s: float = 0.0
+    times: EpisodeTimes = field(default_factory=EpisodeTimes)
+    started_at: str = field(default_factory=provenance.now)
+    git_commit: str = field(default_factory=provenance.code_commit)
+
+
+def save_checkpoint(path: Path, algo: str, seed: int, config: RunConfig, agent: Any, progress: Progress) -> None:
+    """The full state of a trial in progress (learner, replay, RNG, rows), to resume it after a kill."""
+    write_torch(path, {
+        "algo": algo, "seed": seed, "config": config.to_dict(), "agent": agent.state_dict(),
+        "episodes": progress.episodes, "evals": progress.evals, "next_episode": progress.next_episode,
+        "wall_time_s": progress.wall_time_s, "times": vars(progress.times), "started_at": progress.started_at,
+        "git_commit": progress.git_commit,
+    })
+
+
+def resume(path: Path, algo: str, seed: int, config: RunConfig, agent: Any) -> Progress:
+    """Loads the checkpoint at ``path`` into ``agent`` and returns the trial's progress; a fresh start without one."""
+    if not path.exists():
+        return Progress()
+    saved = torch.load(path, weights_only=False)
+    if saved["config"] != config.to_dict() or saved["algo"] != algo or saved["seed"] != seed:
+        raise ValueError(f"{path} was written with another configuration; delete it to restart the trial")
+    agent.load_state_dict(saved["agent"])
+    return Progress(saved["episodes"], saved["evals"], saved["next_episode"], saved["wall_time_s"], EpisodeTimes(**saved["times"]),
+                    saved["started_at"], saved.get("git_commit", "unknown"))
+
+
+def _train(algo: str, seed: int, config: RunConfig, run_dir: Path, report: Callable[[int], None] | None) -> str:
+    """The body of :func:`run_trial`, run while holding the trial's lock; the env is closed on every path."""
+    torch.set_num_threads(config.train.torch_threads)
+    torch.manual_seed(seed)
+    env = UR5SuctionEnv(config.env)
+    try:
+        return _train_in(env, algo, seed, config, run_dir, report)
+    finally:
+        env.close()
+
+
+def _train_in(env: UR5SuctionEnv, algo: str, seed: int, config: RunConfig, run_dir: Path, report: Callable[[int], None] | None) -> str:
+    train = config.train
+    agent, multi_agent = build_agent(algo, env, config, seed)
+    targets = evaluation_targets(env, train.eval_episodes, train.eval_seed)
+    checkpoint_path = run_dir / "checkpoint.pt"
+    progress = resume(checkpoint_path, algo, seed, config, agent)
+    wall_offset = progress.wall_time_s
+
+    def record_evaluation(episode: int) -> None:
+        result = evaluate(env, agent, multi_agent, targets, train.eval_seed)
+        progress.evals.append({"episode": episode, "env_steps": agent.env_steps, **result})
+
+    clock_start = time.perf_counter()
+    if progress.next_episode == 0:
+        record_evaluation(0)
+    for episode in range(progress.next_episode, train.episodes):
+        row = run_episode(env, agent, multi_agent, True, {"seed": episode_seed(seed, episode)}, progress.times)
+        wall = wall_offset + time.perf_counter() - clock_start
+        progress.episodes.append({"episode": episode + 1, "env_steps": agent.env_steps, "updates": agent.updates, **row, "wall_time_s": wall})
+        done_episodes = episode + 1
+        if done_episodes % train.eval_every == 0 or done_episodes == train.episodes:
+            record_evaluation(done_episodes)
+        if report is not None:
+            report(done_episodes)
+        if done_episodes % train.checkpoint_every == 0 and done_episodes < train.episodes:
+            progress.next_episode, progress.wall_time_s = done_episodes, wall_offset + time.perf_counter() - clock_start
+            save_checkpoint(checkpoint_path, algo, seed, config, agent, progress)
+            write_json(run_dir / "progress.json", {"episodes": done_episodes, "of": train.episodes})
+
+    wall_time = wall_offset + time.perf_counter() - clock_start
+    times = progress.times
+    write_table(run_dir / "episodes.parquet", pd.DataFrame(progress.episodes, columns=EPISODE_COLUMNS))
+    write_table(run_dir / "evals.parquet", pd.DataFrame(progress.evals, columns=EVAL_COLUMNS))
+    write_torch(run_dir / "policy.pt", agent.policy_state_dict())
+    write_json(run_dir / "meta.json", {
+        "algo": algo, "seed": seed, "profile": config.profile, "config": config.to_dict(),
+        "versions": provenance.versions(), "git_commit": progress.git_commit, "host": platform.node(), "cpu": provenance.cpu_model(),
+        "torch_threads": torch.get_num_threads(), "started_at": progress.started_at, "finished_at": provenance.now(),
+        "wall_time_s": wall_time, "env_time_s": times.env_s, "update_time_s": times.update_s,
+        "env_steps": agent.env_steps, "updates": agent.updates, "status": "complete",
+    })
+    checkpoint_path.unlink(missing_ok=True)
+    (run_dir / "progress.json").unlink(missing_ok=True)
+    return "complete"
+
+
+def trial_progress(run_dir: Path) -> int:
+    """Episodes a trial has finished, from its files (for progress bars across processes)."""
+    if is_complete(run_dir):
+        meta = read_json(run_dir / "meta.json")
+        return int(meta["config"]["train"]["episodes"])
+    progress = read_json(run_dir / "progress.json")
+    return int(progress["episodes"]) if progress else 0
