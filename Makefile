@@ -13,7 +13,7 @@ CHECK_ROOT := build/check
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: install test test-all bench reproduce tables studies figures check baseline clean
+.PHONY: install lint test test-all bench reproduce tables studies figures check baseline clean
 
 install: $(STAMP)
 
@@ -22,7 +22,11 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --disable-pip-version-check -e .
 	@touch $(STAMP)
 
-test: $(STAMP)  ## the default suite (under 10 minutes on 2 cores)
+lint: $(STAMP)  ## ruff: the lint rules and the formatter (pyproject.toml), checked, nothing rewritten
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+
+test: lint  ## lint, then the default suite (about 5 minutes on 2 cores)
 	$(PY) -m pytest
 
 test-all: $(STAMP)  ## including the tests marked slow

@@ -6,6 +6,18 @@ from .learner import Dims, DivergenceError, OffPolicyLearner
 from .registry import ALGORITHMS, PAPER_ALGORITHMS, AlgorithmSpec, get_spec, make_learner
 
 __all__ = [
-    "ALGORITHMS", "PAPER_ALGORITHMS", "AlgorithmSpec", "Batch", "Dims", "DivergenceError", "LearnerConfig",
-    "OffPolicyLearner", "PrioritizedReplayBuffer", "ReplayBuffer", "SumTree", "Transition", "get_spec", "make_learner",
+    "ALGORITHMS",
+    "PAPER_ALGORITHMS",
+    "AlgorithmSpec",
+    "Batch",
+    "Dims",
+    "DivergenceError",
+    "LearnerConfig",
+    "OffPolicyLearner",
+    "PrioritizedReplayBuffer",
+    "ReplayBuffer",
+    "SumTree",
+    "Transition",
+    "get_spec",
+    "make_learner",
 ]

@@ -7,7 +7,8 @@ a time limit is not the end of the task, and the critic target bootstraps throug
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -51,14 +52,21 @@ class ReplayBuffer:
     six-agent buffer and its checkpoints about 7x smaller.
     """
 
-    def __init__(self, capacity: int, n_agents: int, obs_dim: int, state_dim: int, act_dim: int, obs_from_state: ObsFromState | None = None) -> None:
+    def __init__(
+        self, capacity: int, n_agents: int, obs_dim: int, state_dim: int, act_dim: int, obs_from_state: ObsFromState | None = None
+    ) -> None:
         if capacity < 1:
             raise ValueError(f"buffer capacity must be >= 1, got {capacity}")
         self.capacity = capacity
         self.obs_from_state = obs_from_state
         shapes = {
-            "obs": (n_agents, obs_dim), "state": (state_dim,), "action": (n_agents, act_dim), "reward": (),
-            "next_obs": (n_agents, obs_dim), "next_state": (state_dim,), "terminated": (),
+            "obs": (n_agents, obs_dim),
+            "state": (state_dim,),
+            "action": (n_agents, act_dim),
+            "reward": (),
+            "next_obs": (n_agents, obs_dim),
+            "next_state": (state_dim,),
+            "terminated": (),
         }
         if obs_from_state is not None:
             del shapes["obs"], shapes["next_obs"]
@@ -94,7 +102,11 @@ class ReplayBuffer:
         return self.gather(rng.integers(0, self.size, size=batch_size))
 
     def state_dict(self) -> dict:
-        return {"arrays": {k: v[: self.size].copy() for k, v in self.arrays.items()}, "position": self.position, "size": self.size}
+        return {
+            "arrays": {k: v[: self.size].copy() for k, v in self.arrays.items()},
+            "position": self.position,
+            "size": self.size,
+        }
 
     def load_state_dict(self, state: dict) -> None:
         size = state["size"]
@@ -175,7 +187,9 @@ class SumTree:
 
     def find(self, prefix_sums: np.ndarray) -> np.ndarray:
         """Leaf index for each prefix sum in ``[0, total)``: the first leaf whose cumulative sum exceeds it."""
-        return _find_leaves(self.tree, self.capacity, np.ascontiguousarray(prefix_sums, dtype=np.float64).reshape(-1)).reshape(np.shape(prefix_sums))
+        return _find_leaves(self.tree, self.capacity, np.ascontiguousarray(prefix_sums, dtype=np.float64).reshape(-1)).reshape(
+            np.shape(prefix_sums)
+        )
 
 
 class PrioritizedReplayBuffer(ReplayBuffer):
@@ -186,7 +200,14 @@ class PrioritizedReplayBuffer(ReplayBuffer):
     """
 
     def __init__(
-        self, capacity: int, n_agents: int, obs_dim: int, state_dim: int, act_dim: int, alpha: float, eps: float,
+        self,
+        capacity: int,
+        n_agents: int,
+        obs_dim: int,
+        state_dim: int,
+        act_dim: int,
+        alpha: float,
+        eps: float,
         obs_from_state: ObsFromState | None = None,
     ) -> None:
         super().__init__(capacity, n_agents, obs_dim, state_dim, act_dim, obs_from_state)

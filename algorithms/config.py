@@ -90,14 +90,14 @@ class LearnerConfig:
         need(0 <= self.per_beta_start <= 1, "per_beta_start", "must be in [0, 1]")
         need(self.device == "cpu" or self.device.startswith("cuda"), "device", "must be 'cpu' or 'cuda[:N]'")
 
-    def replace(self, **changes: Any) -> "LearnerConfig":
+    def replace(self, **changes: Any) -> LearnerConfig:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> "LearnerConfig":
+    def from_dict(cls, values: dict[str, Any]) -> LearnerConfig:
         """Builds a config from a dict (lists become tuples), refusing unknown keys by name."""
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - known)

@@ -7,7 +7,7 @@ with running statistics of every stored transition (ICM's advice for low-dimensi
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
@@ -48,7 +48,9 @@ class RunningMeanStd:
 class ForwardDynamicsModel(nn.Module):
     """MLP f(standardized s, a) -> standardized (s' - s); ``residuals`` scores transitions by its error."""
 
-    def __init__(self, state_dim: int, action_dim: int, hidden_sizes: Sequence[int], generator: torch.Generator | None = None) -> None:
+    def __init__(
+        self, state_dim: int, action_dim: int, hidden_sizes: Sequence[int], generator: torch.Generator | None = None
+    ) -> None:
         super().__init__()
         self.net = StackedMLP(1, state_dim + action_dim, hidden_sizes, state_dim, generator=generator)
         self.state_stats = RunningMeanStd(state_dim)

@@ -77,7 +77,9 @@ class OffPolicyLearner:
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
         self.forward_model: ForwardDynamicsModel | None = None
         if priority == "curiosity":
-            self.forward_model = ForwardDynamicsModel(dims.state_dim, n * dims.act_dim, config.forward_hidden_sizes, generator).to(self.device)
+            self.forward_model = ForwardDynamicsModel(
+                dims.state_dim, n * dims.act_dim, config.forward_hidden_sizes, generator
+            ).to(self.device)
             self.forward_opt = torch.optim.Adam(self.forward_model.parameters(), lr=config.forward_lr)
         buffer_args = (config.buffer_size, n, dims.obs_dim, dims.state_dim, dims.act_dim)
         if priority:
@@ -182,7 +184,9 @@ class OffPolicyLearner:
 
         with torch.no_grad():
             next_action = self.actor_target(t["next_obs"])
-            q_next = self.critic_target(self._critic_input(t["next_obs"], t["next_state"], self._member_actions(next_action)))[..., 0]
+            q_next = self.critic_target(self._critic_input(t["next_obs"], t["next_state"], self._member_actions(next_action)))[
+                ..., 0
+            ]
             target = t["reward"] + c.gamma * (1.0 - t["terminated"]) * q_next  # [n_agents, batch]
         q = self.critic(self._critic_input(t["obs"], t["state"], self._member_actions(t["action"])))[..., 0]
         td = target - q
@@ -234,11 +238,18 @@ class OffPolicyLearner:
         for owner, module in self._modules().items():
             for name, p in module.named_parameters():
                 if not torch.isfinite(p).all():
-                    raise DivergenceError(f"update {self.updates} (env step {self.env_steps}): parameter {owner}.{name} is not finite")
+                    raise DivergenceError(
+                        f"update {self.updates} (env step {self.env_steps}): parameter {owner}.{name} is not finite"
+                    )
 
     # -------------------------------------------------------------------------------- saving / loading
     def _modules(self) -> dict[str, torch.nn.Module]:
-        modules = {"actor": self.actor, "critic": self.critic, "actor_target": self.actor_target, "critic_target": self.critic_target}
+        modules = {
+            "actor": self.actor,
+            "critic": self.critic,
+            "actor_target": self.actor_target,
+            "critic_target": self.critic_target,
+        }
         if self.forward_model is not None:
             modules["forward_model"] = self.forward_model
         return modules
@@ -254,7 +265,9 @@ class OffPolicyLearner:
         state: dict[str, Any] = {name: m.state_dict() for name, m in {**self._modules(), **self._optimizers()}.items()}
         if self.forward_model is not None:
             state["forward_stats"] = self.forward_model.extra_state_dict()
-        state.update(buffer=self.buffer.state_dict(), rng=self.rng.bit_generator.state, env_steps=self.env_steps, updates=self.updates)
+        state.update(
+            buffer=self.buffer.state_dict(), rng=self.rng.bit_generator.state, env_steps=self.env_steps, updates=self.updates
+        )
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:

@@ -8,7 +8,7 @@ PyTorch's default for ``nn.Linear`` so a stacked net equals a loop of ordinary M
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 from torch import nn

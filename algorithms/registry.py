@@ -1,7 +1,7 @@
 """The algorithms the harness can run: the paper's four, two ablations, and how each wires the core.
 
-A new variant is one entry here (and its display name, one line in ``harness/cast.py``): it picks per-joint agents or one agent, a local or centralized critic,
-and uniform, TD-error or curiosity-prioritized replay.
+A new variant is one entry here: it picks per-joint agents or one agent, a local or centralized critic,
+and uniform, TD-error or curiosity-prioritized replay (the harness names it in ``harness/cast.py``).
 """
 
 from __future__ import annotations
@@ -30,7 +30,9 @@ class AlgorithmSpec:
 ALGORITHMS: dict[str, AlgorithmSpec] = {
     spec.id: spec
     for spec in (
-        AlgorithmSpec("ddpg", True, False, None, "six independent per-joint DDPG learners, each critic on its own obs and action"),
+        AlgorithmSpec(
+            "ddpg", True, False, None, "six independent per-joint DDPG learners, each critic on its own obs and action"
+        ),
         AlgorithmSpec("ddpg_single", False, False, None, "one DDPG agent driving all six joints from the global observation"),
         AlgorithmSpec("maddpg", True, True, None, "six per-joint actors, centralized critics Q_i(s, a_1..a_6), uniform replay"),
         AlgorithmSpec("cd_maddpg", True, True, "curiosity", "MADDPG with curiosity-driven prioritized replay (CD-PER)"),
@@ -49,9 +51,13 @@ def get_spec(algo_id: str) -> AlgorithmSpec:
         raise ValueError(f"unknown algorithm {algo_id!r}; known: {', '.join(ALGORITHMS)}") from None
 
 
-def make_learner(algo_id: str, dims: Dims, config: LearnerConfig, seed: int, obs_from_state: ObsFromState | None = None) -> OffPolicyLearner:
+def make_learner(
+    algo_id: str, dims: Dims, config: LearnerConfig, seed: int, obs_from_state: ObsFromState | None = None
+) -> OffPolicyLearner:
     """Builds a registered algorithm's learner for the given sizes (``obs_from_state``: see :class:`ReplayBuffer`)."""
     spec = get_spec(algo_id)
     if not spec.multi_agent and dims.n_agents != 1:
         raise ValueError(f"{algo_id} is single-agent: dims.n_agents must be 1, got {dims.n_agents}")
-    return OffPolicyLearner(dims, config, seed, centralized_critic=spec.centralized_critic, priority=spec.priority, obs_from_state=obs_from_state)
+    return OffPolicyLearner(
+        dims, config, seed, centralized_critic=spec.centralized_critic, priority=spec.priority, obs_from_state=obs_from_state
+    )

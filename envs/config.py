@@ -106,13 +106,19 @@ class EnvConfig:
                 raise ValueError(f"EnvConfig.{f.name}={value!r}: must be finite")
         need(self.control_mode in ("kinematic", "dynamic"), "control_mode", "must be 'kinematic' or 'dynamic'")
         need(self.target_sampling in ("reachable", "box"), "target_sampling", "must be 'reachable' or 'box'")
-        need(isinstance(self.max_episode_steps, int) and self.max_episode_steps >= 1, "max_episode_steps", "must be a positive int")
+        need(
+            isinstance(self.max_episode_steps, int) and self.max_episode_steps >= 1, "max_episode_steps", "must be a positive int"
+        )
         need(0 < self.max_joint_step_rad <= 0.5, "max_joint_step_rad", "must be in (0, 0.5] rad")
         need(len(self.home_q_deg) == 6, "home_q_deg", "needs 6 joint angles")
         need(all(abs(v) <= 360 for v in self.home_q_deg), "home_q_deg", "outside the UR5's +-360 deg joint limits")
         need(self.home_jitter_rad >= 0, "home_jitter_rad", "must be >= 0")
         need(len(self.target_xy_low) == 2 and len(self.target_xy_high) == 2, "target_xy_low", "corners need (x, y)")
-        need(all(lo < hi for lo, hi in zip(self.target_xy_low, self.target_xy_high)), "target_xy_high", "must exceed target_xy_low on both axes")
+        need(
+            all(lo < hi for lo, hi in zip(self.target_xy_low, self.target_xy_high)),
+            "target_xy_high",
+            "must exceed target_xy_low on both axes",
+        )
         need(self.reach_margin_m >= 0, "reach_margin_m", "must be >= 0")
         need(self.target_radius_m > 0, "target_radius_m", "must be > 0")
         need(self.target_height_m > 0, "target_height_m", "must be > 0")
@@ -121,7 +127,13 @@ class EnvConfig:
         need(self.success_horizontal_m > 0, "success_horizontal_m", "must be > 0: no pose can be closer than 0")
         need(self.success_height_max_m > self.success_height_min_m, "success_height_max_m", "must exceed success_height_min_m")
         need(0 < self.success_angle_deg <= 180, "success_angle_deg", "must be in (0, 180]")
-        for name in ("reward_horizontal_weight", "reward_angle_weight", "reward_height_weight", "success_bonus", "collision_penalty"):
+        for name in (
+            "reward_horizontal_weight",
+            "reward_angle_weight",
+            "reward_height_weight",
+            "success_bonus",
+            "collision_penalty",
+        ):
             need(getattr(self, name) >= 0, name, "must be >= 0 (signs are built into the reward)")
         need(self.reward_horizontal_scale_m > 0, "reward_horizontal_scale_m", "must be > 0")
         need(self.reward_height_scale_m > 0, "reward_height_scale_m", "must be > 0")
@@ -129,7 +141,7 @@ class EnvConfig:
         need(isinstance(self.dynamic_substeps, int) and self.dynamic_substeps >= 1, "dynamic_substeps", "must be a positive int")
         need(self.render_width >= 16 and self.render_height >= 16, "render_width", "image must be at least 16x16")
 
-    def replace(self, **changes: Any) -> "EnvConfig":
+    def replace(self, **changes: Any) -> EnvConfig:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
@@ -138,7 +150,7 @@ class EnvConfig:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> "EnvConfig":
+    def from_dict(cls, values: dict[str, Any]) -> EnvConfig:
         """Builds a config from a dict, refusing unknown keys by name."""
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - known)

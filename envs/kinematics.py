@@ -95,7 +95,8 @@ def tip_jacobian(q: np.ndarray, cup_length_m: float = 0.05) -> tuple[np.ndarray,
 
 
 def downward_pose_error(q: np.ndarray, goal_tip_position: np.ndarray, cup_length_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Task-space error ``[..., 6]`` (position, axis-alignment rotation) toward "tip at goal, cup pointing down"; and the Jacobian."""
+    """Task-space error ``[..., 6]`` (position, axis-alignment rotation) toward "tip at goal, cup pointing down";
+    and the Jacobian."""
     jac, tip = tip_jacobian(q, cup_length_m)
     position_error = np.asarray(goal_tip_position) - tip[..., :3, 3]
     rotation_error = np.cross(tip[..., :3, 2], DOWN)  # rotation vector taking the cup axis onto straight down

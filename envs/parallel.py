@@ -23,7 +23,8 @@ AGENT_OBS_BOUNDS = np.concatenate([OBS_BOUNDS, [2.0], np.ones(N_JOINTS)]).astype
 
 
 def agent_observations(global_obs: np.ndarray, n_agents: int = N_JOINTS) -> np.ndarray:
-    """Per-agent observations ``[..., n, D + 1 + n]`` from global observations ``[..., D]`` whose first n entries are the joints."""
+    """Per-agent observations ``[..., n, D + 1 + n]`` from global observations ``[..., D]`` whose first n entries
+    are the joints."""
     global_obs = np.asarray(global_obs, dtype=np.float32)
     dim = global_obs.shape[-1]
     out = np.empty(global_obs.shape[:-1] + (n_agents, dim + 1 + n_agents), np.float32)
@@ -46,11 +47,11 @@ class UR5SuctionParallelEnv(ParallelEnv):
         self._state = np.zeros(OBS_BOUNDS.size, dtype=np.float32)
         self.state_space = self.env.observation_space
 
-    @functools.lru_cache(maxsize=None)
+    @functools.cache
     def observation_space(self, agent: str) -> spaces.Box:
         return spaces.Box(-AGENT_OBS_BOUNDS, AGENT_OBS_BOUNDS, dtype=np.float32)
 
-    @functools.lru_cache(maxsize=None)
+    @functools.cache
     def action_space(self, agent: str) -> spaces.Box:
         return spaces.Box(-1.0, 1.0, (1,), np.float32)
 

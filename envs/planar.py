@@ -14,12 +14,18 @@ from gymnasium import spaces
 class PlanarReachEnv(gym.Env):
     """Tip of an n-link planar arm (total length 1 m) to a goal point; obs = q / pi, tip, goal, goal - tip."""
 
-    def __init__(self, n_joints: int = 2, max_episode_steps: int = 50, max_joint_step_rad: float = 0.1, success_distance_m: float = 0.05) -> None:
+    def __init__(
+        self, n_joints: int = 2, max_episode_steps: int = 50, max_joint_step_rad: float = 0.1, success_distance_m: float = 0.05
+    ) -> None:
         if n_joints < 1:
             raise ValueError(f"n_joints must be >= 1, got {n_joints}")
         self.n = n_joints
         self.lengths = np.full(n_joints, 1.0 / n_joints)
-        self.max_episode_steps, self.max_joint_step_rad, self.success_distance_m = max_episode_steps, max_joint_step_rad, success_distance_m
+        self.max_episode_steps, self.max_joint_step_rad, self.success_distance_m = (
+            max_episode_steps,
+            max_joint_step_rad,
+            success_distance_m,
+        )
         self.home_q = np.concatenate([[np.pi / 4], np.full(n_joints - 1, np.pi / 2 / max(n_joints - 1, 1))])
         self.action_space = spaces.Box(-1.0, 1.0, (n_joints,), np.float32)
         bounds = np.concatenate([np.full(n_joints, 2.0), np.full(6, 2.0)]).astype(np.float32)

@@ -28,7 +28,9 @@ class UR5Suction:
 
     def set_joint_positions(self, q: np.ndarray) -> None:
         """Teleports the joints to ``q`` (rad) with zero velocity."""
-        p.resetJointStatesMultiDof(self.body, self.joint_indices, [[v] for v in q.tolist()], _ZERO_VELOCITIES, physicsClientId=self.sim.client)
+        p.resetJointStatesMultiDof(
+            self.body, self.joint_indices, [[v] for v in q.tolist()], _ZERO_VELOCITIES, physicsClientId=self.sim.client
+        )
 
     def command_joint_positions(self, q: np.ndarray, position_gain: float = 0.3) -> None:
         """Sets POSITION_CONTROL motor targets, limited by the UR5's rated torques (dynamic mode)."""

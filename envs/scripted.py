@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .config import EnvConfig
-from .kinematics import downward_pose_error, dls_step
+from .kinematics import dls_step, downward_pose_error
 from .ur5_env import OBS_SLICES
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import pybullet as p
@@ -41,7 +41,9 @@ class BulletSim:
     def create_ground(self, name: str = "ground") -> int:
         """An infinite static plane at z = 0."""
         shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=self.client)
-        visual = p.createVisualShape(p.GEOM_BOX, halfExtents=[2, 2, 0.001], rgbaColor=[0.85, 0.85, 0.82, 1], physicsClientId=self.client)
+        visual = p.createVisualShape(
+            p.GEOM_BOX, halfExtents=[2, 2, 0.001], rgbaColor=[0.85, 0.85, 0.82, 1], physicsClientId=self.client
+        )
         body = p.createMultiBody(0, shape, visual, basePosition=[0, 0, 0], physicsClientId=self.client)
         self.bodies[name] = body
         return body
@@ -49,7 +51,9 @@ class BulletSim:
     def create_cylinder(self, name: str, radius: float, height: float, position: Sequence[float], rgba: Sequence[float]) -> int:
         """A static (mass 0) upright cylinder centred at ``position``."""
         shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=radius, height=height, physicsClientId=self.client)
-        visual = p.createVisualShape(p.GEOM_CYLINDER, radius=radius, length=height, rgbaColor=list(rgba), physicsClientId=self.client)
+        visual = p.createVisualShape(
+            p.GEOM_CYLINDER, radius=radius, length=height, rgbaColor=list(rgba), physicsClientId=self.client
+        )
         body = p.createMultiBody(0, shape, visual, basePosition=list(position), physicsClientId=self.client)
         self.bodies[name] = body
         return body
@@ -81,10 +85,11 @@ class BulletSim:
         fov_deg: float = 50.0,
     ) -> np.ndarray:
         """RGB image ``[height, width, 3]`` (uint8) from an orbit camera, by the headless TinyRenderer."""
-        view = p.computeViewMatrixFromYawPitchRoll(list(target), distance, yaw_deg, pitch_deg, 0.0, 2, physicsClientId=self.client)
+        view = p.computeViewMatrixFromYawPitchRoll(
+            list(target), distance, yaw_deg, pitch_deg, 0.0, 2, physicsClientId=self.client
+        )
         proj = p.computeProjectionMatrixFOV(fov_deg, width / height, 0.01, 10.0, physicsClientId=self.client)
         _, _, rgba, _, _ = p.getCameraImage(
             width, height, view, proj, renderer=p.ER_TINY_RENDERER, shadow=0, physicsClientId=self.client
         )
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[..., :3].copy()
-

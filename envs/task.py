@@ -7,8 +7,9 @@ reachability is decided by IK plus a collision callback that the environment han
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
@@ -29,7 +30,9 @@ class Metrics(NamedTuple):
     """Angle between the cup axis and straight down."""
 
 
-def compute_metrics(tip_position: np.ndarray, cup_axis: np.ndarray, target_position: np.ndarray, target_height_m: float) -> Metrics:
+def compute_metrics(
+    tip_position: np.ndarray, cup_axis: np.ndarray, target_position: np.ndarray, target_height_m: float
+) -> Metrics:
     """Metrics for tips ``[..., 3]``, unit cup axes ``[..., 3]`` and target base centres ``[..., 3]`` (on the ground)."""
     tip, axis, target = np.asarray(tip_position), np.asarray(cup_axis), np.asarray(target_position)
     horizontal = np.hypot(tip[..., 0] - target[..., 0], tip[..., 1] - target[..., 1])
@@ -112,7 +115,9 @@ class TargetRegion:
 CollisionFn = Callable[[np.ndarray], bool]
 
 
-def reachable_radii(config: EnvConfig, collides: CollisionFn, resolution_m: float = 0.002, r_scan_max: float = 1.2) -> tuple[float, float]:
+def reachable_radii(
+    config: EnvConfig, collides: CollisionFn, resolution_m: float = 0.002, r_scan_max: float = 1.2
+) -> tuple[float, float]:
     """The radius interval over which a cup-down pose at the goal height is reachable (IK from home, no collision).
 
     Scans radii along the home pose's heading, solves batched IK seeded at home, keeps converged poses
@@ -122,7 +127,8 @@ def reachable_radii(config: EnvConfig, collides: CollisionFn, resolution_m: floa
     heading = np.arctan2(*_home_tip_xy(config)[::-1])
     radii = np.arange(resolution_m, r_scan_max, resolution_m)
     goal = np.stack(
-        [radii * np.cos(heading), radii * np.sin(heading), np.full_like(radii, config.target_height_m + config.goal_height_m)], axis=-1
+        [radii * np.cos(heading), radii * np.sin(heading), np.full_like(radii, config.target_height_m + config.goal_height_m)],
+        axis=-1,
     )
     ik = solve_downward_ik(goal, home, config.cup_length_m, iterations=400)
     ok = ik.converged & np.array([not collides(q) for q in ik.q])
@@ -146,7 +152,9 @@ def _true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
 def target_region(config: EnvConfig, reachable: tuple[float, float]) -> TargetRegion:
     """The region targets are drawn from, given :func:`reachable_radii`; refuses an empty reachable part of the box."""
     r_min, r_max = reachable[0] + config.reach_margin_m, reachable[1] - config.reach_margin_m
-    region = TargetRegion(tuple(config.target_xy_low), tuple(config.target_xy_high), r_min, r_max, config.target_sampling == "reachable")
+    region = TargetRegion(
+        tuple(config.target_xy_low), tuple(config.target_xy_high), r_min, r_max, config.target_sampling == "reachable"
+    )
     if region.reachable_only and region.unreachable_fraction(resolution=400) >= 1.0:
         raise ValueError(
             f"EnvConfig target box {config.target_xy_low}..{config.target_xy_high} has no reachable part "

@@ -46,7 +46,9 @@ class UR5SuctionEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, config: EnvConfig | None = None, render_mode: str | None = None, camera: str = "front", **overrides: Any) -> None:
+    def __init__(
+        self, config: EnvConfig | None = None, render_mode: str | None = None, camera: str = "front", **overrides: Any
+    ) -> None:
         self.config = (config or EnvConfig()).replace(**overrides) if overrides else (config or EnvConfig())
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
@@ -61,7 +63,9 @@ class UR5SuctionEnv(gym.Env):
         if key not in _REACHABLE_RADII_CACHE:
             _REACHABLE_RADII_CACHE[key] = reachable_radii(cfg, self._collides_at)
         self.region: TargetRegion = target_region(cfg, _REACHABLE_RADII_CACHE[key])
-        self.sim.create_cylinder("target", cfg.target_radius_m, cfg.target_height_m, (0.5, 0.5, cfg.target_height_m / 2), TARGET_RGBA)
+        self.sim.create_cylinder(
+            "target", cfg.target_radius_m, cfg.target_height_m, (0.5, 0.5, cfg.target_height_m / 2), TARGET_RGBA
+        )
         self.home_q = np.radians(np.asarray(cfg.home_q_deg, dtype=np.float64))
         self.action_space = spaces.Box(-1.0, 1.0, (N_JOINTS,), np.float32)
         self.observation_space = spaces.Box(-OBS_BOUNDS, OBS_BOUNDS, dtype=np.float32)

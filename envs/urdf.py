@@ -85,7 +85,9 @@ def _geometry_xml(shapes: list[_Cylinder]) -> str:
     for s in shapes:
         origin = f'<origin xyz="{_fmt(s.xyz)}" rpy="{_fmt(s.rpy)}"/>'
         geom = f'<geometry><cylinder radius="{s.radius:.17g}" length="{s.length:.17g}"/></geometry>'
-        parts.append(f'<visual>{origin}{geom}<material name="{_MATERIAL_NAMES[s.rgba]}"><color rgba="{s.rgba}"/></material></visual>')
+        parts.append(
+            f'<visual>{origin}{geom}<material name="{_MATERIAL_NAMES[s.rgba]}"><color rgba="{s.rgba}"/></material></visual>'
+        )
         parts.append(f"<collision>{origin}{geom}</collision>")
     return "".join(parts)
 
@@ -115,7 +117,8 @@ def ur5_suction_urdf(cup_length_m: float = 0.05, cup_radius_m: float = 0.015) ->
         joints.append(
             f'<joint name="joint_{i + 1}" type="revolute"><parent link="{parent}"/><child link="{name}"/>'
             f'<origin xyz="{_fmt(xyz)}" rpy="{_fmt(rpy)}"/><axis xyz="0 0 1"/>'
-            f'<limit lower="{-UR5_JOINT_LIMIT:.17g}" upper="{UR5_JOINT_LIMIT:.17g}" effort="{UR5_MAX_TORQUE[i]:.17g}" velocity="{UR5_MAX_SPEED:.17g}"/>'
+            f'<limit lower="{-UR5_JOINT_LIMIT:.17g}" upper="{UR5_JOINT_LIMIT:.17g}" effort="{UR5_MAX_TORQUE[i]:.17g}" '
+            f'velocity="{UR5_MAX_SPEED:.17g}"/>'
             f'<dynamics damping="0.0" friction="0.0"/></joint>'
         )
         parent_origin = ((a, 0.0, d), (UR5_ALPHA[i], 0.0, 0.0))
@@ -123,8 +126,14 @@ def ur5_suction_urdf(cup_length_m: float = 0.05, cup_radius_m: float = 0.015) ->
     links.append(_link_xml("flange", cup, _inertial(0.05, (0, 0, cup_length_m / 2), cup_radius_m, cup_length_m)))
     links.append(_link_xml("cup_tip", [], _inertial(1e-4, (0, 0, 0), 0.001, 0.001)))
     xyz, rpy = parent_origin
-    joints.append(f'<joint name="flange_joint" type="fixed"><parent link="link_6"/><child link="flange"/><origin xyz="{_fmt(xyz)}" rpy="{_fmt(rpy)}"/></joint>')
-    joints.append(f'<joint name="cup_tip_joint" type="fixed"><parent link="flange"/><child link="cup_tip"/><origin xyz="0 0 {cup_length_m:.17g}" rpy="0 0 0"/></joint>')
+    joints.append(
+        '<joint name="flange_joint" type="fixed"><parent link="link_6"/><child link="flange"/><origin '
+        f'xyz="{_fmt(xyz)}" rpy="{_fmt(rpy)}"/></joint>'
+    )
+    joints.append(
+        '<joint name="cup_tip_joint" type="fixed"><parent link="flange"/><child link="cup_tip"/><origin xyz="0 0 '
+        f'{cup_length_m:.17g}" rpy="0 0 0"/></joint>'
+    )
     return '<?xml version="1.0"?>\n<robot name="ur5_suction">\n' + "\n".join(links + joints) + "\n</robot>\n"
 
 

@@ -1,4 +1,5 @@
-"""Command line over both wings: ``python -m harness {run, tolerance, scenes, guard, aggregate, figures, sensitivity, report, check, list}``.
+"""Command line over both wings:
+``python -m harness {run, tolerance, scenes, guard, aggregate, figures, sensitivity, report, check, list}``.
 
 Running (builds envs and learners): run, tolerance, scenes, guard. Analysing (reads files only, needs neither
 torch nor pybullet): aggregate, figures, sensitivity, report, check.
@@ -46,7 +47,8 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def parse_algos(text: str) -> list[str]:
-    """Comma list of registered ids and the references scripted_ik, random; 'all' is the paper's four, 'ablations' the ablations."""
+    """Comma list of registered ids and the references scripted_ik, random; 'all' is the paper's four, 'ablations'
+    the ablations."""
     groups = {"all": list(PAPER_ALGORITHMS), "ablations": list(ABLATIONS)}
     algos: list[str] = []
     for token in text.split(","):
@@ -64,7 +66,9 @@ def _profile_arg(parser: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m harness", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m harness", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     commands = parser.add_subparsers(dest="command", required=True)
 
     run = commands.add_parser("run", help="run (or resume) a sweep of seeded trials")
@@ -74,12 +78,17 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--jobs", type=int, default=2, help="parallel trial processes (local backend)")
     run.add_argument("--backend", choices=["loky", "dask"], default="loky")
     run.add_argument("--scheduler", default=None, help="Dask scheduler address for --backend dask")
-    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override a profile value")
+    run.add_argument(
+        "--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override a profile value"
+    )
     run.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
     run.add_argument("--dry-run", action="store_true", help="print the plan and the resolved config, run nothing")
     run.add_argument("--no-progress", action="store_true")
 
-    for name, help_text in (("aggregate", "write results/tables/<profile>_*.csv and .md"), ("figures", "write figures/*.png and .pdf")):
+    for name, help_text in (
+        ("aggregate", "write results/tables/<profile>_*.csv and .md"),
+        ("figures", "write figures/*.png and .pdf"),
+    ):
         sub = commands.add_parser(name, help=help_text)
         _profile_arg(sub)
         sub.add_argument("--root", type=Path, default=RUNS_DIR)
@@ -87,12 +96,16 @@ def build_parser() -> argparse.ArgumentParser:
     scenes = commands.add_parser("scenes", help="render the scene figures 3-4 (figures/fig3_scene_front, fig4_scene_top)")
     scenes.add_argument("--out", type=Path, default=FIGURES_DIR)
 
-    tolerance = commands.add_parser("tolerance", help="roll out the final policies: results/tables/<profile>_tolerance.csv (success vs thresholds)")
+    tolerance = commands.add_parser(
+        "tolerance", help="roll out the final policies: results/tables/<profile>_tolerance.csv (success vs thresholds)"
+    )
     _profile_arg(tolerance)
     tolerance.add_argument("--root", type=Path, default=RUNS_DIR)
     tolerance.add_argument("--out", type=Path, default=TABLES_DIR)
 
-    sensitivity = commands.add_parser("sensitivity", help="results/tables/sensitivity.csv and .md: the headline under the quick profile's variants")
+    sensitivity = commands.add_parser(
+        "sensitivity", help="results/tables/sensitivity.csv and .md: the headline under the quick profile's variants"
+    )
     sensitivity.add_argument("--root", type=Path, default=RUNS_DIR)
     sensitivity.add_argument("--out", type=Path, default=TABLES_DIR)
 
@@ -106,8 +119,14 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--baseline", type=Path, default=None, help="default: results/baselines/<profile>.json")
     check.add_argument("--write-baseline", action="store_true", help="regenerate the baseline from the current results")
 
-    guard = commands.add_parser("guard", help="retrain the first episodes of guarded committed trials and compare (see harness.run.guard)")
-    guard.add_argument("--write", action="store_true", help="record this CPU's retrained prefixes in results/reference/reproduction_guard.parquet")
+    guard = commands.add_parser(
+        "guard", help="retrain the first episodes of guarded committed trials and compare (see harness.run.guard)"
+    )
+    guard.add_argument(
+        "--write",
+        action="store_true",
+        help="record this CPU's retrained prefixes in results/reference/reproduction_guard.parquet",
+    )
 
     commands.add_parser("list", help="profiles, algorithms and complete trials")
     return parser
@@ -152,8 +171,10 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         report = run_sweep(config, trials, args.jobs, args.backend, args.scheduler, show_progress=not args.no_progress)
         counts = {s: list(report.statuses.values()).count(s) for s in ("complete", "skipped", "busy", "failed")}
-        print(f"{len(trials)} trial(s): {counts['complete']} run, {counts['skipped']} already complete, "
-              f"{counts['busy']} being trained by another process, {counts['failed']} failed")
+        print(
+            f"{len(trials)} trial(s): {counts['complete']} run, {counts['skipped']} already complete, "
+            f"{counts['busy']} being trained by another process, {counts['failed']} failed"
+        )
         return 0 if report.ok else 1
 
     if args.command == "aggregate":

@@ -39,7 +39,10 @@ ENTRANTS: dict[str, Entrant] = {
 PAPER_ALGORITHMS = tuple(e.id for e in ENTRANTS.values() if e.role == "paper")
 ABLATIONS = tuple(e.id for e in ENTRANTS.values() if e.role == "ablation")
 REFERENCES = tuple(e.id for e in ENTRANTS.values() if e.role == "reference")
-REFERENCE_DESCRIPTIONS = {SCRIPTED: "damped-least-squares reference controller (the ceiling)", RANDOM: "uniform random actions (the floor)"}
+REFERENCE_DESCRIPTIONS = {
+    SCRIPTED: "damped-least-squares reference controller (the ceiling)",
+    RANDOM: "uniform random actions (the floor)",
+}
 UNKNOWN_COLOUR = "#555555"
 
 

@@ -61,12 +61,19 @@ class RunConfig:
     learner: LearnerConfig
 
     def to_dict(self) -> dict[str, Any]:
-        return {"profile": self.profile, "train": dataclasses.asdict(self.train), "env": self.env.to_dict(), "learner": self.learner.to_dict()}
+        return {
+            "profile": self.profile,
+            "train": dataclasses.asdict(self.train),
+            "env": self.env.to_dict(),
+            "learner": self.learner.to_dict(),
+        }
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> "RunConfig":
+    def from_dict(cls, values: dict[str, Any]) -> RunConfig:
         """Builds and validates every section; errors name the section and key."""
-        return cls(profile=values["profile"], **{name: _build(kind, values.get(name, {}), name) for name, kind in SECTIONS.items()})
+        return cls(
+            profile=values["profile"], **{name: _build(kind, values.get(name, {}), name) for name, kind in SECTIONS.items()}
+        )
 
 
 SECTIONS = {"train": TrainConfig, "env": EnvConfig, "learner": LearnerConfig}
@@ -107,7 +114,9 @@ def _profile_values(profile: str, seen: tuple[str, ...]) -> dict[str, dict[str, 
     base = values.pop("extends", None)
     unknown = sorted(set(values) - set(SECTIONS))
     if unknown:
-        raise ValueError(f"{path.name}: unknown table(s) {', '.join(unknown)} (known: {', '.join(SECTIONS)}, and the key 'extends')")
+        raise ValueError(
+            f"{path.name}: unknown table(s) {', '.join(unknown)} (known: {', '.join(SECTIONS)}, and the key 'extends')"
+        )
     merged = _profile_values(base, (*seen, profile)) if base is not None else {}
     for section, table in values.items():
         merged.setdefault(section, {}).update(table)

@@ -12,8 +12,9 @@ import fcntl
 import json
 import os
 import tempfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any
 
 import pandas as pd
 
@@ -22,12 +23,30 @@ RUNS_DIR = RESULTS_DIR / "runs"
 TABLES_DIR = RESULTS_DIR / "tables"
 # The columns of a trial's tables: one row per training episode, one per evaluation (means over the fixed targets).
 EPISODE_COLUMNS = [
-    "episode", "env_steps", "updates", "return", "success", "collision", "min_horizontal_distance_m",
-    "final_horizontal_distance_m", "final_height_m", "final_angle_deg", "length", "wall_time_s",
+    "episode",
+    "env_steps",
+    "updates",
+    "return",
+    "success",
+    "collision",
+    "min_horizontal_distance_m",
+    "final_horizontal_distance_m",
+    "final_height_m",
+    "final_angle_deg",
+    "length",
+    "wall_time_s",
 ]
 EVAL_COLUMNS = [
-    "episode", "env_steps", "success_rate", "collision_rate", "return", "min_horizontal_distance_m",
-    "final_horizontal_distance_m", "final_height_m", "final_angle_deg", "length",
+    "episode",
+    "env_steps",
+    "success_rate",
+    "collision_rate",
+    "return",
+    "min_horizontal_distance_m",
+    "final_horizontal_distance_m",
+    "final_height_m",
+    "final_angle_deg",
+    "length",
 ]
 
 

@@ -6,7 +6,7 @@ import torch
 
 torch.set_num_threads(1)  # as in the harness's workers: tiny ops get slower, not faster, with more threads
 
-from envs import EnvConfig, UR5SuctionEnv
+from envs import EnvConfig, UR5SuctionEnv  # noqa: E402 - after the thread setting
 
 
 @pytest.fixture(scope="module")

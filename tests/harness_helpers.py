@@ -3,9 +3,16 @@
 from harness.config import load_run_config
 
 TINY = [
-    "train.episodes=6", "train.eval_every=3", "train.eval_episodes=2", "train.checkpoint_every=2",
-    "env.max_episode_steps=12", "learner.warmup_steps=24", "learner.batch_size=16", "learner.buffer_size=4096",
-    "learner.hidden_sizes=[16, 16]", "learner.forward_hidden_sizes=[16]",
+    "train.episodes=6",
+    "train.eval_every=3",
+    "train.eval_episodes=2",
+    "train.checkpoint_every=2",
+    "env.max_episode_steps=12",
+    "learner.warmup_steps=24",
+    "learner.batch_size=16",
+    "learner.buffer_size=4096",
+    "learner.hidden_sizes=[16, 16]",
+    "learner.forward_hidden_sizes=[16]",
 ]
 
 

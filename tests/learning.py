@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-
 from algorithms import Transition, get_spec, make_learner
 from envs.parallel import agent_observations
 from harness.run.agents import dims_for

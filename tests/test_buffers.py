@@ -7,7 +7,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from algorithms.buffers import Batch, PrioritizedReplayBuffer, ReplayBuffer, SumTree, Transition, importance_weights, linear_schedule
+from algorithms.buffers import (
+    Batch,
+    PrioritizedReplayBuffer,
+    ReplayBuffer,
+    SumTree,
+    Transition,
+    importance_weights,
+    linear_schedule,
+)
 
 
 def _transition(i: float, n_agents: int = 1) -> Transition:

@@ -29,15 +29,35 @@ def _store(root, seeds, profile="unit"):
         for seed in range(seeds):
             folder = root / profile / algo / f"seed_{seed}"
             distance = 0.2 - fall * np.minimum(np.arange(400) / 100, 1.0) + 0.001 * seed
-            write_table(folder / "episodes.parquet", pd.DataFrame({
-                "episode": np.arange(1, 401), "success": 0.0, "return": -1.0, "min_horizontal_distance_m": distance,
-                "final_horizontal_distance_m": distance, "final_angle_deg": 5.0, "final_height_m": 0.01,
-            }))
+            write_table(
+                folder / "episodes.parquet",
+                pd.DataFrame(
+                    {
+                        "episode": np.arange(1, 401),
+                        "success": 0.0,
+                        "return": -1.0,
+                        "min_horizontal_distance_m": distance,
+                        "final_horizontal_distance_m": distance,
+                        "final_angle_deg": 5.0,
+                        "final_height_m": 0.01,
+                    }
+                ),
+            )
             rate = 1.0 if algo == "cd_maddpg" else 0.5
-            write_table(folder / "evals.parquet", pd.DataFrame({
-                "episode": [0, 400], "success_rate": [0.0, rate], "return": 0.0, "min_horizontal_distance_m": 0.02,
-                "final_horizontal_distance_m": 0.03, "final_angle_deg": 4.0, "final_height_m": 0.01,
-            }))
+            write_table(
+                folder / "evals.parquet",
+                pd.DataFrame(
+                    {
+                        "episode": [0, 400],
+                        "success_rate": [0.0, rate],
+                        "return": 0.0,
+                        "min_horizontal_distance_m": 0.02,
+                        "final_horizontal_distance_m": 0.03,
+                        "final_angle_deg": 4.0,
+                        "final_height_m": 0.01,
+                    }
+                ),
+            )
             write_json(folder / "meta.json", {"algo": algo, "seed": seed, "status": "complete"})
     return root
 
@@ -71,6 +91,8 @@ def test_every_claim_has_a_row_while_algorithms_are_missing(tmp_path):
     assert list(partial.index) == list(full["claim"])
     waiting = partial[partial["note"].str.startswith("no complete trial of")]
     assert set(waiting["verdict"]) == {"not testable"}
-    assert len(waiting) == 3 and waiting.filter(like="DDPG fails", axis=0)["note"].item().startswith("no complete trial of random")
+    assert len(waiting) == 3 and waiting.filter(like="DDPG fails", axis=0)["note"].item().startswith(
+        "no complete trial of random"
+    )
     assert "MADDPG" in waiting.filter(like="initial descent", axis=0)["note"].item()
     assert partial.loc["CD-MADDPG final success rate", "verdict"] == "reproduced"  # judged: CD-MADDPG is there

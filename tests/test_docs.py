@@ -19,7 +19,8 @@ def test_paper_repro_quotes_the_committed_env_report():
         f"| {kin['steps_to_success_median']:.0f} / {kin['steps_to_success_p99']:.0f} / {kin['steps_to_success_max']} |",
         f"at most {kin['steps_to_success_max']} steps",
         f"{scripted['dynamic']['episodes']} targets: success | {100 * scripted['dynamic']['success_rate']:.1f}% |",
-        f"{scripted['kinematic_literal_box']['episodes']} targets: success | {100 * scripted['kinematic_literal_box']['success_rate']:.1f}% |",
+        f"{scripted['kinematic_literal_box']['episodes']} targets: success | "
+        f"{100 * scripted['kinematic_literal_box']['success_rate']:.1f}% |",
         f"reaches {100 * scripted['kinematic_literal_box']['success_rate']:.1f}% there",
     ]
     missing = [text for text in expected if text not in doc]
@@ -74,10 +75,16 @@ def test_sweep_status_counts_the_complete_trials_and_the_compute_left(tmp_path):
     from harness.analysis.report import sweep_status_section
     from harness.store import write_json
 
-    for algo, seed, wall, status in (("cd_maddpg", 0, 600.0, "complete"), ("cd_maddpg", 1, 1800.0, "complete"),
-                                     ("ddpg", 0, 7200.0, "complete"), ("ddpg", 1, 1.0, "running")):
-        write_json(tmp_path / "smoke" / algo / f"seed_{seed}" / "meta.json",
-                   {"algo": algo, "seed": seed, "status": status, "wall_time_s": wall})
+    for algo, seed, wall, status in (
+        ("cd_maddpg", 0, 600.0, "complete"),
+        ("cd_maddpg", 1, 1800.0, "complete"),
+        ("ddpg", 0, 7200.0, "complete"),
+        ("ddpg", 1, 1.0, "running"),
+    ):
+        write_json(
+            tmp_path / "smoke" / algo / f"seed_{seed}" / "meta.json",
+            {"algo": algo, "seed": seed, "status": status, "wall_time_s": wall},
+        )
     text = sweep_status_section(tmp_path, "smoke", seeds=3)
     assert "| CD-MADDPG | 2 | 0, 1 | 20 | 1 |" in text  # median of 10 and 30 min
     assert "| DDPG | 1 | 0 | 120 | 2 |" in text  # the unfinished trial is neither counted nor timed

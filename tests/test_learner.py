@@ -9,7 +9,9 @@ import torch
 from algorithms import ALGORITHMS, Dims, DivergenceError, LearnerConfig, Transition, make_learner
 from algorithms.forward_model import ForwardDynamicsModel
 
-SMALL = LearnerConfig(hidden_sizes=(16, 16), forward_hidden_sizes=(16,), batch_size=32, buffer_size=2048, warmup_steps=64, train_every=1)
+SMALL = LearnerConfig(
+    hidden_sizes=(16, 16), forward_hidden_sizes=(16,), batch_size=32, buffer_size=2048, warmup_steps=64, train_every=1
+)
 MULTI, SINGLE = Dims(n_agents=3, obs_dim=7, state_dim=5, act_dim=1), Dims(n_agents=1, obs_dim=5, state_dim=5, act_dim=3)
 
 
@@ -105,7 +107,10 @@ def test_target_networks_move_by_tau():
     critic_target = copy.deepcopy(learner.critic_target)
     _fill(learner, 1)  # exactly one gradient step
     assert learner.updates == 1
-    for old, new, online in [(actor_target, learner.actor_target, learner.actor), (critic_target, learner.critic_target, learner.critic)]:
+    for old, new, online in [
+        (actor_target, learner.actor_target, learner.actor),
+        (critic_target, learner.critic_target, learner.critic),
+    ]:
         for o, n, s in zip(old.parameters(), new.parameters(), online.parameters()):
             torch.testing.assert_close(n, (1 - SMALL.tau) * o + SMALL.tau * s)
 
@@ -183,7 +188,12 @@ def test_registry_refuses_unknown_ids_and_wrong_agent_counts():
 
 @pytest.mark.parametrize(
     "overrides, error",
-    [({"gamma": 1.0}, ValueError), ({"hidden_sizes": (0,)}, ValueError), ({"batch_size": 1.5}, TypeError), ({"tau": 0.0}, ValueError)],
+    [
+        ({"gamma": 1.0}, ValueError),
+        ({"hidden_sizes": (0,)}, ValueError),
+        ({"batch_size": 1.5}, TypeError),
+        ({"tau": 0.0}, ValueError),
+    ],
 )
 def test_bad_learner_configs_are_refused(overrides, error):
     with pytest.raises(error, match=next(iter(overrides))):

@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
+from learning import evaluate, train
 
 from algorithms import ALGORITHMS, PAPER_ALGORITHMS, LearnerConfig, get_spec
 from envs.planar import PlanarReachEnv
-from learning import evaluate, train
 
 # The planar task is tiny: pinned to one gradient step per 4 env steps, the schedule these budgets were set with.
 CONFIG = LearnerConfig(warmup_steps=500, noise_decay_steps=5_000, per_beta_steps=10_000, train_every=4)

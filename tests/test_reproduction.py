@@ -9,8 +9,8 @@ holds per CPU kind (see :mod:`harness.run.guard`).
 import pytest
 
 from harness.run.guard import GUARD_EPISODES, GUARDED, expected_prefix, retrain_prefix
-from harness.store import RUNS_DIR
 from harness.run.provenance import cpu_model
+from harness.store import RUNS_DIR
 
 
 @pytest.mark.parametrize(("profile", "algo", "seed"), GUARDED, ids=[f"{p}-{a}-{s}" for p, a, s in GUARDED])

@@ -5,8 +5,18 @@ import pandas as pd
 import pytest
 
 from harness.analysis.finals import per_seed_final
+from harness.analysis.stats import (
+    bootstrap_ci,
+    difference_ci,
+    first_crossing,
+    format_ci,
+    iqm,
+    mean_and_band,
+    smooth,
+    summarize,
+    tail_mean,
+)
 from harness.analysis.tables import episodes_to_threshold, final_table, headline_table, write_tables
-from harness.analysis.stats import bootstrap_ci, difference_ci, first_crossing, format_ci, iqm, mean_and_band, smooth, summarize, tail_mean
 from harness.store import write_json, write_table
 
 
@@ -54,20 +64,50 @@ def _synthetic_store(root, profile="unit"):
             success = np.zeros(10)
             success[-2:] = 1.0 if (algo == "cd_maddpg" or seed == 0) else 0.0  # last 10% = last episode
             distance = np.linspace(0.2, 0.02 + 0.02 * seed + (0.0 if algo == "cd_maddpg" else 0.02), 10)
-            write_table(folder / "episodes.parquet", pd.DataFrame({
-                "episode": np.arange(1, 11), "success": success, "return": np.arange(10) + offset,
-                "min_horizontal_distance_m": distance, "final_horizontal_distance_m": distance, "final_angle_deg": 5.0,
-                "final_height_m": 0.01, "env_steps": np.arange(1, 11) * 10, "wall_time_s": 1.0,
-            }))
-            write_table(folder / "evals.parquet", pd.DataFrame({
-                "episode": [0, 10], "success_rate": [0.0, 0.9 if algo == "cd_maddpg" else 0.6 + 0.1 * seed],
-                "return": [0.0, 1.0], "min_horizontal_distance_m": [0.3, 0.02], "final_horizontal_distance_m": [0.3, 0.03],
-                "final_angle_deg": [20.0, 4.0], "final_height_m": [0.1, 0.01],
-            }))
-            write_json(folder / "meta.json", {
-                "algo": algo, "seed": seed, "status": "complete", "wall_time_s": 10.0 + seed, "env_time_s": 1.0,
-                "update_time_s": 8.0, "env_steps": 100, "cpu": "unit CPU", "torch_threads": 1,
-            })
+            write_table(
+                folder / "episodes.parquet",
+                pd.DataFrame(
+                    {
+                        "episode": np.arange(1, 11),
+                        "success": success,
+                        "return": np.arange(10) + offset,
+                        "min_horizontal_distance_m": distance,
+                        "final_horizontal_distance_m": distance,
+                        "final_angle_deg": 5.0,
+                        "final_height_m": 0.01,
+                        "env_steps": np.arange(1, 11) * 10,
+                        "wall_time_s": 1.0,
+                    }
+                ),
+            )
+            write_table(
+                folder / "evals.parquet",
+                pd.DataFrame(
+                    {
+                        "episode": [0, 10],
+                        "success_rate": [0.0, 0.9 if algo == "cd_maddpg" else 0.6 + 0.1 * seed],
+                        "return": [0.0, 1.0],
+                        "min_horizontal_distance_m": [0.3, 0.02],
+                        "final_horizontal_distance_m": [0.3, 0.03],
+                        "final_angle_deg": [20.0, 4.0],
+                        "final_height_m": [0.1, 0.01],
+                    }
+                ),
+            )
+            write_json(
+                folder / "meta.json",
+                {
+                    "algo": algo,
+                    "seed": seed,
+                    "status": "complete",
+                    "wall_time_s": 10.0 + seed,
+                    "env_time_s": 1.0,
+                    "update_time_s": 8.0,
+                    "env_steps": 100,
+                    "cpu": "unit CPU",
+                    "torch_threads": 1,
+                },
+            )
     return root
 
 
@@ -104,11 +144,42 @@ def test_aggregate_tables_match_hand_computed_values(tmp_path):
 def test_late_evaluations_average_the_last_tenth_of_evaluations():
     """``eval_last_10pct`` is the mean of the last 10% of evaluations; ``final_eval`` is the last one alone."""
     success = np.r_[np.zeros(16), 0.8, 0.6, 1.0, 0.2]  # 20 evaluations: the last 2 average to 0.6
-    evals = pd.DataFrame({"algo": "maddpg", "seed": 0, "episode": np.arange(20) * 50, "success_rate": success,
-                          **{m: 0.0 for m in ("return", "min_horizontal_distance_m", "final_horizontal_distance_m",
-                                              "final_angle_deg", "final_height_m")}})
-    episodes = pd.DataFrame({"algo": "maddpg", "seed": 0, "episode": [1], **{m: [0.0] for m in (
-        "success", "return", "min_horizontal_distance_m", "final_horizontal_distance_m", "final_angle_deg", "final_height_m")}})
+    evals = pd.DataFrame(
+        {
+            "algo": "maddpg",
+            "seed": 0,
+            "episode": np.arange(20) * 50,
+            "success_rate": success,
+            **{
+                m: 0.0
+                for m in (
+                    "return",
+                    "min_horizontal_distance_m",
+                    "final_horizontal_distance_m",
+                    "final_angle_deg",
+                    "final_height_m",
+                )
+            },
+        }
+    )
+    episodes = pd.DataFrame(
+        {
+            "algo": "maddpg",
+            "seed": 0,
+            "episode": [1],
+            **{
+                m: [0.0]
+                for m in (
+                    "success",
+                    "return",
+                    "min_horizontal_distance_m",
+                    "final_horizontal_distance_m",
+                    "final_angle_deg",
+                    "final_height_m",
+                )
+            },
+        }
+    )
     finals = per_seed_final(episodes, evals.sample(frac=1.0, random_state=0)).set_index(["source", "metric"])["value"]
     assert finals[("final_eval", "success")] == pytest.approx(0.2)
     assert finals[("eval_last_10pct", "success")] == pytest.approx(0.6)
@@ -123,7 +194,10 @@ def test_check_fails_on_a_degraded_result_and_passes_otherwise(tmp_path, capsys)
     assert run_check(root, "unit", baseline, write=True) == 0
     assert run_check(root, "unit", baseline) == 0
     degraded = tmp_path / "degraded.json"
-    write_json(degraded, {"algorithms": {"cd_maddpg": {"success": 0.9, "tolerance": 0.1}, "ddpg_single": {"success": 0.95, "tolerance": 0.1}}})
+    write_json(
+        degraded,
+        {"algorithms": {"cd_maddpg": {"success": 0.9, "tolerance": 0.1}, "ddpg_single": {"success": 0.95, "tolerance": 0.1}}},
+    )
     assert run_check(root, "unit", degraded) == 1
     assert "REGRESSION DDPG-Single: final evaluation success 0.65 < baseline 0.95" in capsys.readouterr().err
 

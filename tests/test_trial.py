@@ -9,14 +9,13 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from harness_helpers import TINY, tables_equal_but_wall_time, tiny_config
 
-from harness.run import sweep as sweep_module
 from harness.config import RunConfig
-from harness.store import claim_trial, is_complete, read_json, trial_dir
+from harness.run import sweep as sweep_module
 from harness.run.sweep import plan, run_sweep
 from harness.run.trial import run_trial
-from harness.store import EPISODE_COLUMNS, EVAL_COLUMNS
-from harness_helpers import TINY, tables_equal_but_wall_time, tiny_config
+from harness.store import EPISODE_COLUMNS, EVAL_COLUMNS, claim_trial, is_complete, read_json, trial_dir
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -67,11 +66,30 @@ def test_same_seed_same_results_across_jobs_1_and_2(tmp_path):
 
 
 def test_a_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
-    args = [sys.executable, "-m", "harness", "run", "--profile", "smoke", "--algos", "cd_maddpg", "--seeds", "0", "--jobs", "1",
-            "--no-progress", "--set", "train.episodes=60", "--set", "env.max_episode_steps=30"]
+    args = [
+        sys.executable,
+        "-m",
+        "harness",
+        "run",
+        "--profile",
+        "smoke",
+        "--algos",
+        "cd_maddpg",
+        "--seeds",
+        "0",
+        "--jobs",
+        "1",
+        "--no-progress",
+        "--set",
+        "train.episodes=60",
+        "--set",
+        "env.max_episode_steps=30",
+    ]
     args += [a for t in TINY if not t.startswith(("train.episodes", "env.max_episode_steps")) for a in ("--set", t)]
     folder = trial_dir(tmp_path / "killed", "smoke", "cd_maddpg", 0)
-    process = subprocess.Popen([*args, "--root", str(tmp_path / "killed")], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(
+        [*args, "--root", str(tmp_path / "killed")], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     deadline = time.time() + 120
     while not (folder / "checkpoint.pt").exists() and time.time() < deadline:
         time.sleep(0.01)
@@ -97,8 +115,25 @@ def test_a_trial_another_process_is_training_is_left_alone(tmp_path):
 
 
 def test_sigterm_stops_the_sweep_and_its_workers(tmp_path):
-    args = [sys.executable, "-m", "harness", "run", "--profile", "smoke", "--algos", "ddpg,maddpg", "--seeds", "0", "--jobs", "2",
-            "--no-progress", "--root", str(tmp_path), "--set", "train.episodes=2000"]
+    args = [
+        sys.executable,
+        "-m",
+        "harness",
+        "run",
+        "--profile",
+        "smoke",
+        "--algos",
+        "ddpg,maddpg",
+        "--seeds",
+        "0",
+        "--jobs",
+        "2",
+        "--no-progress",
+        "--root",
+        str(tmp_path),
+        "--set",
+        "train.episodes=2000",
+    ]
     args += [a for t in TINY if not t.startswith("train.episodes") for a in ("--set", t)]
     folders = [trial_dir(tmp_path, "smoke", algo, 0) for algo in ("ddpg", "maddpg")]
     process = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -153,8 +188,21 @@ def test_a_failing_trial_is_reported_and_the_sweep_goes_on(tmp_path, monkeypatch
 
 
 def test_cli_exits_non_zero_when_a_trial_fails(tmp_path):
-    args = [sys.executable, "-m", "harness", "run", "--profile", "smoke", "--algos", "ddpg_single", "--seeds", "0", "--no-progress",
-            "--root", str(tmp_path)] + [a for t in TINY for a in ("--set", t)]
+    args = [
+        sys.executable,
+        "-m",
+        "harness",
+        "run",
+        "--profile",
+        "smoke",
+        "--algos",
+        "ddpg_single",
+        "--seeds",
+        "0",
+        "--no-progress",
+        "--root",
+        str(tmp_path),
+    ] + [a for t in TINY for a in ("--set", t)]
     folder = trial_dir(tmp_path, "smoke", "ddpg_single", 0)
     folder.mkdir(parents=True)
     (folder / "checkpoint.pt").write_text("not a checkpoint")  # a corrupt checkpoint makes the trial fail

@@ -1,6 +1,6 @@
 """Turns a pytest-benchmark JSON file into a Markdown summary: medians, same-run ratios, achieved GFLOP/s.
 
-    python -m harness.analysis.bench results/bench/DATE-HOST.json > results/bench/DATE-HOST.md
+python -m harness.analysis.bench results/bench/DATE-HOST.json > results/bench/DATE-HOST.md
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ def summarize(path: Path) -> str:
     lines = [
         f"# Benchmarks {path.stem}",
         "",
-        f"CPU: {machine.get('cpu', {}).get('brand_raw', machine.get('processor', '?'))}; {machine.get('cpu', {}).get('count', '?')} cores; "
+        f"CPU: {machine.get('cpu', {}).get('brand_raw', machine.get('processor', '?'))}; "
+        f"{machine.get('cpu', {}).get('count', '?')} cores; "
         "1 torch thread; OMP/MKL threads 1 (Makefile). Medians.",
         "",
         "| benchmark | median | ops/s |",
@@ -35,16 +36,25 @@ def summarize(path: Path) -> str:
             flops = b["extra_info"].get("flops")
             if flops and name != peak_name:
                 rate = flops / median[name] / 1e9
-                lines.append(f"- {name}: {flops / 1e6:.1f} MFLOP per step, {rate:.1f} GFLOP/s = {rate / peak:.0%} of the matmul peak")
+                lines.append(
+                    f"- {name}: {flops / 1e6:.1f} MFLOP per step, {rate:.1f} GFLOP/s = {rate / peak:.0%} of the matmul peak"
+                )
     pairs = [
-        ("6-agent critic, stacked vs loop (speed-up)", "test_six_agent_critic_stacked_vs_loop[loop]", "test_six_agent_critic_stacked_vs_loop[stacked]"),
+        (
+            "6-agent critic, stacked vs loop (speed-up)",
+            "test_six_agent_critic_stacked_vs_loop[loop]",
+            "test_six_agent_critic_stacked_vs_loop[stacked]",
+        ),
         ("CD-MADDPG update / MADDPG update (cost ratio)", "test_learner_update[cd_maddpg]", "test_learner_update[maddpg]"),
     ]
     for title, a, b in pairs:
         if a in median and b in median:
             lines.append(f"- {title}: {median[a] / median[b]:.2f}")
     if "test_per_sample_256" in median and "test_per_update_256" in median:
-        lines.append(f"- PER sample 256 + update 256 at capacity 2^20: {(median['test_per_sample_256'] + median['test_per_update_256']) * 1e3:.3f} ms")
+        lines.append(
+            "- PER sample 256 + update 256 at capacity 2^20: "
+            f"{(median['test_per_sample_256'] + median['test_per_update_256']) * 1e3:.3f} ms"
+        )
     lines += _end_to_end(by_name, median, peak if peak_name in by_name else None)
     lines += _targets(median)
     return "\n".join(lines) + "\n"
@@ -55,29 +65,58 @@ def _end_to_end(by_name: dict, median: dict, peak: float | None) -> list[str]:
     rows = [(name.split("[")[1].rstrip("]"), b) for name, b in by_name.items() if name.startswith("test_end_to_end_trial[")]
     if not rows:
         return []
-    lines = ["", "## End to end: a 100-episode quick trial (one process, 1 torch thread)", "",
-             "| learner | env steps | updates | steps/s | update share | env share | other | update GFLOP/s | of peak |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "",
+        "## End to end: a 100-episode quick trial (one process, 1 torch thread)",
+        "",
+        "| learner | env steps | updates | steps/s | update share | env share | other | update GFLOP/s | of peak |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for algo, b in rows:
         info = b["extra_info"]
         flops = by_name.get(f"test_learner_update[{algo}]", {}).get("extra_info", {}).get("flops")
         rate = flops * info["updates"] / info["update_time_s"] / 1e9 if flops and info["update_time_s"] > 0 else float("nan")
         of_peak = f"{rate / peak:.0%}" if peak else "?"
         other = 1 - info["update_share"] - info["env_share"]
-        lines.append(f"| {algo} | {info['env_steps']} | {info['updates']} | {info['env_steps'] / b['stats']['median']:.0f} | "
-                     f"{info['update_share']:.2f} | {info['env_share']:.2f} | {other:.2f} | {rate:.1f} | {of_peak} |")
+        lines.append(
+            f"| {algo} | {info['env_steps']} | {info['updates']} | {info['env_steps'] / b['stats']['median']:.0f} | "
+            f"{info['update_share']:.2f} | {info['env_share']:.2f} | {other:.2f} | {rate:.1f} | {of_peak} |"
+        )
     one, two = median.get("test_two_trials_with_jobs[1]"), median.get("test_two_trials_with_jobs[2]")
     if one and two:
-        lines.append(f"\nTwo MADDPG trials: {one:.1f} s with --jobs 1, {two:.1f} s with --jobs 2: throughput ratio {one / two:.2f}.")
+        lines.append(
+            f"\nTwo MADDPG trials: {one:.1f} s with --jobs 1, {two:.1f} s with --jobs 2: throughput ratio {one / two:.2f}."
+        )
     return lines
 
 
 # Issue 5's targets: (description, value from the medians, target, True when the value must be at least the target).
 TARGETS = [
     ("kinematic env steps/s", lambda m: 1 / m["test_env_step[kinematic]"], 40_000, True),
-    ("PER sample + update of 256 at 2^20 (ms)", lambda m: (m["test_per_sample_256"] + m["test_per_update_256"]) * 1e3, 0.3, False),
-    ("stacked 6-agent critic vs loop (speed-up)", lambda m: m["test_six_agent_critic_stacked_vs_loop[loop]"] / m["test_six_agent_critic_stacked_vs_loop[stacked]"], 2.0, True),
-    ("CD-MADDPG / MADDPG update cost", lambda m: m["test_learner_update[cd_maddpg]"] / m["test_learner_update[maddpg]"], 1.3, False),
-    ("--jobs 2 / --jobs 1 throughput", lambda m: m["test_two_trials_with_jobs[1]"] / m["test_two_trials_with_jobs[2]"], 1.8, True),
+    (
+        "PER sample + update of 256 at 2^20 (ms)",
+        lambda m: (m["test_per_sample_256"] + m["test_per_update_256"]) * 1e3,
+        0.3,
+        False,
+    ),
+    (
+        "stacked 6-agent critic vs loop (speed-up)",
+        lambda m: m["test_six_agent_critic_stacked_vs_loop[loop]"] / m["test_six_agent_critic_stacked_vs_loop[stacked]"],
+        2.0,
+        True,
+    ),
+    (
+        "CD-MADDPG / MADDPG update cost",
+        lambda m: m["test_learner_update[cd_maddpg]"] / m["test_learner_update[maddpg]"],
+        1.3,
+        False,
+    ),
+    (
+        "--jobs 2 / --jobs 1 throughput",
+        lambda m: m["test_two_trials_with_jobs[1]"] / m["test_two_trials_with_jobs[2]"],
+        1.8,
+        True,
+    ),
 ]
 
 

@@ -32,7 +32,8 @@ def compare(current: dict[str, float], baseline: dict[str, dict[str, float]]) ->
             failures.append(f"{label(algo)}: no complete results to check")
         elif current[algo] < floor:
             failures.append(
-                f"{label(algo)}: final evaluation success {current[algo]:.2f} < baseline {entry['success']:.2f} - tolerance {entry['tolerance']:.2f}"
+                f"{label(algo)}: final evaluation success {current[algo]:.2f} < baseline {entry['success']:.2f} - "
+                f"tolerance {entry['tolerance']:.2f}"
             )
     return failures
 
@@ -42,15 +43,23 @@ def run_check(root: Path, profile: str, baseline_path: Path, write: bool = False
     current = current_success(root, profile)
     if write:
         entries = {algo: {"success": value, "tolerance": max(MIN_TOLERANCE, value / 2)} for algo, value in current.items()}
-        write_json(baseline_path, {"profile": profile, "metric": "final evaluation success rate, mean over seeds", "algorithms": entries})
+        write_json(
+            baseline_path, {"profile": profile, "metric": "final evaluation success rate, mean over seeds", "algorithms": entries}
+        )
         print(f"wrote {baseline_path}")
         return 0
     stored = read_json(baseline_path)
     if stored is None:
-        print(f"no baseline at {baseline_path}; create it with: python -m harness check --profile {profile} --write-baseline", file=sys.stderr)
+        print(
+            f"no baseline at {baseline_path}; create it with: python -m harness check --profile {profile} --write-baseline",
+            file=sys.stderr,
+        )
         return 2
     for algo, entry in sorted(stored["algorithms"].items()):
-        print(f"{label(algo):22s} now {current.get(algo, float('nan')):.2f}   baseline {entry['success']:.2f} +- {entry['tolerance']:.2f}")
+        print(
+            f"{label(algo):22s} now {current.get(algo, float('nan')):.2f}   baseline {entry['success']:.2f} +- "
+            f"{entry['tolerance']:.2f}"
+        )
     failures = compare(current, stored["algorithms"])
     for message in failures:
         print(f"REGRESSION {message}", file=sys.stderr)

@@ -75,7 +75,8 @@ def _curves(episodes: pd.DataFrame, algo: str, column: str) -> tuple[np.ndarray,
 
 
 def initial_descent(episodes: pd.DataFrame, algo: str) -> np.ndarray:
-    """Per seed: how far the smoothed minimum-distance curve falls (m) from its first full window to ``DESCENT_FRACTION`` of training."""
+    """Per seed: how far the smoothed minimum-distance curve falls (m) from its first full window to
+    ``DESCENT_FRACTION`` of training."""
     x, curves = _curves(episodes, algo, "min_horizontal_distance_m")
     k = max(1, int(DESCENT_FRACTION * len(x))) - 1
     return curves[:, min(smoothing_window(len(x)), k + 1) - 1] - curves[:, k]
@@ -83,7 +84,12 @@ def initial_descent(episodes: pd.DataFrame, algo: str) -> np.ndarray:
 
 def late_trend(episodes: pd.DataFrame, algo: str, column: str) -> np.ndarray:
     """Per seed: mean of ``column`` over the last ``CONVERGENCE_FRACTION`` of training minus its mean over the window before."""
-    values = episodes[episodes.algo == algo].pivot_table(index="seed", columns="episode", values=column).dropna(axis=1).to_numpy(np.float64)
+    values = (
+        episodes[episodes.algo == algo]
+        .pivot_table(index="seed", columns="episode", values=column)
+        .dropna(axis=1)
+        .to_numpy(np.float64)
+    )
     k = max(1, int(CONVERGENCE_FRACTION * values.shape[1]))
     return values[:, -k:].mean(axis=1) - values[:, -2 * k : -k].mean(axis=1)
 
@@ -112,17 +118,35 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
     success_text, distance_text = f"{paper.SUCCESS_RATE:.0%}", f"{paper.MIN_DISTANCE_M * 100:g} cm"
     if available(((CLAIM_SUCCESS, success_text), (CLAIM_DISTANCE, distance_text)), "cd_maddpg"):
         success = summarize(seed_values(finals, "cd_maddpg", "final_eval", "success"))
-        add(CLAIM_SUCCESS, success_text, _interval(success, 100, "%"), str(success["n"]),
-            verdict(success["ci_low"], success["ci_high"], paper.SUCCESS_RATE, True), "final evaluation of the deterministic policy on the fixed targets")
+        add(
+            CLAIM_SUCCESS,
+            success_text,
+            _interval(success, 100, "%"),
+            str(success["n"]),
+            verdict(success["ci_low"], success["ci_high"], paper.SUCCESS_RATE, True),
+            "final evaluation of the deterministic policy on the fixed targets",
+        )
         distance = summarize(seed_values(finals, "cd_maddpg", "train_last_10pct", "min_horizontal_distance_m"))
-        add(CLAIM_DISTANCE, distance_text, _interval(distance, 100, " cm"), str(distance["n"]),
-            verdict(distance["ci_low"], distance["ci_high"], paper.MIN_DISTANCE_M, False), "mean over the last 10% of training episodes")
+        add(
+            CLAIM_DISTANCE,
+            distance_text,
+            _interval(distance, 100, " cm"),
+            str(distance["n"]),
+            verdict(distance["ci_low"], distance["ci_high"], paper.MIN_DISTANCE_M, False),
+            "mean over the last 10% of training episodes",
+        )
 
     # The paper's "+19%" success could be points or relative; its "+44%" distance accuracy can only be relative.
     improvements = (
         ("success", 1, paper.HEADLINE["success"], False, "success rate: CD-MADDPG over DDPG-Single (absolute points)"),
         ("success", 1, paper.HEADLINE["success"], True, "success rate: CD-MADDPG over DDPG-Single (relative)"),
-        ("min_horizontal_distance_m", -1, paper.HEADLINE["min_horizontal_distance_m"], True, "distance accuracy: CD-MADDPG over DDPG-Single (relative)"),
+        (
+            "min_horizontal_distance_m",
+            -1,
+            paper.HEADLINE["min_horizontal_distance_m"],
+            True,
+            "distance accuracy: CD-MADDPG over DDPG-Single (relative)",
+        ),
     )
     if available(tuple((claim, f"+{claimed:.0%}") for _, _, claimed, _, claim in improvements), "cd_maddpg", "ddpg_single"):
         for metric, better, claimed, relative, claim in improvements:
@@ -131,27 +155,52 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
             d = difference_ci(better * a, better * b, relative=relative)
             ours = format_ci(d["estimate"], d["ci_low"], d["ci_high"], 100, "+.3g", "%")
             if relative and b.mean() == 0:
-                add(claim, f"+{claimed:.0%}", "-", f"{a.size} / {b.size}", "not testable", "DDPG-Single's rate is 0: a relative change is undefined")
+                add(
+                    claim,
+                    f"+{claimed:.0%}",
+                    "-",
+                    f"{a.size} / {b.size}",
+                    "not testable",
+                    "DDPG-Single's rate is 0: a relative change is undefined",
+                )
             else:
                 what = "final evaluation success" if metric == "success" else "converged minimum distance (last 10% of training)"
-                add(claim, f"+{claimed:.0%}", ours, f"{a.size} / {b.size}", verdict(d["ci_low"], d["ci_high"], claimed, True), what)
+                add(
+                    claim,
+                    f"+{claimed:.0%}",
+                    ours,
+                    f"{a.size} / {b.size}",
+                    verdict(d["ci_low"], d["ci_high"], claimed, True),
+                    what,
+                )
 
     if available(((CLAIM_DESCENT, ORDER_TEXT),), *PAPER_ORDER):
         drops = {algo: initial_descent(episodes, algo) for algo in PAPER_ORDER}
         pairs = {(a, b): difference_ci(drops[a], drops[b], relative=False) for a, b in itertools.combinations(PAPER_ORDER, 2)}
         ours_order = sorted(PAPER_ORDER, key=lambda algo: -drops[algo].mean())
         ours = " > ".join(f"{label(a)} {drops[a].mean() * 100:.1f} cm" for a in ours_order)
-        add(CLAIM_DESCENT, ORDER_TEXT, ours, "/".join(str(drops[a].size) for a in ours_order),
+        add(
+            CLAIM_DESCENT,
+            ORDER_TEXT,
+            ours,
+            "/".join(str(drops[a].size) for a in ours_order),
             ordering_verdict({k: (v["ci_low"], v["ci_high"]) for k, v in pairs.items()}),
-            f"drop of the smoothed minimum distance over the first {DESCENT_FRACTION:.0%} of training; verdict from the six pairwise intervals")
+            f"drop of the smoothed minimum distance over the first {DESCENT_FRACTION:.0%} of training; verdict from the "
+            "six pairwise intervals",
+        )
 
     if available(((CLAIM_DDPG_FAILS, "no better than random"),), "ddpg", RANDOM):
         ddpg = seed_values(finals, "ddpg", "train_last_10pct", "min_horizontal_distance_m")
         rand = seed_values(finals, RANDOM, "train_last_10pct", "min_horizontal_distance_m")
         d = difference_ci(ddpg, rand, relative=False)  # >= 0: DDPG no closer than random, as claimed
-        add(CLAIM_DDPG_FAILS, "no better than random",
-            f"DDPG minus random {format_ci(d['estimate'], d['ci_low'], d['ci_high'], 100, '+.3g', ' cm')}", f"{ddpg.size} / {rand.size}",
-            verdict(d["ci_low"], d["ci_high"], 0.0, True), "converged minimum distance against the uniform random policy run as a trial")
+        add(
+            CLAIM_DDPG_FAILS,
+            "no better than random",
+            f"DDPG minus random {format_ci(d['estimate'], d['ci_low'], d['ci_high'], 100, '+.3g', ' cm')}",
+            f"{ddpg.size} / {rand.size}",
+            verdict(d["ci_low"], d["ci_high"], 0.0, True),
+            "converged minimum distance against the uniform random policy run as a trial",
+        )
 
     if available(((CLAIM_BEST, "best"),), *PAPER_ORDER):
         others = ("ddpg", "ddpg_single", "maddpg")
@@ -159,16 +208,25 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
         pairs = {("cd_maddpg", o): difference_ci(success["cd_maddpg"], success[o], relative=False) for o in others}
         ours = ", ".join(f"vs {label(o)} {pairs[('cd_maddpg', o)]['estimate'] * 100:+.3g} points" for o in others)
         anyone = any(np.any(v > 0) for v in success.values())
-        add(CLAIM_BEST, "best", ours, str(success["cd_maddpg"].size),
+        add(
+            CLAIM_BEST,
+            "best",
+            ours,
+            str(success["cd_maddpg"].size),
             ordering_verdict({k: (v["ci_low"], v["ci_high"]) for k, v in pairs.items()}) if anyone else "not testable",
-            "final evaluation success, CD-MADDPG minus each other algorithm" if anyone else "no algorithm succeeds at this budget")
+            "final evaluation success, CD-MADDPG minus each other algorithm"
+            if anyone
+            else "no algorithm succeeds at this budget",
+        )
 
     convergence = (("return", "reward"), ("final_angle_deg", "angular error"), ("final_height_m", "height"))
-    late_claims = ((CLAIM_PEAK, PEAK_TEXT), *((CLAIM_CONVERGES.format(what), "converges (values lost)") for _, what in convergence))
+    late_claims = (
+        (CLAIM_PEAK, PEAK_TEXT),
+        *((CLAIM_CONVERGES.format(what), "converges (values lost)") for _, what in convergence),
+    )
     if available(late_claims, "cd_maddpg"):
         if budget < PEAK_EPISODE:
-            add(CLAIM_PEAK, PEAK_TEXT, "-", "-",
-                "not testable", f"profile `{profile}` trains {budget:,} episodes")
+            add(CLAIM_PEAK, PEAK_TEXT, "-", "-", "not testable", f"profile `{profile}` trains {budget:,} episodes")
         else:
             x, curves = _curves(episodes, "cd_maddpg", "success")
             mean_curve = curves.mean(axis=0)
@@ -176,23 +234,35 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
             after = mean_curve[x >= peak]
             inside = PEAK_BAND[0] <= after.min() and after.max() <= PEAK_BAND[1]
             near = abs(peak - PEAK_EPISODE) <= 0.2 * PEAK_EPISODE
-            add(CLAIM_PEAK, PEAK_TEXT,
-                f"peak at episode {peak:,} ({mean_curve.max():.2f}); after it {after.min():.2f}-{after.max():.2f}", str(curves.shape[0]),
+            add(
+                CLAIM_PEAK,
+                PEAK_TEXT,
+                f"peak at episode {peak:,} ({mean_curve.max():.2f}); after it {after.min():.2f}-{after.max():.2f}",
+                str(curves.shape[0]),
                 "reproduced" if inside and near else "not reproduced",
-                "seed-mean of the smoothed training success; 'near' = within 20% of 13,000 episodes")
+                "seed-mean of the smoothed training success; 'near' = within 20% of 13,000 episodes",
+            )
         for column, what in convergence:
             trend = summarize(late_trend(episodes, "cd_maddpg", column))
             scale, unit = (100, " cm") if column == "final_height_m" else (1, "")
-            add(CLAIM_CONVERGES.format(what), "converges (values lost)",
-                f"change over the last {CONVERGENCE_FRACTION:.0%}: {_interval(trend, scale, unit)}", str(trend["n"]),
+            add(
+                CLAIM_CONVERGES.format(what),
+                "converges (values lost)",
+                f"change over the last {CONVERGENCE_FRACTION:.0%}: {_interval(trend, scale, unit)}",
+                str(trend["n"]),
                 "within CI" if trend["ci_low"] <= 0 <= trend["ci_high"] else "not reproduced",
-                "converged = no change between the last two tenths of training: the claim is the value 0, so at best within CI")
+                "converged = no change between the last two tenths of training: the claim is the value 0, so at best within CI",
+            )
     return pd.DataFrame(rows)
 
 
 def claims_markdown(table: pd.DataFrame, profile: str) -> str:
-    lines = [f"Profile `{profile}`. Intervals: 95% bootstrap over seeds; n = seeds (ours / baseline where two).", "",
-             "| claim | paper | ours | n | verdict | note |", "|---|---|---|---|---|---|"]
+    lines = [
+        f"Profile `{profile}`. Intervals: 95% bootstrap over seeds; n = seeds (ours / baseline where two).",
+        "",
+        "| claim | paper | ours | n | verdict | note |",
+        "|---|---|---|---|---|---|",
+    ]
     for _, r in table.iterrows():
         lines.append(f"| {r['claim']} | {r['paper']} | {r['ours']} | {r['n_seeds']} | **{r['verdict']}** | {r['note']} |")
     return "\n".join(lines) + "\n"

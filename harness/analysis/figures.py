@@ -52,7 +52,8 @@ TOLERANCE_AXES = {  # criterion of harness.run.tolerance.GRID -> (x label, scale
 
 
 def tolerance_figure(table: pd.DataFrame, defaults: dict[str, float], title: str):
-    """Final-policy success rate against each success threshold (the others at the profile's values), mean over seeds, 95% band."""
+    """Final-policy success rate against each success threshold (the others at the profile's values), mean over
+    seeds, 95% band."""
     fig, axes = plt.subplots(1, 3, figsize=(11.0, 3.6), layout="constrained", sharey=True)
     for ax, (criterion, (xlabel, scale)) in zip(axes, TOLERANCE_AXES.items()):
         rows = table[table.criterion == criterion]
@@ -88,14 +89,19 @@ def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = TA
     window = smoothing_window(budget)
     paths = []
     for figure in paper.FIGURES:
-        title = f"Fig. {figure.number}, profile {profile}: mean over seeds (n in legend)\n95% bootstrap band, {window}-episode trailing mean"
+        title = (
+            f"Fig. {figure.number}, profile {profile}: mean over seeds (n in legend)\n"
+            f"95% bootstrap band, {window}-episode trailing mean"
+        )
         fig, _ = convergence_figure(episodes, figure.column, figure.ylabel, figure.plot_scale, title, window)
         paths += save_figure(fig, out_dir, f"{profile}_{figure.stem}")
     tolerance_csv = tables_dir / f"{profile}_tolerance.csv"
     if tolerance_csv.exists():
         defaults = thresholds_of(profile_config(root, profile)["env"])
-        title = (f"Success tolerance, profile {profile}: final policies on the evaluation targets, one threshold varied "
-                 "(dotted: the profile's value)\nmean over seeds, 95% bootstrap band")
+        title = (
+            f"Success tolerance, profile {profile}: final policies on the evaluation targets, one threshold varied "
+            "(dotted: the profile's value)\nmean over seeds, 95% bootstrap band"
+        )
         fig, _ = tolerance_figure(pd.read_csv(tolerance_csv), defaults, title)
         paths += save_figure(fig, out_dir, f"{profile}_tolerance")
     return paths

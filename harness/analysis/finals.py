@@ -7,8 +7,22 @@ import pandas as pd
 
 from .stats import tail_mean
 
-TRAIN_METRICS = ("success", "return", "min_horizontal_distance_m", "final_horizontal_distance_m", "final_angle_deg", "final_height_m")
-EVAL_METRICS = ("success_rate", "return", "min_horizontal_distance_m", "final_horizontal_distance_m", "final_angle_deg", "final_height_m")
+TRAIN_METRICS = (
+    "success",
+    "return",
+    "min_horizontal_distance_m",
+    "final_horizontal_distance_m",
+    "final_angle_deg",
+    "final_height_m",
+)
+EVAL_METRICS = (
+    "success_rate",
+    "return",
+    "min_horizontal_distance_m",
+    "final_horizontal_distance_m",
+    "final_angle_deg",
+    "final_height_m",
+)
 TAIL_FRACTION = 0.1
 
 

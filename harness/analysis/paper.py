@@ -33,12 +33,48 @@ class PaperFigure(NamedTuple):
 
 
 FIGURES = (
-    PaperFigure(5, "success rate: CD-MADDPG best; peaks near 13,000 episodes, then fluctuates between 80% and 100%; converges at 96%",
-                "success", "fig5_success_rate", "success rate", 1.0, 100.0, "%"),
-    PaperFigure(6, "cumulative reward converges (values lost with the figure)", "return", "fig6_reward", "episode return", 1.0, 1.0, ""),
-    PaperFigure(7, "minimum distance: fastest initial descent CD-MADDPG, then DDPG-Single, MADDPG, DDPG; DDPG fails to learn; "
-                "CD-MADDPG converges to 1.45 cm", "min_horizontal_distance_m", "fig7_min_distance", "minimum horizontal distance (cm)",
-                100.0, 100.0, " cm"),
-    PaperFigure(8, "angular error converges (values lost)", "final_angle_deg", "fig8_angular_error", "final angular error (deg)", 1.0, 1.0, " deg"),
-    PaperFigure(9, "height converges (values lost)", "final_height_m", "fig9_height", "final height above the target (cm)", 100.0, 100.0, " cm"),
+    PaperFigure(
+        5,
+        "success rate: CD-MADDPG best; peaks near 13,000 episodes, then fluctuates between 80% and 100%; converges at 96%",
+        "success",
+        "fig5_success_rate",
+        "success rate",
+        1.0,
+        100.0,
+        "%",
+    ),
+    PaperFigure(
+        6, "cumulative reward converges (values lost with the figure)", "return", "fig6_reward", "episode return", 1.0, 1.0, ""
+    ),
+    PaperFigure(
+        7,
+        "minimum distance: fastest initial descent CD-MADDPG, then DDPG-Single, MADDPG, DDPG; DDPG fails to learn; "
+        "CD-MADDPG converges to 1.45 cm",
+        "min_horizontal_distance_m",
+        "fig7_min_distance",
+        "minimum horizontal distance (cm)",
+        100.0,
+        100.0,
+        " cm",
+    ),
+    PaperFigure(
+        8,
+        "angular error converges (values lost)",
+        "final_angle_deg",
+        "fig8_angular_error",
+        "final angular error (deg)",
+        1.0,
+        1.0,
+        " deg",
+    ),
+    PaperFigure(
+        9,
+        "height converges (values lost)",
+        "final_height_m",
+        "fig9_height",
+        "final height above the target (cm)",
+        100.0,
+        100.0,
+        " cm",
+    ),
 )

@@ -8,8 +8,8 @@ A generated section sits between ``<!-- BEGIN generated:NAME -->`` and ``<!-- EN
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pandas as pd
@@ -31,7 +31,9 @@ def replace_section(text: str, name: str, content: str) -> str:
     """``text`` with the generated section ``name`` replaced by ``content``; refuses a document without the markers."""
     pattern = re.compile(rf"(<!-- BEGIN generated:{re.escape(name)} -->\n).*?(<!-- END generated:{re.escape(name)} -->)", re.S)
     if not pattern.search(text):
-        raise ValueError(f"no generated section {name!r} (markers <!-- BEGIN generated:{name} --> ... <!-- END generated:{name} -->)")
+        raise ValueError(
+            f"no generated section {name!r} (markers <!-- BEGIN generated:{name} --> ... <!-- END generated:{name} -->)"
+        )
     return pattern.sub(lambda m: m.group(1) + content.rstrip("\n") + "\n" + m.group(2), text)
 
 
@@ -51,12 +53,16 @@ def results_section(tables_dir: Path, profile: str) -> str:
     """Final evaluation success and minimum distance per algorithm, with 95% intervals, seeds and run time."""
     final = pd.read_csv(tables_dir / f"{profile}_final.csv")
     runtime = pd.read_csv(tables_dir / f"{profile}_runtime.csv").set_index("algo")
-    pick, late, train = (final[final.source == source].set_index(["algo", "metric"])
-                         for source in ("final_eval", "eval_last_10pct", "train_last_10pct"))
+    pick, late, train = (
+        final[final.source == source].set_index(["algo", "metric"])
+        for source in ("final_eval", "eval_last_10pct", "train_last_10pct")
+    )
     lines = [
-        f"Profile `{profile}`: mean over seeds [95% bootstrap interval]; final evaluation = the deterministic policy on the fixed "
+        f"Profile `{profile}`: mean over seeds [95% bootstrap interval]; final evaluation = the deterministic policy on "
+        "the fixed "
         "evaluation targets after the last training episode; late evaluations = the mean of the last 10% of the evaluations "
-        "(a single one where evaluations are sparse, then the same as the final one); training = the last 10% of training episodes.",
+        "(a single one where evaluations are sparse, then the same as the final one); training = the last 10% of "
+        "training episodes.",
         "",
         "| algorithm | seeds | final eval success | late eval success | final eval min. distance (cm) | training success | "
         "training min. distance (cm) | median trial wall time (s) |",
@@ -73,15 +79,22 @@ def results_section(tables_dir: Path, profile: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-SOURCE_NAMES = {"final_eval": "final evaluation", "eval_last_10pct": "last 10% of evaluations", "train_last_10pct": "last 10% of training"}
+SOURCE_NAMES = {
+    "final_eval": "final evaluation",
+    "eval_last_10pct": "last 10% of evaluations",
+    "train_last_10pct": "last 10% of training",
+}
 
 
 def headline_section(tables_dir: Path, profile: str) -> str:
     """The paper's two comparisons, CD-MADDPG against DDPG-Single, absolute and relative, with intervals."""
     head = pd.read_csv(tables_dir / f"{profile}_headline.csv")
     claimed = paper.HEADLINE
-    lines = [f"Profile `{profile}`; positive = CD-MADDPG better. Paper: +{claimed['success']:.0%} success rate, "
-             f"+{claimed['min_horizontal_distance_m']:.0%} distance accuracy.", ""]
+    lines = [
+        f"Profile `{profile}`; positive = CD-MADDPG better. Paper: +{claimed['success']:.0%} success rate, "
+        f"+{claimed['min_horizontal_distance_m']:.0%} distance accuracy.",
+        "",
+    ]
     if head.empty:
         return "\n".join(lines + [f"No complete trials of both CD-MADDPG and DDPG-Single in profile `{profile}` yet."]) + "\n"
     lines += [
@@ -104,7 +117,10 @@ def headline_section(tables_dir: Path, profile: str) -> str:
 
 def runtime_section(tables_dir: Path, profiles: list[str]) -> str:
     """Measured wall time of each profile's sweep: the sum of its trials' wall times, and per trial."""
-    lines = ["| profile | trials | sum of trial wall times (min) | slowest algorithm's median trial (min) | CPU |", "|---|---|---|---|---|"]
+    lines = [
+        "| profile | trials | sum of trial wall times (min) | slowest algorithm's median trial (min) | CPU |",
+        "|---|---|---|---|---|",
+    ]
     for profile in profiles:
         path = tables_dir / f"{profile}_runtime.csv"
         if not path.exists():
@@ -121,29 +137,50 @@ def figures_section(tables_dir: Path, profile: str) -> str:
     """Each of the paper's figures 5-9: what its text says, our values at the end of training, and our figure."""
     final = pd.read_csv(tables_dir / f"{profile}_final.csv")
     tail = final[final.source == "train_last_10pct"].set_index(["algo", "metric"])
-    seeds = ", ".join(f"{label(a)} {int(tail.loc[(a, 'success'), 'n'])}" if (a, "success") in tail.index else f"{label(a)} 0" for a in PAPER_ORDER)
-    lines = [f"Profile `{profile}`; ours: mean over seeds of the last 10% of training episodes [95% bootstrap interval]; seeds: {seeds}.", "",
-             "| figure | the paper's text | ours | our figure |", "|---|---|---|---|"]
+    seeds = ", ".join(
+        f"{label(a)} {int(tail.loc[(a, 'success'), 'n'])}" if (a, "success") in tail.index else f"{label(a)} 0"
+        for a in PAPER_ORDER
+    )
+    lines = [
+        f"Profile `{profile}`; ours: mean over seeds of the last 10% of training episodes [95% bootstrap interval]; "
+        f"seeds: {seeds}.",
+        "",
+        "| figure | the paper's text | ours | our figure |",
+        "|---|---|---|---|",
+    ]
     for f in paper.FIGURES:
-        values = [f"{label(a)} {_interval(tail.loc[(a, f.column)], f.table_scale, 1)}{f.unit}" for a in PAPER_ORDER if (a, f.column) in tail.index]
-        lines.append(f"| {f.number} | {f.says} | {'; '.join(values)} | [{profile}_{f.stem}.png](figures/{profile}_{f.stem}.png) |")
+        values = [
+            f"{label(a)} {_interval(tail.loc[(a, f.column)], f.table_scale, 1)}{f.unit}"
+            for a in PAPER_ORDER
+            if (a, f.column) in tail.index
+        ]
+        lines.append(
+            f"| {f.number} | {f.says} | {'; '.join(values)} | [{profile}_{f.stem}.png](figures/{profile}_{f.stem}.png) |"
+        )
     return "\n".join(lines) + "\n"
 
 
-def paper_estimate_section(tables_dir: Path, measured: tuple[str, ...] = ("quick", "quick_dense", "quick_maddpg_schedule"),
-                           target: str = "paper", jobs: int = 2) -> str:
+def paper_estimate_section(
+    tables_dir: Path,
+    measured: tuple[str, ...] = ("quick", "quick_dense", "quick_maddpg_schedule"),
+    target: str = "paper",
+    jobs: int = 2,
+) -> str:
     """Wall time of one ``target`` trial per algorithm and of the whole sweep under each measured profile's update
     schedule, from the seconds per env step that profile's trials took (run with ``--jobs 2``), at the target's budget."""
     runs = tables_dir.parent / "runs"
     goal = profile_config(runs, target)
     episodes, steps, seeds = goal["train"]["episodes"], goal["env"]["max_episode_steps"], goal["train"]["seeds"]
     train_steps = episodes * steps
-    lines = [f"From each profile's measured wall time per training env step (`--jobs 2`, evaluation included), scaled to "
-             f"`{target}`'s budget: {episodes:,} episodes of at most {steps} steps "
-             f"({train_steps / 1e6:.1f} M steps, an upper bound: successes end episodes early), {seeds} seeds, "
-             f"--jobs {jobs}. `{target}` itself uses one gradient step per {goal['learner']['train_every']} env steps.", "",
-             "| update schedule (measured on) | " + " | ".join(f"{label(a)} trial (h)" for a in PAPER_ORDER) + " | whole sweep (h) |",
-             "|---|" + "---|" * (len(PAPER_ORDER) + 1)]
+    lines = [
+        f"From each profile's measured wall time per training env step (`--jobs 2`, evaluation included), scaled to "
+        f"`{target}`'s budget: {episodes:,} episodes of at most {steps} steps "
+        f"({train_steps / 1e6:.1f} M steps, an upper bound: successes end episodes early), {seeds} seeds, "
+        f"--jobs {jobs}. `{target}` itself uses one gradient step per {goal['learner']['train_every']} env steps.",
+        "",
+        "| update schedule (measured on) | " + " | ".join(f"{label(a)} trial (h)" for a in PAPER_ORDER) + " | whole sweep (h) |",
+        "|---|" + "---|" * (len(PAPER_ORDER) + 1),
+    ]
     for profile in measured:
         path = tables_dir / f"{profile}_runtime.csv"
         if not path.exists():
@@ -152,10 +189,16 @@ def paper_estimate_section(tables_dir: Path, measured: tuple[str, ...] = ("quick
         if not set(PAPER_ORDER) <= set(runtime.index):
             continue
         learner = profile_config(runs, profile)["learner"]
-        hours = {a: runtime.loc[a, "median_trial_wall_s"] / runtime.loc[a, "median_env_steps"] * train_steps / 3600 for a in PAPER_ORDER}
+        hours = {
+            a: runtime.loc[a, "median_trial_wall_s"] / runtime.loc[a, "median_env_steps"] * train_steps / 3600
+            for a in PAPER_ORDER
+        }
         sweep = sum(hours.values()) * seeds / jobs
-        lines.append(f"| 1 step of {learner['batch_size']} per {learner['train_every']} (`{profile}`) | "
-                     + " | ".join(f"{hours[a]:.2f}" for a in PAPER_ORDER) + f" | **{sweep:.1f}** |")
+        lines.append(
+            f"| 1 step of {learner['batch_size']} per {learner['train_every']} (`{profile}`) | "
+            + " | ".join(f"{hours[a]:.2f}" for a in PAPER_ORDER)
+            + f" | **{sweep:.1f}** |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -177,10 +220,15 @@ def tolerance_section(tables_dir: Path, profile: str) -> str:
         rows = table[(table.algo == algo) & (table.criterion == criterion) & np.isclose(table.threshold, value)]
         return f"{rows['success_rate'].mean():.2f}" if len(rows) else "-"
 
-    lines = [f"Profile `{profile}`: mean over seeds of the final policies' success on the evaluation targets "
-             f"([figure](figures/{profile}_tolerance.png); table `results/tables/{profile}_tolerance.csv`).", "",
-             f"| algorithm | thresholds as set ({base['horizontal_m'] * 100:g} cm, 0-{base['height_max_m'] * 100:g} cm, {base['angle_deg']:g} deg) "
-             "| horizontal doubled | height band doubled | angle doubled |", "|---|---|---|---|---|"]
+    lines = [
+        f"Profile `{profile}`: mean over seeds of the final policies' success on the evaluation targets "
+        f"([figure](figures/{profile}_tolerance.png); table `results/tables/{profile}_tolerance.csv`).",
+        "",
+        f"| algorithm | thresholds as set ({base['horizontal_m'] * 100:g} cm, 0-{base['height_max_m'] * 100:g} cm, "
+        f"{base['angle_deg']:g} deg) "
+        "| horizontal doubled | height band doubled | angle doubled |",
+        "|---|---|---|---|---|",
+    ]
     for algo in PAPER_ORDER + tuple(sorted(set(table.algo) - set(PAPER_ORDER))):
         if algo in set(table.algo):
             cells = [rate(algo, "horizontal_m", base["horizontal_m"])] + [rate(algo, c, 2 * v) for c, v in base.items()]
@@ -198,7 +246,10 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
         meta = load_meta(runs_dir, profile)
     except FileNotFoundError:
         meta = pd.DataFrame(columns=["algo", "seed", "wall_time_s"])
-    lines = [f"| algorithm | complete seeds (of {seeds}) | which | median trial wall time (min) | trials left |", "|---|---|---|---|---|"]
+    lines = [
+        f"| algorithm | complete seeds (of {seeds}) | which | median trial wall time (min) | trials left |",
+        "|---|---|---|---|---|",
+    ]
     algos = (*PAPER_ORDER, RANDOM)  # the random policy: the floor the claim "DDPG fails to learn" is judged against
     left_trials, left_s, unknown = 0, 0.0, []
     for algo in algos:
@@ -214,9 +265,12 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
         wall = f"{median / 60:.0f}" if not np.isnan(median) else "-"
         lines.append(f"| {label(algo)} | {len(have)} | {', '.join(map(str, have)) or '-'} | {wall} | {left} |")
     if left_trials and len(unknown) < len(algos):
-        lines += ["", f"Left: {left_trials} trials, at the median wall times above about {left_s / 3600:.1f} h of one core, "
-                      f"{left_s / 3600 / jobs:.1f} h with `--jobs {jobs}`"
-                      + (f" (not counting {', '.join(unknown)}: no complete trial to time yet)." if unknown else ".")]
+        lines += [
+            "",
+            f"Left: {left_trials} trials, at the median wall times above about {left_s / 3600:.1f} h of one core, "
+            f"{left_s / 3600 / jobs:.1f} h with `--jobs {jobs}`"
+            + (f" (not counting {', '.join(unknown)}: no complete trial to time yet)." if unknown else "."),
+        ]
     elif left_trials:
         lines += ["", f"Left: {left_trials} trials (none complete yet to time)."]
     return "\n".join(lines) + "\n"
@@ -227,6 +281,7 @@ RUNTIME_PROFILES = ["smoke", "quick", "quick_dense", "quick_maddpg_schedule", "p
 
 def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], str]]:
     """Name -> builder of every generated section that ``profile``'s tables (and the shared ones) can fill."""
+
     def table(name: str, **kwargs) -> pd.DataFrame:
         return pd.read_csv(tables_dir / f"{name}.csv", **kwargs)
 
@@ -245,7 +300,9 @@ def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], s
     }
 
 
-def update_documents(tables_dir: Path, profile: str, documents: tuple[Path, ...] = (ROOT / "README.md", ROOT / "paper_repro.md")) -> list[Path]:
+def update_documents(
+    tables_dir: Path, profile: str, documents: tuple[Path, ...] = (ROOT / "README.md", ROOT / "paper_repro.md")
+) -> list[Path]:
     """Rewrites the generated sections for ``profile`` wherever the documents have them."""
     sections = section_builders(tables_dir, profile)
     changed = []

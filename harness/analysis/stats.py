@@ -6,7 +6,7 @@ bootstrap over seeds; every function takes an explicit generator seed so tables 
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from scipy import stats as scipy_stats
@@ -24,7 +24,9 @@ def iqm(x: np.ndarray) -> np.ndarray:
     return scipy_stats.trim_mean(x, 0.25, axis=-1)
 
 
-def bootstrap_ci(values: np.ndarray, statistic: Statistic = mean, reps: int = BOOTSTRAP_REPS, level: float = 0.95, seed: int = 0) -> tuple[float, float]:
+def bootstrap_ci(
+    values: np.ndarray, statistic: Statistic = mean, reps: int = BOOTSTRAP_REPS, level: float = 0.95, seed: int = 0
+) -> tuple[float, float]:
     """Percentile bootstrap interval of ``statistic`` over the seeds in ``values [n_seeds]``."""
     values = np.asarray(values, np.float64)
     if values.size < 2:  # resampling one seed gives a zero-width "interval": there is none
@@ -56,7 +58,9 @@ def summarize(values: np.ndarray, seed: int = 0) -> dict[str, float]:
     }
 
 
-def difference_ci(a: np.ndarray, b: np.ndarray, relative: bool, reps: int = BOOTSTRAP_REPS, level: float = 0.95, seed: int = 0) -> dict[str, float]:
+def difference_ci(
+    a: np.ndarray, b: np.ndarray, relative: bool, reps: int = BOOTSTRAP_REPS, level: float = 0.95, seed: int = 0
+) -> dict[str, float]:
     """mean(a) - mean(b), or that over |mean(b)| when ``relative``, with a bootstrap interval resampling each group's seeds."""
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
 
@@ -106,7 +110,9 @@ def first_crossing(x: np.ndarray, values: np.ndarray, threshold: float) -> float
     return float(np.asarray(x)[hits[0]]) if hits.size else np.nan
 
 
-def mean_and_band(curves: np.ndarray, reps: int = 2_000, level: float = 0.95, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def mean_and_band(
+    curves: np.ndarray, reps: int = 2_000, level: float = 0.95, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean over seeds of ``curves [n_seeds, n_points]`` and a pointwise bootstrap band of that mean."""
     curves = np.asarray(curves, np.float64)
     if curves.shape[0] < 2:  # one seed: no band, as in bootstrap_ci

@@ -71,10 +71,19 @@ def sensitivity_table(root: Path, base: str = "quick", variants: dict = SENSITIV
         for algo in HEADLINE_ALGOS:
             for source, metric, _ in MEASURES:
                 s = summarize(seed_values(finals, algo, source, metric))
-                row.update({f"{algo}_{metric}": s["mean"], f"{algo}_{metric}_ci_low": s["ci_low"], f"{algo}_{metric}_ci_high": s["ci_high"], f"{algo}_n": s["n"]})
+                row.update(
+                    {
+                        f"{algo}_{metric}": s["mean"],
+                        f"{algo}_{metric}_ci_low": s["ci_low"],
+                        f"{algo}_{metric}_ci_high": s["ci_high"],
+                        f"{algo}_n": s["n"],
+                    }
+                )
         a, b = (seed_values(finals, algo, "train_last_10pct", "min_horizontal_distance_m") for algo in HEADLINE_ALGOS)
         d = difference_ci(-a, -b, relative=True)
-        row.update(distance_improvement=d["estimate"], distance_improvement_ci_low=d["ci_low"], distance_improvement_ci_high=d["ci_high"])
+        row.update(
+            distance_improvement=d["estimate"], distance_improvement_ci_low=d["ci_low"], distance_improvement_ci_high=d["ci_high"]
+        )
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -84,29 +93,44 @@ def _ci(value: float, low: float, high: float, scale: float = 1.0, signed: bool 
 
 
 def ablation_markdown(table: pd.DataFrame, profile: str) -> str:
-    lines = [f"Profile `{profile}`. Gain of the first algorithm over the second (positive = better): converged minimum distance "
-             "in cm (last 10% of training) and final evaluation success in points, mean difference [95% bootstrap interval over seeds].", "",
-             "| what it isolates | algorithm | against | distance gain (cm) | success gain (points) | n |", "|---|---|---|---|---|---|"]
+    lines = [
+        f"Profile `{profile}`. Gain of the first algorithm over the second (positive = better): converged minimum distance "
+        "in cm (last 10% of training) and final evaluation success in points, mean difference [95% bootstrap interval "
+        "over seeds].",
+        "",
+        "| what it isolates | algorithm | against | distance gain (cm) | success gain (points) | n |",
+        "|---|---|---|---|---|---|",
+    ]
     for _, r in table.iterrows():
         m = "min_horizontal_distance_m"
-        lines.append(f"| {r['contrast']} | {label(r['algo'])} | {label(r['against'])} | "
-                     f"{_ci(r[f'{m}_gain'], r[f'{m}_ci_low'], r[f'{m}_ci_high'], 100, True, 1)} | "
-                     f"{_ci(r['success_gain'], r['success_ci_low'], r['success_ci_high'], 100, True, 0)} | {r['n']} |")
+        lines.append(
+            f"| {r['contrast']} | {label(r['algo'])} | {label(r['against'])} | "
+            f"{_ci(r[f'{m}_gain'], r[f'{m}_ci_low'], r[f'{m}_ci_high'], 100, True, 1)} | "
+            f"{_ci(r['success_gain'], r['success_ci_low'], r['success_ci_high'], 100, True, 0)} | {r['n']} |"
+        )
     return "\n".join(lines) + "\n"
 
 
 def sensitivity_markdown(table: pd.DataFrame) -> str:
     m = "min_horizontal_distance_m"
-    lines = ["Converged minimum distance (cm, last 10% of training) and final evaluation success, mean [95% bootstrap interval "
-             "over seeds]; last column: CD-MADDPG's relative distance improvement over DDPG-Single (the paper's +44%).", "",
-             "| profile | assumption | value | CD-MADDPG distance | DDPG-Single distance | CD-MADDPG success | DDPG-Single success | n | distance improvement |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "Converged minimum distance (cm, last 10% of training) and final evaluation success, mean [95% bootstrap interval "
+        "over seeds]; last column: CD-MADDPG's relative distance improvement over DDPG-Single (the paper's +44%).",
+        "",
+        "| profile | assumption | value | CD-MADDPG distance | DDPG-Single distance | CD-MADDPG success | DDPG-Single "
+        "success | n | distance improvement |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for _, r in table.iterrows():
         cells = [_ci(r[f"{a}_{m}"], r[f"{a}_{m}_ci_low"], r[f"{a}_{m}_ci_high"], 100, digits=1) for a in HEADLINE_ALGOS]
         cells += [_ci(r[f"{a}_success"], r[f"{a}_success_ci_low"], r[f"{a}_success_ci_high"]) for a in HEADLINE_ALGOS]
-        improvement = _ci(r["distance_improvement"], r["distance_improvement_ci_low"], r["distance_improvement_ci_high"], 100, True, 0)
-        lines.append(f"| `{r['profile']}` | {r['assumption']} | {r['value']} | {' | '.join(cells)} | "
-                     f"{r['cd_maddpg_n']} / {r['ddpg_single_n']} | {improvement}% |")
+        improvement = _ci(
+            r["distance_improvement"], r["distance_improvement_ci_low"], r["distance_improvement_ci_high"], 100, True, 0
+        )
+        lines.append(
+            f"| `{r['profile']}` | {r['assumption']} | {r['value']} | {' | '.join(cells)} | "
+            f"{r['cd_maddpg_n']} / {r['ddpg_single_n']} | {improvement}% |"
+        )
     return "\n".join(lines) + "\n"
 
 

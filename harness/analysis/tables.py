@@ -41,38 +41,66 @@ def episodes_to_threshold(episodes: pd.DataFrame, threshold: float = SUCCESS_THR
             crossings.append(first_crossing(seed_frame["episode"].to_numpy(), curve, threshold))
         crossings = np.array(crossings)
         reached = crossings[~np.isnan(crossings)]
-        rows.append({
-            "algo": algo, "n_seeds": len(crossings), "n_reached": len(reached),
-            "median_episodes": float(np.median(reached)) if reached.size else np.nan,
-            "min_episodes": float(reached.min()) if reached.size else np.nan,
-            "max_episodes": float(reached.max()) if reached.size else np.nan,
-            "window": smoothing_window(int(frame.groupby("seed").size().max())),
-        })
+        rows.append(
+            {
+                "algo": algo,
+                "n_seeds": len(crossings),
+                "n_reached": len(reached),
+                "median_episodes": float(np.median(reached)) if reached.size else np.nan,
+                "min_episodes": float(reached.min()) if reached.size else np.nan,
+                "max_episodes": float(reached.max()) if reached.size else np.nan,
+                "window": smoothing_window(int(frame.groupby("seed").size().max())),
+            }
+        )
     return pd.DataFrame(rows)
 
 
 def headline_table(finals: pd.DataFrame, ours: str = "cd_maddpg", baseline: str = "ddpg_single") -> pd.DataFrame:
     """The paper's two comparisons as improvements of ``ours`` over ``baseline`` (positive = better), absolute and relative."""
-    columns = ["source", "metric", f"{ours}_mean", f"{baseline}_mean", f"n_{ours}", f"n_{baseline}", "improvement_abs", "abs_ci_low",
-               "abs_ci_high", "improvement_rel", "rel_ci_low", "rel_ci_high", "paper_improvement"]
+    columns = [
+        "source",
+        "metric",
+        f"{ours}_mean",
+        f"{baseline}_mean",
+        f"n_{ours}",
+        f"n_{baseline}",
+        "improvement_abs",
+        "abs_ci_low",
+        "abs_ci_high",
+        "improvement_rel",
+        "rel_ci_low",
+        "rel_ci_high",
+        "paper_improvement",
+    ]
     rows = []
     for source in ("train_last_10pct", "final_eval", "eval_last_10pct"):
         for metric, better in (("success", +1), ("min_horizontal_distance_m", -1)):
             a, b = seed_values(finals, ours, source, metric), seed_values(finals, baseline, source, metric)
             if a.size == 0 or b.size == 0:
                 continue  # the table keeps its columns, so a profile without one of the two still reads back
-            if source == "eval_last_10pct" and all(np.array_equal(v, seed_values(finals, algo, "final_eval", metric))
-                                                   for v, algo in ((a, ours), (b, baseline))):
+            if source == "eval_last_10pct" and all(
+                np.array_equal(v, seed_values(finals, algo, "final_eval", metric)) for v, algo in ((a, ours), (b, baseline))
+            ):
                 continue  # one evaluation in the last 10%: the row would repeat the final evaluation's
             absolute = difference_ci(better * a, better * b, relative=False)
             relative = difference_ci(better * a, better * b, relative=True)
-            rows.append({
-                "source": source, "metric": metric, f"{ours}_mean": a.mean(), f"{baseline}_mean": b.mean(),
-                f"n_{ours}": a.size, f"n_{baseline}": b.size,
-                "improvement_abs": absolute["estimate"], "abs_ci_low": absolute["ci_low"], "abs_ci_high": absolute["ci_high"],
-                "improvement_rel": relative["estimate"], "rel_ci_low": relative["ci_low"], "rel_ci_high": relative["ci_high"],
-                "paper_improvement": paper.HEADLINE[metric],
-            })
+            rows.append(
+                {
+                    "source": source,
+                    "metric": metric,
+                    f"{ours}_mean": a.mean(),
+                    f"{baseline}_mean": b.mean(),
+                    f"n_{ours}": a.size,
+                    f"n_{baseline}": b.size,
+                    "improvement_abs": absolute["estimate"],
+                    "abs_ci_low": absolute["ci_low"],
+                    "abs_ci_high": absolute["ci_high"],
+                    "improvement_rel": relative["estimate"],
+                    "rel_ci_low": relative["ci_low"],
+                    "rel_ci_high": relative["ci_high"],
+                    "paper_improvement": paper.HEADLINE[metric],
+                }
+            )
     return pd.DataFrame(rows, columns=columns)
 
 
@@ -80,15 +108,20 @@ def runtime_table(meta: pd.DataFrame) -> pd.DataFrame:
     """Per algorithm: trials, median and total wall time, env steps, and the share of time in updates and in the env."""
     rows = []
     for algo, group in meta.groupby("algo", sort=True):
-        rows.append({
-            "algo": algo, "trials": len(group),
-            "median_trial_wall_s": float(group["wall_time_s"].median()), "total_wall_s": float(group["wall_time_s"].sum()),
-            "median_env_steps": float(group["env_steps"].median()),
-            "median_steps_per_s": float((group["env_steps"] / group["wall_time_s"]).median()),
-            "median_update_share": float((group["update_time_s"] / group["wall_time_s"]).median()),
-            "median_env_share": float((group["env_time_s"] / group["wall_time_s"]).median()),
-            "cpu": group["cpu"].iloc[0], "torch_threads": int(group["torch_threads"].iloc[0]),
-        })
+        rows.append(
+            {
+                "algo": algo,
+                "trials": len(group),
+                "median_trial_wall_s": float(group["wall_time_s"].median()),
+                "total_wall_s": float(group["wall_time_s"].sum()),
+                "median_env_steps": float(group["env_steps"].median()),
+                "median_steps_per_s": float((group["env_steps"] / group["wall_time_s"]).median()),
+                "median_update_share": float((group["update_time_s"] / group["wall_time_s"]).median()),
+                "median_env_share": float((group["env_time_s"] / group["wall_time_s"]).median()),
+                "cpu": group["cpu"].iloc[0],
+                "torch_threads": int(group["torch_threads"].iloc[0]),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -107,22 +140,35 @@ def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
     seeds = episodes.groupby("algo")["seed"].nunique().to_dict()
     seed_note = ", ".join(f"{label(a)} {n}" for a, n in seeds.items())
     tables = {
-        "final": (final_table(finals), "Final values over seeds",
-                  f"Profile `{profile}`; seeds per algorithm: {seed_note}. `train_last_10pct`: mean over the last 10% of training "
-                  "episodes; `final_eval`: the last evaluation of the deterministic policy on the fixed targets; `eval_last_10pct`: "
-                  "the mean of the last 10% of those evaluations (at least one). Interval: 95% "
-                  "percentile bootstrap of the mean over seeds. Distances and heights in metres, angles in degrees."),
-        "to80": (episodes_to_threshold(learners), "Episodes to 80% training success",
-                 f"Profile `{profile}`. Trailing-mean smoothed training success (window in the table); seeds that never reach 80% "
-                 "are counted in n_seeds but not in the episode statistics."),
-        "headline": (headline_table(finals), "CD-MADDPG against DDPG-Single (the paper's headline)",
-                     f"Profile `{profile}`. Improvement = CD-MADDPG better by (positive): success rate in points (abs) or relative to "
-                     "DDPG-Single; minimum distance reduction in metres (abs) or relative. The paper reports +19% success and +44% "
-                     "distance accuracy without saying which definition; both are given, with 95% bootstrap intervals."),
-        "runtime": (runtime_table(load_meta(root, profile)), "Run time",
-                    f"Profile `{profile}`. Wall time of each trial (one process, one torch thread); with `--jobs 2` two trials run "
-                    "at once. Shares of the trial's wall time: inside the learner's update calls (gradient steps; trials run by commits before "
-                    "6c1eae1 also count its store calls here) and inside env.step; steps per second: training env steps over wall time."),
+        "final": (
+            final_table(finals),
+            "Final values over seeds",
+            f"Profile `{profile}`; seeds per algorithm: {seed_note}. `train_last_10pct`: mean over the last 10% of training "
+            "episodes; `final_eval`: the last evaluation of the deterministic policy on the fixed targets; `eval_last_10pct`: "
+            "the mean of the last 10% of those evaluations (at least one). Interval: 95% "
+            "percentile bootstrap of the mean over seeds. Distances and heights in metres, angles in degrees.",
+        ),
+        "to80": (
+            episodes_to_threshold(learners),
+            "Episodes to 80% training success",
+            f"Profile `{profile}`. Trailing-mean smoothed training success (window in the table); seeds that never reach 80% "
+            "are counted in n_seeds but not in the episode statistics.",
+        ),
+        "headline": (
+            headline_table(finals),
+            "CD-MADDPG against DDPG-Single (the paper's headline)",
+            f"Profile `{profile}`. Improvement = CD-MADDPG better by (positive): success rate in points (abs) or relative to "
+            "DDPG-Single; minimum distance reduction in metres (abs) or relative. The paper reports +19% success and +44% "
+            "distance accuracy without saying which definition; both are given, with 95% bootstrap intervals.",
+        ),
+        "runtime": (
+            runtime_table(load_meta(root, profile)),
+            "Run time",
+            f"Profile `{profile}`. Wall time of each trial (one process, one torch thread); with `--jobs 2` two trials run "
+            "at once. Shares of the trial's wall time: inside the learner's update calls (gradient steps; trials run "
+            "by commits before "
+            "6c1eae1 also count its store calls here) and inside env.step; steps per second: training env steps over wall time.",
+        ),
     }
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 # criterion of the tolerance study -> its EnvConfig field
 CRITERIA = {"horizontal_m": "success_horizontal_m", "height_max_m": "success_height_max_m", "angle_deg": "success_angle_deg"}

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import functools
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -16,7 +17,8 @@ from ..config import RunConfig
 
 
 class ReferenceAgent:
-    """A fixed policy behind the learner protocol (it acts and learns nothing): the scripted IK ceiling or a uniform random floor."""
+    """A fixed policy behind the learner protocol (it acts and learns nothing): the scripted IK ceiling or a
+    uniform random floor."""
 
     def __init__(self, act: Callable[[np.ndarray], np.ndarray]) -> None:
         self._act, self.env_steps, self.updates = act, 0, 0
@@ -66,4 +68,6 @@ def build_agent(algo: str, env: UR5SuctionEnv, config: RunConfig, seed: int) -> 
         return ReferenceAgent(lambda obs: rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)), False
     spec = get_spec(algo)
     dims = dims_for(env, spec.multi_agent)
-    return make_learner(algo, dims, config.learner, seed, obs_from_state=observation_view(dims, spec.multi_agent)), spec.multi_agent
+    return make_learner(
+        algo, dims, config.learner, seed, obs_from_state=observation_view(dims, spec.multi_agent)
+    ), spec.multi_agent

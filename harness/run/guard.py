@@ -24,7 +24,13 @@ from .trial import run_trial
 GUARD_EPISODES = 50
 # One trial per learner family (the single agent, independent per-joint learners, centralized critics, curiosity
 # replay) and the random floor: (profile, algo, seed).
-GUARDED = (("paper", "ddpg_single", 0), ("paper", "ddpg", 0), ("paper", "maddpg", 0), ("paper", "cd_maddpg", 0), ("paper", "random", 0))
+GUARDED = (
+    ("paper", "ddpg_single", 0),
+    ("paper", "ddpg", 0),
+    ("paper", "maddpg", 0),
+    ("paper", "cd_maddpg", 0),
+    ("paper", "random", 0),
+)
 REFERENCE_PATH = RESULTS_DIR / "reference" / "reproduction_guard.parquet"
 KEYS = ["cpu", "profile", "algo", "seed"]
 
@@ -40,7 +46,9 @@ def retrain_prefix(folder: Path, episodes: int = GUARD_EPISODES) -> pd.DataFrame
         return pd.read_parquet(Path(scratch) / "trial" / "episodes.parquet")
 
 
-def expected_prefix(profile: str, algo: str, seed: int, runs: Path = RUNS_DIR, reference: Path = REFERENCE_PATH) -> tuple[pd.DataFrame, str] | None:
+def expected_prefix(
+    profile: str, algo: str, seed: int, runs: Path = RUNS_DIR, reference: Path = REFERENCE_PATH
+) -> tuple[pd.DataFrame, str] | None:
     """What the retrained prefix must equal on this CPU, and where that comes from; None when nothing here says."""
     folder = runs / profile / algo / f"seed_{seed}"
     cpu = cpu_model()
@@ -64,4 +72,3 @@ def write_reference(runs: Path = RUNS_DIR, reference: Path = REFERENCE_PATH) -> 
     columns = KEYS + [c for c in table.columns if c not in KEYS and c != "wall_time_s"]
     write_table(reference, table[columns].sort_values([*KEYS, "episode"]).reset_index(drop=True))
     return reference
-

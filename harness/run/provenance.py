@@ -22,6 +22,7 @@ def code_commit() -> str:
     Read once per process, when its first trial starts: a long-lived worker that outlives a commit keeps running
     the code it loaded, so later trials of that process report the commit of that code, not of the new HEAD.
     """
+
     def git(*args: str) -> str:
         return subprocess.run(["git", *args], capture_output=True, text=True, cwd=REPOSITORY, timeout=10).stdout.strip()
 
@@ -51,4 +52,4 @@ def versions() -> dict[str, str]:
 
 def now() -> str:
     """UTC, to the second."""
-    return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+    return dt.datetime.now(dt.UTC).isoformat(timespec="seconds")

@@ -34,7 +34,9 @@ class EpisodeTimes:
     update_s: float = 0.0
 
 
-def run_episode(env, agent, multi_agent: bool, explore: bool, reset_kwargs: dict, times: EpisodeTimes | None = None) -> dict[str, Any]:
+def run_episode(
+    env, agent, multi_agent: bool, explore: bool, reset_kwargs: dict, times: EpisodeTimes | None = None
+) -> dict[str, Any]:
     """Runs one episode; stores transitions and updates when exploring. Returns the episode's row values."""
     n = env.action_space.shape[0]
     view = (lambda o: agent_observations(o, n)) if multi_agent else (lambda o: o)
@@ -74,8 +76,21 @@ def run_episode(env, agent, multi_agent: bool, explore: bool, reset_kwargs: dict
 
 def evaluate(env, agent, multi_agent: bool, targets: np.ndarray, seed: int) -> dict[str, float]:
     """Means over the fixed targets of the deterministic policy's episodes."""
-    rows = [run_episode(env, agent, multi_agent, False, {"seed": seed + i, "options": {"target_xy": xy}}) for i, xy in enumerate(targets)]
+    rows = [
+        run_episode(env, agent, multi_agent, False, {"seed": seed + i, "options": {"target_xy": xy}})
+        for i, xy in enumerate(targets)
+    ]
     frame = pd.DataFrame(rows)
-    out = {k: float(frame[k].mean()) for k in ("return", "min_horizontal_distance_m", "final_horizontal_distance_m", "final_height_m", "final_angle_deg", "length")}
+    out = {
+        k: float(frame[k].mean())
+        for k in (
+            "return",
+            "min_horizontal_distance_m",
+            "final_horizontal_distance_m",
+            "final_height_m",
+            "final_angle_deg",
+            "length",
+        )
+    }
     out.update(success_rate=float(frame["success"].mean()), collision_rate=float(frame["collision"].mean()))
     return out

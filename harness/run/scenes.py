@@ -39,7 +39,9 @@ def write_scene_figures(out_dir: Path) -> list[Path]:
     images = scene_images()
     paths = []
     for view, number in (("front", 3), ("top", 4)):
-        title = f"Fig. {number}: UR5, suction cup and pink target, {view} view\n(scripted IK pose; PyBullet TinyRenderer, off-screen)"
+        title = (
+            f"Fig. {number}: UR5, suction cup and pink target, {view} view\n(scripted IK pose; PyBullet TinyRenderer, off-screen)"
+        )
         fig, _ = scene_figure(images[view], title)
         paths += save_figure(fig, out_dir, f"fig{number}_scene_{view}")
     return paths

@@ -53,7 +53,9 @@ def rollout_metrics(env: UR5SuctionEnv, agent, multi_agent: bool, targets: np.nd
     return out
 
 
-def success_under(metrics: np.ndarray, horizontal_m: float, height_min_m: float, height_max_m: float, angle_deg: float) -> np.ndarray:
+def success_under(
+    metrics: np.ndarray, horizontal_m: float, height_min_m: float, height_max_m: float, angle_deg: float
+) -> np.ndarray:
     """Per target: whether any recorded step meets the thresholds (all inclusive, as in :func:`envs.task.is_success`)."""
     h, z, a = metrics[..., 0], metrics[..., 1], metrics[..., 2]
     with np.errstate(invalid="ignore"):

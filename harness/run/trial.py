@@ -7,9 +7,10 @@ from __future__ import annotations
 
 import platform
 import time
-from pathlib import Path
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from pathlib import Path
+from typing import Any
 
 import pandas as pd
 import torch
@@ -54,12 +55,22 @@ class Progress:
 
 def save_checkpoint(path: Path, algo: str, seed: int, config: RunConfig, agent: Any, progress: Progress) -> None:
     """The full state of a trial in progress (learner, replay, RNG, rows), to resume it after a kill."""
-    write_torch(path, {
-        "algo": algo, "seed": seed, "config": config.to_dict(), "agent": agent.state_dict(),
-        "episodes": progress.episodes, "evals": progress.evals, "next_episode": progress.next_episode,
-        "wall_time_s": progress.wall_time_s, "times": vars(progress.times), "started_at": progress.started_at,
-        "git_commit": progress.git_commit,
-    })
+    write_torch(
+        path,
+        {
+            "algo": algo,
+            "seed": seed,
+            "config": config.to_dict(),
+            "agent": agent.state_dict(),
+            "episodes": progress.episodes,
+            "evals": progress.evals,
+            "next_episode": progress.next_episode,
+            "wall_time_s": progress.wall_time_s,
+            "times": vars(progress.times),
+            "started_at": progress.started_at,
+            "git_commit": progress.git_commit,
+        },
+    )
 
 
 def resume(path: Path, algo: str, seed: int, config: RunConfig, agent: Any) -> Progress:
@@ -70,8 +81,15 @@ def resume(path: Path, algo: str, seed: int, config: RunConfig, agent: Any) -> P
     if saved["config"] != config.to_dict() or saved["algo"] != algo or saved["seed"] != seed:
         raise ValueError(f"{path} was written with another configuration; delete it to restart the trial")
     agent.load_state_dict(saved["agent"])
-    return Progress(saved["episodes"], saved["evals"], saved["next_episode"], saved["wall_time_s"], EpisodeTimes(**saved["times"]),
-                    saved["started_at"], saved.get("git_commit", "unknown"))
+    return Progress(
+        saved["episodes"],
+        saved["evals"],
+        saved["next_episode"],
+        saved["wall_time_s"],
+        EpisodeTimes(**saved["times"]),
+        saved["started_at"],
+        saved.get("git_commit", "unknown"),
+    )
 
 
 def _train(algo: str, seed: int, config: RunConfig, run_dir: Path, report: Callable[[int], None] | None) -> str:
@@ -85,7 +103,9 @@ def _train(algo: str, seed: int, config: RunConfig, run_dir: Path, report: Calla
         env.close()
 
 
-def _train_in(env: UR5SuctionEnv, algo: str, seed: int, config: RunConfig, run_dir: Path, report: Callable[[int], None] | None) -> str:
+def _train_in(
+    env: UR5SuctionEnv, algo: str, seed: int, config: RunConfig, run_dir: Path, report: Callable[[int], None] | None
+) -> str:
     train = config.train
     agent, multi_agent = build_agent(algo, env, config, seed)
     targets = evaluation_targets(env, train.eval_episodes, train.eval_seed)
@@ -103,7 +123,9 @@ def _train_in(env: UR5SuctionEnv, algo: str, seed: int, config: RunConfig, run_d
     for episode in range(progress.next_episode, train.episodes):
         row = run_episode(env, agent, multi_agent, True, {"seed": episode_seed(seed, episode)}, progress.times)
         wall = wall_offset + time.perf_counter() - clock_start
-        progress.episodes.append({"episode": episode + 1, "env_steps": agent.env_steps, "updates": agent.updates, **row, "wall_time_s": wall})
+        progress.episodes.append(
+            {"episode": episode + 1, "env_steps": agent.env_steps, "updates": agent.updates, **row, "wall_time_s": wall}
+        )
         done_episodes = episode + 1
         if done_episodes % train.eval_every == 0 or done_episodes == train.episodes:
             record_evaluation(done_episodes)
@@ -119,13 +141,28 @@ def _train_in(env: UR5SuctionEnv, algo: str, seed: int, config: RunConfig, run_d
     write_table(run_dir / "episodes.parquet", pd.DataFrame(progress.episodes, columns=EPISODE_COLUMNS))
     write_table(run_dir / "evals.parquet", pd.DataFrame(progress.evals, columns=EVAL_COLUMNS))
     write_torch(run_dir / "policy.pt", agent.policy_state_dict())
-    write_json(run_dir / "meta.json", {
-        "algo": algo, "seed": seed, "profile": config.profile, "config": config.to_dict(),
-        "versions": provenance.versions(), "git_commit": progress.git_commit, "host": platform.node(), "cpu": provenance.cpu_model(),
-        "torch_threads": torch.get_num_threads(), "started_at": progress.started_at, "finished_at": provenance.now(),
-        "wall_time_s": wall_time, "env_time_s": times.env_s, "update_time_s": times.update_s,
-        "env_steps": agent.env_steps, "updates": agent.updates, "status": "complete",
-    })
+    write_json(
+        run_dir / "meta.json",
+        {
+            "algo": algo,
+            "seed": seed,
+            "profile": config.profile,
+            "config": config.to_dict(),
+            "versions": provenance.versions(),
+            "git_commit": progress.git_commit,
+            "host": platform.node(),
+            "cpu": provenance.cpu_model(),
+            "torch_threads": torch.get_num_threads(),
+            "started_at": progress.started_at,
+            "finished_at": provenance.now(),
+            "wall_time_s": wall_time,
+            "env_time_s": times.env_s,
+            "update_time_s": times.update_s,
+            "env_steps": agent.env_steps,
+            "updates": agent.updates,
+            "status": "complete",
+        },
+    )
     checkpoint_path.unlink(missing_ok=True)
     (run_dir / "progress.json").unlink(missing_ok=True)
     return "complete"

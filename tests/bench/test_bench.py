@@ -111,7 +111,16 @@ def test_six_agent_critic_stacked_vs_loop(benchmark, impl):
         net = StackedMLP(n, 24, (width, width), 1)
         benchmark(lambda: net(x).sum().backward())
     else:
-        nets = [torch.nn.Sequential(torch.nn.Linear(24, width), torch.nn.ReLU(), torch.nn.Linear(width, width), torch.nn.ReLU(), torch.nn.Linear(width, 1)) for _ in range(n)]
+        nets = [
+            torch.nn.Sequential(
+                torch.nn.Linear(24, width),
+                torch.nn.ReLU(),
+                torch.nn.Linear(width, width),
+                torch.nn.ReLU(),
+                torch.nn.Linear(width, 1),
+            )
+            for _ in range(n)
+        ]
         benchmark(_loop_forward_backward, nets, x)
 
 
@@ -124,13 +133,19 @@ def test_matmul_peak(benchmark):
 
 # ------------------------------------------------------------------------------------------- end to end
 # A short real trial of the quick profile: 100 episodes, updates from step 1000 on, one evaluation episode.
-END_TO_END = ["train.episodes=100", "train.eval_every=100", "train.eval_episodes=1", "train.checkpoint_every=1000", "learner.warmup_steps=1000"]
+END_TO_END = [
+    "train.episodes=100",
+    "train.eval_every=100",
+    "train.eval_episodes=1",
+    "train.checkpoint_every=1000",
+    "learner.warmup_steps=1000",
+]
 
 
 def _trial_meta(tmp_path, algo: str, seed: int = 0) -> dict:
     from harness.config import load_run_config
-    from harness.store import read_json
     from harness.run.trial import run_trial
+    from harness.store import read_json
 
     run_dir = tmp_path / algo / f"seed_{seed}"
     shutil.rmtree(run_dir, ignore_errors=True)  # every round trains afresh
@@ -144,8 +159,11 @@ def test_end_to_end_trial(benchmark, tmp_path, algo):
     benchmark.group = "end to end: 100-episode quick trial"
     meta = benchmark.pedantic(_trial_meta, args=(tmp_path, algo), rounds=3)
     benchmark.extra_info.update(
-        env_steps=meta["env_steps"], updates=meta["updates"], wall_time_s=meta["wall_time_s"],
-        update_share=meta["update_time_s"] / meta["wall_time_s"], env_share=meta["env_time_s"] / meta["wall_time_s"],
+        env_steps=meta["env_steps"],
+        updates=meta["updates"],
+        wall_time_s=meta["wall_time_s"],
+        update_share=meta["update_time_s"] / meta["wall_time_s"],
+        env_share=meta["env_time_s"] / meta["wall_time_s"],
         update_time_s=meta["update_time_s"],
     )
 
