@@ -3,7 +3,8 @@
 import numpy as np
 import pandas as pd
 
-from harness.analysis.claims import MIN_SEEDS, claims_table, initial_descent, ordering_verdict, verdict
+from harness.analysis import paper
+from harness.analysis.claims import MIN_SEEDS, claims_markdown, claims_table, initial_descent, ordering_verdict, verdict
 from harness.store import load_tables, write_json, write_table
 
 
@@ -22,7 +23,7 @@ def test_ordering_verdict_needs_every_pair():
     assert ordering_verdict({("a", "b"): (0.1, 0.3), ("b", "c"): (-0.3, -0.1)}) == "not reproduced"
 
 
-def _store(root, seeds, profile="unit"):
+def _store(root, seeds, profile="unit", env=paper.TASK):
     """The four algorithms + random; CD-MADDPG's distance falls fastest and it succeeds on every evaluation."""
     drop = {"cd_maddpg": 0.15, "ddpg_single": 0.10, "maddpg": 0.05, "ddpg": 0.0, "random": 0.0}
     for algo, fall in drop.items():
@@ -58,7 +59,8 @@ def _store(root, seeds, profile="unit"):
                     }
                 ),
             )
-            write_json(folder / "meta.json", {"algo": algo, "seed": seed, "status": "complete"})
+            meta = {"algo": algo, "seed": seed, "status": "complete", "config": {"env": env}}
+            write_json(folder / "meta.json", meta)
     return root
 
 
@@ -96,3 +98,15 @@ def test_every_claim_has_a_row_while_algorithms_are_missing(tmp_path):
     )
     assert "MADDPG" in waiting.filter(like="initial descent", axis=0)["note"].item()
     assert partial.loc["CD-MADDPG final success rate", "verdict"] == "reproduced"  # judged: CD-MADDPG is there
+
+
+def test_a_claim_on_another_task_gets_no_verdict_and_every_table_states_its_task(tmp_path):
+    same = claims_table(_store(tmp_path / "paper", seeds=4), "unit")
+    eased = claims_table(_store(tmp_path / "eased", seeds=4, env={**paper.TASK, "success_horizontal_m": 0.1}), "unit")
+    judged = same["verdict"] != "not testable"
+    assert judged.sum() >= 5 and set(same["verdict"]) != {"not the paper's task"}
+    assert (eased.loc[judged, "verdict"] == "not the paper's task").all()
+    assert (eased.loc[~judged, "verdict"] == "not testable").all() and (eased["ours"] == same["ours"]).all()
+    assert "horizontal distance <= 2.5 cm, height 0-2 cm" in claims_markdown(same, "unit")
+    text = claims_markdown(eased, "unit")
+    assert "horizontal distance <= 10 cm" in text and "**Not the paper's task**" in text and "success_horizontal_m = 0.1" in text

@@ -4,6 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from harness.analysis import paper
 from harness.analysis.finals import per_seed_final
 from harness.analysis.stats import (
     bootstrap_ci,
@@ -106,6 +107,7 @@ def _synthetic_store(root, profile="unit"):
                     "env_steps": 100,
                     "cpu": "unit CPU",
                     "torch_threads": 1,
+                    "config": {"env": paper.TASK},
                 },
             )
     return root

@@ -90,7 +90,7 @@ def _end_to_end(by_name: dict, median: dict, peak: float | None) -> list[str]:
     return lines
 
 
-# Issue 5's targets: (description, value from the medians, target, True when the value must be at least the target).
+# The speed targets: (description, value from the medians, target, True when the value must be at least the target).
 TARGETS = [
     ("kinematic env steps/s", lambda m: 1 / m["test_env_step[kinematic]"], 40_000, True),
     (
@@ -121,7 +121,7 @@ TARGETS = [
 
 
 def _targets(median: dict) -> list[str]:
-    lines = ["", "## Targets (issue 5)", "", "| target | measured | wanted | met |", "|---|---|---|---|"]
+    lines = ["", "## Targets", "", "| target | measured | wanted | met |", "|---|---|---|---|"]
     for what, value, target, at_least in TARGETS:
         try:
             measured = value(median)

@@ -7,7 +7,11 @@ interval over seeds for the claimed quantity,
 - ``within CI``: the paper's value lies inside the interval (our data neither confirm nor refute it);
 - ``not reproduced``: the whole interval is worse than the paper's value;
 - ``not testable``: the quantity is undefined at this profile (a budget shorter than the claim needs, a
-  ratio over a zero baseline, fewer than 3 seeds), with the reason.
+  ratio over a zero baseline, fewer than 3 seeds), with the reason;
+- ``not the paper's task``: the profile's success thresholds, target region or episode length differ from the
+  paper's (:data:`paper.TASK`; e.g. ``smoke``'s eased task), so its numbers say nothing about the claim.
+
+Every table states the task its rows rest on (column ``task``).
 """
 
 from __future__ import annotations
@@ -19,15 +23,17 @@ import numpy as np
 import pandas as pd
 
 from ..cast import RANDOM, label
-from ..store import load_tables
+from ..store import load_tables, profile_config
 from . import paper
 from .finals import per_seed_final, seed_values, smoothing_window
 from .stats import difference_ci, format_ci, smooth, summarize
+from .thresholds import task_description, task_differences
 
 PAPER_ORDER = paper.DESCENT_ORDER
 PEAK_EPISODE, PEAK_BAND = paper.PEAK_EPISODE, paper.PEAK_BAND
 DESCENT_FRACTION = 0.1  # "initial descent": the drop of the distance curve over the first 10% of training
 CONVERGENCE_FRACTION = 0.1  # "converges": last 10% of training against the 10% before it
+NOT_THE_PAPERS_TASK = "not the paper's task"
 MIN_SEEDS = 3  # below this a bootstrap over seeds only spans the seeds' own values: the verdict is "not testable"
 # The claims' wording, shared by their rows and by the rows that say a claim cannot be judged yet.
 CLAIM_SUCCESS = "CD-MADDPG final success rate"
@@ -95,7 +101,9 @@ def late_trend(episodes: pd.DataFrame, algo: str, column: str) -> np.ndarray:
 
 
 def claims_table(root: Path, profile: str) -> pd.DataFrame:
-    """One row per claim: the paper's statement and value, ours with interval and n, the verdict and a note."""
+    """One row per claim: the paper's statement and value, ours with interval and n, the verdict, a note and the task."""
+    env = profile_config(root, profile)["env"]
+    differences = task_differences(env)
     episodes, evals = load_tables(root, profile, "episodes"), load_tables(root, profile, "evals")
     finals = per_seed_final(episodes, evals)
     budget = int(episodes["episode"].max())
@@ -106,6 +114,8 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
         counts = [int(v) for v in n.split("/") if v.strip().isdigit()]
         if counts and min(counts) < MIN_SEEDS and result != "not testable":
             result, note = "not testable", f"fewer than {MIN_SEEDS} seeds: too few to judge by; {note}"
+        if differences and result != "not testable":
+            result = NOT_THE_PAPERS_TASK
         rows.append({"claim": claim, "paper": claimed, "ours": ours, "n_seeds": n, "verdict": result, "note": note})
 
     def available(claims: tuple[tuple[str, str], ...], *algos: str) -> bool:
@@ -253,13 +263,18 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
                 "within CI" if trend["ci_low"] <= 0 <= trend["ci_high"] else "not reproduced",
                 "converged = no change between the last two tenths of training: the claim is the value 0, so at best within CI",
             )
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows).assign(task=task_description(env), task_differences="; ".join(differences))
 
 
 def claims_markdown(table: pd.DataFrame, profile: str) -> str:
+    task, differences = (table["task"].iloc[0], table["task_differences"].iloc[0]) if len(table) else ("-", "")
     lines = [
-        f"Profile `{profile}`. Intervals: 95% bootstrap over seeds; n = seeds (ours / baseline where two).",
+        f"Profile `{profile}`. Task: {task}. Intervals: 95% bootstrap over seeds; n = seeds (ours / baseline where two).",
         "",
+    ]
+    if differences:
+        lines += [f"**Not the paper's task**, so no claim is judged on it: {differences}.", ""]
+    lines += [
         "| claim | paper | ours | n | verdict | note |",
         "|---|---|---|---|---|---|",
     ]

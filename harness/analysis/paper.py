@@ -78,3 +78,16 @@ FIGURES = (
         " cm",
     ),
 )
+
+TASK = {
+    "success_horizontal_m": 0.025,
+    "success_height_min_m": 0.0,
+    "success_height_max_m": 0.02,
+    "success_angle_deg": 10.0,
+    "target_sampling": "reachable",
+    "target_xy_low": [0.2, 0.2],
+    "target_xy_high": [0.8, 0.8],
+    "max_episode_steps": 100,
+}
+"""The paper's task as this project reads it (paper_repro.md, "Measurement assumptions"): the success thresholds,
+the target region and the episode length. A claim is judged only on results of this task."""

@@ -165,9 +165,9 @@ def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
             runtime_table(load_meta(root, profile)),
             "Run time",
             f"Profile `{profile}`. Wall time of each trial (one process, one torch thread); with `--jobs 2` two trials run "
-            "at once. Shares of the trial's wall time: inside the learner's update calls (gradient steps; trials run "
-            "by commits before "
-            "6c1eae1 also count its store calls here) and inside env.step; steps per second: training env steps over wall time.",
+            "at once. Shares of the trial's wall time: inside the learner's update calls (gradient steps; in the `quick_dense` "
+            "trials and two `quick` ones, the oldest, its store calls too) and inside env.step; steps per second: training env "
+            "steps over wall time.",
         ),
     }
     out_dir.mkdir(parents=True, exist_ok=True)
