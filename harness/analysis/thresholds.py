@@ -24,7 +24,8 @@ def task_description(env: Mapping[str, Any]) -> str:
     return (
         f"success = horizontal distance <= {env['success_horizontal_m'] * 100:g} cm, height "
         f"{env['success_height_min_m'] * 100:g}-{env['success_height_max_m'] * 100:g} cm above the target, cup within "
-        f"{env['success_angle_deg']:g} deg of vertical; targets from {region} [{low[0]:g}, {high[0]:g}] x [{low[1]:g}, {high[1]:g}] m; "
+        f"{env['success_angle_deg']:g} deg of vertical; targets from {region} [{low[0]:g}, {high[0]:g}] x [{low[1]:g}, "
+        f"{high[1]:g}] m; "
         f"{env['max_episode_steps']}-step episodes"
     )
 
