@@ -128,7 +128,7 @@ def runtime_section(tables_dir: Path, profiles: list[str]) -> str:
         runtime = pd.read_csv(path)
         lines.append(
             f"| {profile} | {int(runtime['trials'].sum())} | {runtime['total_wall_s'].sum() / 60:.0f} | "
-            f"{runtime['median_trial_wall_s'].max() / 60:.1f} | {runtime['cpu'].iloc[0]} |"
+            f"{runtime['median_trial_wall_s'].max() / 60:.1f} | {' + '.join(sorted(set(' + '.join(runtime['cpu']).split(' + '))))} |"
         )
     return "\n".join(lines) + "\n" + "\nWith `JOBS=2` two trials run at once, so a sweep takes about half the sum.\n"
 

@@ -118,7 +118,7 @@ def runtime_table(meta: pd.DataFrame) -> pd.DataFrame:
                 "median_steps_per_s": float((group["env_steps"] / group["wall_time_s"]).median()),
                 "median_update_share": float((group["update_time_s"] / group["wall_time_s"]).median()),
                 "median_env_share": float((group["env_time_s"] / group["wall_time_s"]).median()),
-                "cpu": group["cpu"].iloc[0],
+                "cpu": " + ".join(sorted(group["cpu"].unique())),  # trials of one algorithm may have run on several CPU kinds
                 "torch_threads": int(group["torch_threads"].iloc[0]),
             }
         )
