@@ -126,9 +126,10 @@ def runtime_section(tables_dir: Path, profiles: list[str]) -> str:
         if not path.exists():
             continue
         runtime = pd.read_csv(path)
+        cpus = " + ".join(sorted({cpu for row in runtime["cpu"] for cpu in row.split(" + ")}))
         lines.append(
             f"| {profile} | {int(runtime['trials'].sum())} | {runtime['total_wall_s'].sum() / 60:.0f} | "
-            f"{runtime['median_trial_wall_s'].max() / 60:.1f} | {' + '.join(sorted(set(' + '.join(runtime['cpu']).split(' + '))))} |"
+            f"{runtime['median_trial_wall_s'].max() / 60:.1f} | {cpus} |"
         )
     return "\n".join(lines) + "\n" + "\nWith `JOBS=2` two trials run at once, so a sweep takes about half the sum.\n"
 
