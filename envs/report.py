@@ -16,27 +16,18 @@ from typing import Any
 import numpy as np
 
 from .config import EnvConfig
+from .rollout import run_episode
 from .scripted import ScriptedIKPolicy
 from .ur5_env import UR5SuctionEnv
-
-
-def run_episode(env: UR5SuctionEnv, policy: ScriptedIKPolicy, seed: int) -> dict[str, Any]:
-    """One episode of the scripted policy; its outcome and final metrics."""
-    obs, info = env.reset(seed=seed)
-    ret, steps, terminated, truncated = 0.0, 0, False, False
-    while not (terminated or truncated):
-        obs, reward, terminated, truncated, info = env.step(policy.act(obs))
-        ret, steps = ret + reward, steps + 1
-    return {"success": info["is_success"], "collision": info["collision"], "steps": steps, "return": ret}
 
 
 def scripted_summary(config: EnvConfig, episodes: int, first_seed: int = 0) -> dict[str, Any]:
     """Success rate, collision rate and steps to success of the scripted controller on seeded draws."""
     env = UR5SuctionEnv(config)
     policy = ScriptedIKPolicy(env.config)
-    rows = [run_episode(env, policy, first_seed + i) for i in range(episodes)]
+    rows = [run_episode(env, policy.act, {"seed": first_seed + i}) for i in range(episodes)]
     env.close()
-    steps = np.array([r["steps"] for r in rows if r["success"]])
+    steps = np.array([r["length"] for r in rows if r["success"]])
     return {
         "episodes": episodes,
         "seeds": [first_seed, first_seed + episodes - 1],

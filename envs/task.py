@@ -42,13 +42,23 @@ def compute_metrics(
 
 
 def is_success(metrics: Metrics, config: EnvConfig) -> np.ndarray:
-    """All three criteria met; every threshold is inclusive."""
-    return (
-        (metrics.horizontal_distance_m <= config.success_horizontal_m)
-        & (metrics.height_m >= config.success_height_min_m)
-        & (metrics.height_m <= config.success_height_max_m)
-        & (metrics.angle_deg <= config.success_angle_deg)
+    """All three criteria met at the config's thresholds; every threshold is inclusive."""
+    return meets_thresholds(
+        metrics, config.success_horizontal_m, config.success_height_min_m, config.success_height_max_m, config.success_angle_deg
     )
+
+
+def meets_thresholds(
+    metrics: Metrics, horizontal_m: float, height_min_m: float, height_max_m: float, angle_deg: float
+) -> np.ndarray:
+    """The success rule at any thresholds (the tolerance study varies them); NaN metrics never meet it."""
+    with np.errstate(invalid="ignore"):
+        return (
+            (metrics.horizontal_distance_m <= horizontal_m)
+            & (metrics.height_m >= height_min_m)
+            & (metrics.height_m <= height_max_m)
+            & (metrics.angle_deg <= angle_deg)
+        )
 
 
 def shaping_reward(metrics: Metrics, config: EnvConfig) -> np.ndarray:

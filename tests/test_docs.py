@@ -92,3 +92,25 @@ def test_sweep_status_counts_the_complete_trials_and_the_compute_left(tmp_path):
     # 1 x 20 min + 2 x 120 min = 4.33 h; DDPG-Single, MADDPG and random have nothing to time
     assert "Left: 12 trials, at the median wall times above about 4.3 h of one core, 2.2 h with `--jobs 2` (not counting" in text
     assert "Left: 15 trials (none complete yet to time)." in sweep_status_section(tmp_path / "empty", "smoke", seeds=3)
+
+
+def test_committed_env_report_matches_todays_code(tmp_path):
+    """The task report regenerates from today's code (counts exactly, means to 1e-9: CPU kinds round differently)."""
+    import math
+    import subprocess
+    import sys
+
+    out = tmp_path / "env_report.json"
+    subprocess.run([sys.executable, "-m", "envs.report", "--out", str(out)], cwd=ROOT, check=True, capture_output=True)
+    fresh, committed = json.loads(out.read_text()), json.loads((ROOT / "results/reference/env_report.json").read_text())
+
+    def differences(a, b, path=""):
+        if isinstance(a, dict):
+            keys = (set(a) | set(b)) - {"wall_time_s", "host"}
+            return [d for k in sorted(keys) for d in differences(a.get(k), b.get(k), f"{path}.{k}")]
+        if isinstance(a, float) and isinstance(b, float):
+            return [] if math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12) else [f"{path}: {a} != {b}"]
+        return [] if a == b else [f"{path}: {a} != {b}"]
+
+    stale = differences(fresh, committed)
+    assert not stale, f"results/reference/env_report.json is stale ({stale}); run make reproduce or python -m envs.report"

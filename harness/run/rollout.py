@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from algorithms import Transition
-from envs import UR5SuctionEnv
+from envs import UR5SuctionEnv, rollout
 from envs.parallel import agent_observations
 
 
@@ -37,41 +37,23 @@ class EpisodeTimes:
 def run_episode(
     env, agent, multi_agent: bool, explore: bool, reset_kwargs: dict, times: EpisodeTimes | None = None
 ) -> dict[str, Any]:
-    """Runs one episode; stores transitions and updates when exploring. Returns the episode's row values."""
+    """Runs one episode of ``agent`` through :func:`envs.rollout.run_episode`; when exploring it stores every transition
+    and lets the agent update after each step. Returns the episode's row values."""
     n = env.action_space.shape[0]
     view = (lambda o: agent_observations(o, n)) if multi_agent else (lambda o: o)
-    clock = time.perf_counter
-    obs, info = env.reset(**reset_kwargs)
-    agent_obs = view(obs)
-    total, length, min_horizontal, done = 0.0, 0, info["horizontal_distance_m"], False
-    while not done:
-        action = agent.act(agent_obs, explore)
-        t0 = clock()
-        next_obs, reward, terminated, truncated, info = env.step(action.reshape(n))
-        t1 = clock()
-        next_agent_obs = view(next_obs)
-        if explore:
-            agent.store(Transition(agent_obs, obs, action, reward, next_agent_obs, next_obs, terminated))
-            t2 = clock()
-            agent.update()
-            if times is not None:
-                times.update_s += clock() - t2
+
+    def policy(obs: np.ndarray) -> np.ndarray:
+        return agent.act(view(obs), explore).reshape(n)
+
+    def learn(_: int, obs, action, reward, next_obs, terminated, truncated, info) -> None:
+        action = action.reshape(n, 1) if multi_agent else action
+        agent.store(Transition(view(obs), obs, action, reward, view(next_obs), next_obs, terminated))
+        start = time.perf_counter()
+        agent.update()
         if times is not None:
-            times.env_s += t1 - t0
-        obs, agent_obs = next_obs, next_agent_obs
-        total, length = total + reward, length + 1
-        min_horizontal = min(min_horizontal, info["horizontal_distance_m"])
-        done = terminated or truncated
-    return {
-        "return": total,
-        "success": bool(info["is_success"]),
-        "collision": bool(info["collision"]),
-        "min_horizontal_distance_m": min_horizontal,
-        "final_horizontal_distance_m": info["horizontal_distance_m"],
-        "final_height_m": info["height_m"],
-        "final_angle_deg": info["angle_deg"],
-        "length": length,
-    }
+            times.update_s += time.perf_counter() - start
+
+    return rollout.run_episode(env, policy, reset_kwargs, learn if explore else None, times)
 
 
 def evaluate(env, agent, multi_agent: bool, targets: np.ndarray, seed: int) -> dict[str, float]:

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from envs import EnvConfig, ScriptedIKPolicy, UR5SuctionEnv
+from envs.rollout import run_episode
 
 from ..analysis.figures import plt, save_figure
 
@@ -15,11 +16,7 @@ def scene_images(width: int = 960, height: int = 720, target_xy: tuple[float, fl
     """Front and top renders of the scripted IK policy's final pose on one target."""
     env = UR5SuctionEnv(EnvConfig(render_width=width, render_height=height))
     policy = ScriptedIKPolicy(env.config)
-    obs, _ = env.reset(seed=0, options={"target_xy": target_xy})
-    for _ in range(env.config.max_episode_steps):
-        obs, _, terminated, truncated, _ = env.step(policy.act(obs))
-        if terminated or truncated:
-            break
+    run_episode(env, policy.act, {"seed": 0, "options": {"target_xy": target_xy}})
     images = {"front": env.render_camera("front"), "top": env.render_camera("top")}
     env.close()
     return images

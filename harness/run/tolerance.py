@@ -16,6 +16,8 @@ import torch
 
 from envs import UR5SuctionEnv
 from envs.parallel import agent_observations
+from envs.rollout import run_episode
+from envs.task import Metrics, meets_thresholds
 
 from ..analysis.thresholds import thresholds_of
 from ..cast import REFERENCES
@@ -40,27 +42,29 @@ def rollout_metrics(env: UR5SuctionEnv, agent, multi_agent: bool, targets: np.nd
     steps after a collision or the time limit are NaN."""
     n = env.action_space.shape[0]
     out = np.full((len(targets), env.config.max_episode_steps, 3), np.nan)
+
+    def policy(obs: np.ndarray) -> np.ndarray:
+        return agent.act(agent_observations(obs, n) if multi_agent else obs, explore=False).reshape(n)
+
     for i, xy in enumerate(targets):
-        obs, _ = env.reset(seed=seed + i, options={"target_xy": xy})
-        for t in range(env.config.max_episode_steps):
-            action = agent.act(agent_observations(obs, n) if multi_agent else obs, explore=False)
-            obs, _, _, truncated, info = env.step(action.reshape(n))
-            if info["collision"]:
-                break
-            out[i, t] = info["horizontal_distance_m"], info["height_m"], info["angle_deg"]
-            if truncated:
-                break
+        steps = []
+
+        def record(_, obs, action, reward, next_obs, terminated, truncated, info) -> None:
+            if not info["collision"]:
+                steps.append((info["horizontal_distance_m"], info["height_m"], info["angle_deg"]))
+
+        run_episode(env, policy, {"seed": seed + i, "options": {"target_xy": xy}}, record)
+        if steps:
+            out[i, : len(steps)] = steps
     return out
 
 
 def success_under(
     metrics: np.ndarray, horizontal_m: float, height_min_m: float, height_max_m: float, angle_deg: float
 ) -> np.ndarray:
-    """Per target: whether any recorded step meets the thresholds (all inclusive, as in :func:`envs.task.is_success`)."""
-    h, z, a = metrics[..., 0], metrics[..., 1], metrics[..., 2]
-    with np.errstate(invalid="ignore"):
-        meets = (h <= horizontal_m) & (z >= height_min_m) & (z <= height_max_m) & (a <= angle_deg)
-    return meets.any(axis=-1)
+    """Per target: whether any recorded step meets the thresholds, by the env's own rule (:func:`envs.task.meets_thresholds`)."""
+    steps = Metrics(metrics[..., 0], metrics[..., 1], metrics[..., 2])
+    return meets_thresholds(steps, horizontal_m, height_min_m, height_max_m, angle_deg).any(axis=-1)
 
 
 def tolerance_rows(metrics: np.ndarray, config: RunConfig) -> list[dict]:
