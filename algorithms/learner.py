@@ -40,13 +40,16 @@ class Dims:
     act_dim: int
 
 
-def clip_grad_norm_per_member(parameters: list[torch.nn.Parameter], max_norm: float) -> None:
-    """Clips each member's gradient norm separately (leading axis of stacked parameters), so agents stay independent."""
+def clip_grad_norm_per_member(parameters: list[torch.nn.Parameter], max_norm: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Clips each member's gradient norm separately (leading axis of stacked parameters), so agents stay independent.
+    Returns each member's pre-clip norm and whether it was clipped (diagnostics: how often the clip sets the step)."""
     grads = [p.grad for p in parameters if p.grad is not None]
     squared = sum(g.pow(2).flatten(1).sum(dim=1) for g in grads)
-    scale = (max_norm / (squared.sqrt() + 1e-6)).clamp(max=1.0)
+    norm = squared.sqrt()
+    scale = (max_norm / (norm + 1e-6)).clamp(max=1.0)
     for g in grads:
         g.mul_(scale.view(-1, *([1] * (g.dim() - 1))))
+    return norm, scale < 1.0
 
 
 class OffPolicyLearner:
@@ -193,7 +196,7 @@ class OffPolicyLearner:
         critic_loss = (t["weights"] * td.pow(2)).mean(dim=1).sum()
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
-        clip_grad_norm_per_member(list(self.critic.parameters()), c.grad_clip_norm)
+        critic_norm, critic_clipped = clip_grad_norm_per_member(list(self.critic.parameters()), c.grad_clip_norm)
         self.critic_opt.step()
 
         policy_action = self.actor(t["obs"])
@@ -202,7 +205,7 @@ class OffPolicyLearner:
         actor_params = list(self.actor.parameters())
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward(inputs=actor_params)
-        clip_grad_norm_per_member(actor_params, c.grad_clip_norm)
+        actor_norm, actor_clipped = clip_grad_norm_per_member(actor_params, c.grad_clip_norm)
         self.actor_opt.step()
 
         polyak_update(self.actor_target, self.actor, c.tau)
@@ -222,13 +225,23 @@ class OffPolicyLearner:
             self.buffer.update_priorities(batch.indices, residuals.detach().cpu().numpy())
         self.updates += 1
 
-        values = dict(zip(losses, torch.stack([v.detach() for v in losses.values()]).tolist()))
+        losses.update(
+            q_mean=q.detach().mean(),
+            critic_grad_norm=critic_norm.mean(),
+            critic_clipped=critic_clipped.float().mean(),
+            actor_grad_norm=actor_norm.mean(),
+            actor_clipped=actor_clipped.float().mean(),
+        )
+        if self.priority:  # Kish's effective sample size of the batch's importance weights, as a share of the batch
+            w = t["weights"]
+            losses["per_ess"] = w.sum().square() / (w.numel() * w.square().sum())
+        values = dict(zip(losses, torch.stack([v.detach().reshape(()).to(torch.float32) for v in losses.values()]).tolist()))
         bad = [name for name, value in values.items() if not np.isfinite(value)]
         if bad:
             raise DivergenceError(f"update {self.updates} (env step {self.env_steps}): {bad[0]} = {values[bad[0]]}")
         if self.updates % c.divergence_check_every == 0:
             self.check_finite()
-        values.update(q_mean=float(q.detach().mean()), noise_sigma=self.noise_sigma())
+        values["noise_sigma"] = self.noise_sigma()
         if self.priority:
             values["per_beta"] = beta
         return values

@@ -1,6 +1,7 @@
 """The results store: where a trial's files live, atomic writes, and readers that concatenate trials.
 
 Layout: ``results/runs/<profile>/<algo>/seed_<n>/`` holds ``episodes.parquet``, ``evals.parquet``,
+``diagnostics.parquet`` (training diagnostics per evaluation interval; trials run before it existed lack it),
 ``policy.pt`` and ``meta.json`` (whose ``status: complete`` is written last). While a trial runs it also
 holds ``checkpoint.pt`` (full learner state, replay included: never committed) and ``progress.json``.
 """
@@ -36,6 +37,7 @@ EPISODE_COLUMNS = [
     "length",
     "wall_time_s",
 ]
+DIAGNOSTIC_INDEX = ["episode", "env_steps", "updates", "n_updates"]  # then the means of what the updates report
 EVAL_COLUMNS = [
     "episode",
     "env_steps",
@@ -125,12 +127,17 @@ def completed_trials(root: Path, profile: str) -> list[tuple[str, int, Path]]:
     return sorted(found, key=lambda t: (t[0], t[1]))
 
 
-def load_tables(root: Path, profile: str, name: str) -> pd.DataFrame:
-    """One tidy table (``episodes`` or ``evals``) of every complete trial, with ``algo`` and ``seed`` columns."""
+def load_tables(root: Path, profile: str, name: str, optional: bool = False) -> pd.DataFrame:
+    """One tidy table (``episodes``, ``evals`` or ``diagnostics``) of every complete trial, with ``algo`` and ``seed``
+    columns; with ``optional`` the trials without that file are left out (an empty table when none has it)."""
     frames = []
     for algo, seed, folder in completed_trials(root, profile):
+        if optional and not (folder / f"{name}.parquet").exists():
+            continue
         frame = pd.read_parquet(folder / f"{name}.parquet")
         frames.append(frame.assign(algo=algo, seed=seed))
+    if not frames and optional:
+        return pd.DataFrame(columns=["algo", "seed"])
     if not frames:
         raise FileNotFoundError(f"no complete trials of profile {profile!r} under {root}")
     return pd.concat(frames, ignore_index=True)

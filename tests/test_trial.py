@@ -102,6 +102,10 @@ def test_a_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
     resumed = _tables(folder)
     whole = _tables(trial_dir(tmp_path / "whole", "smoke", "cd_maddpg", 0))
     assert tables_equal_but_wall_time(resumed[0], whole[0]) and resumed[1].equals(whole[1])
+    diagnostics = [
+        pd.read_parquet(f / "diagnostics.parquet") for f in (folder, trial_dir(tmp_path / "whole", "smoke", "cd_maddpg", 0))
+    ]
+    assert len(diagnostics[0]) and diagnostics[0].equals(diagnostics[1])
 
 
 def test_a_trial_another_process_is_training_is_left_alone(tmp_path):
@@ -209,3 +213,21 @@ def test_cli_exits_non_zero_when_a_trial_fails(tmp_path):
     result = subprocess.run(args, cwd=ROOT, capture_output=True, text=True)
     assert result.returncode == 1
     assert "FAILED ddpg_single seed 0" in result.stdout + result.stderr and "1 failed" in result.stdout
+
+
+def test_training_diagnostics_are_recorded_per_evaluation_interval(tmp_path):
+    from harness.analysis.figures import write_figures
+
+    config = tiny_config("train.episodes=9", "train.eval_every=3")
+    for algo in ("cd_maddpg", "ddpg_single", "random"):
+        run_trial(algo, 0, config, trial_dir(tmp_path, "smoke", algo, 0))
+    cd = pd.read_parquet(trial_dir(tmp_path, "smoke", "cd_maddpg", 0) / "diagnostics.parquet")
+    episodes = pd.read_parquet(trial_dir(tmp_path, "smoke", "cd_maddpg", 0) / "episodes.parquet")
+    assert set(cd["episode"]) <= {3, 6, 9} and cd["n_updates"].sum() == episodes["updates"].iloc[-1] > 0
+    for column in ("critic_loss", "actor_loss", "forward_loss", "q_mean", "critic_grad_norm", "actor_grad_norm"):
+        assert cd[column].notna().all()
+    assert cd["critic_clipped"].between(0, 1).all() and cd["per_ess"].between(0, 1).all() and (cd["critic_grad_norm"] > 0).all()
+    single = pd.read_parquet(trial_dir(tmp_path, "smoke", "ddpg_single", 0) / "diagnostics.parquet")
+    assert "per_ess" not in single and "forward_loss" not in single and len(single)
+    assert pd.read_parquet(trial_dir(tmp_path, "smoke", "random", 0) / "diagnostics.parquet").empty
+    assert "smoke_diagnostics.png" in {p.name for p in write_figures(tmp_path, "smoke", tmp_path / "figures")}

@@ -72,6 +72,36 @@ def tolerance_figure(table: pd.DataFrame, defaults: dict[str, float], title: str
     return fig, axes
 
 
+DIAGNOSTIC_PANELS = (  # (column, y label, log scale)
+    ("critic_loss", "critic loss (per agent)", True),
+    ("q_mean", "mean Q of the batch", False),
+    ("critic_grad_norm", "critic gradient norm before clipping", True),
+    ("critic_clipped", "share of critic updates clipped", False),
+)
+
+
+def diagnostics_figure(diagnostics: pd.DataFrame, clip_norm: float, title: str):
+    """Per algorithm, the mean over seeds of each evaluation interval's training diagnostics, at the interval's end."""
+    fig, axes = plt.subplots(2, 2, figsize=(10.0, 6.4), layout="constrained", sharex=True)
+    for ax, (column, ylabel, log) in zip(axes.flat, DIAGNOSTIC_PANELS):
+        for algo, frame in diagnostics.groupby("algo", sort=True):
+            if column not in frame or frame[column].isna().all():
+                continue
+            curve = frame.groupby("episode")[column].mean()
+            ax.plot(curve.index, curve.to_numpy(), color=colour(algo), label=f"{label(algo)} (n={frame['seed'].nunique()})")
+        if column == "critic_grad_norm":
+            ax.axhline(clip_norm, color="k", linestyle=":", linewidth=1, label=f"clip norm {clip_norm:g}")
+            ax.legend(fontsize=7)
+        ax.set_yscale("log" if log else "linear")
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("training episode")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    return fig, axes
+
+
 def save_figure(fig, out_dir: Path, stem: str) -> list[Path]:
     """Writes ``fig`` as PNG and PDF (without a creation date, so regenerating it changes no byte) and closes it."""
     paths = [out_dir / f"{stem}.png", out_dir / f"{stem}.pdf"]
@@ -82,7 +112,8 @@ def save_figure(fig, out_dir: Path, stem: str) -> list[Path]:
 
 
 def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = TABLES_DIR) -> list[Path]:
-    """Writes figures 5-9 for a profile as PNG and PDF, and the tolerance figure when its table exists; returns the paths."""
+    """Writes figures 5-9 for a profile as PNG and PDF, the training diagnostics when its trials recorded them, and the
+    tolerance figure when its table exists; returns the paths."""
     out_dir.mkdir(parents=True, exist_ok=True)
     episodes = load_tables(root, profile, "episodes")
     budget = int(episodes["episode"].max())
@@ -95,6 +126,12 @@ def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = TA
         )
         fig, _ = convergence_figure(episodes, figure.column, figure.ylabel, figure.plot_scale, title, window)
         paths += save_figure(fig, out_dir, f"{profile}_{figure.stem}")
+    diagnostics = load_tables(root, profile, "diagnostics", optional=True)
+    if len(diagnostics):
+        clip = profile_config(root, profile)["learner"]["grad_clip_norm"]
+        title = f"Training diagnostics, profile {profile}: mean over seeds of each evaluation interval's update means"
+        fig, _ = diagnostics_figure(diagnostics, clip, title)
+        paths += save_figure(fig, out_dir, f"{profile}_diagnostics")
     tolerance_csv = tables_dir / f"{profile}_tolerance.csv"
     if tolerance_csv.exists():
         defaults = thresholds_of(profile_config(root, profile)["env"])

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -26,6 +27,28 @@ def evaluation_targets(env: UR5SuctionEnv, n: int, seed: int) -> np.ndarray:
 
 
 @dataclass
+class Diagnostics:
+    """Means of what the learner's updates report (losses, mean Q, pre-clip gradient norms, clipped share, priority
+    ESS) over each evaluation interval: one row per interval, written to ``diagnostics.parquet``."""
+
+    rows: list[dict] = field(default_factory=list)
+    sums: dict[str, float] = field(default_factory=dict)
+    count: int = 0
+
+    def add(self, values: dict[str, float]) -> None:
+        for key, value in values.items():
+            self.sums[key] = self.sums.get(key, 0.0) + value
+        self.count += 1
+
+    def close_interval(self, episode: int, env_steps: int, updates: int) -> None:
+        """Ends the interval at ``episode``: one row of means (none when no update ran in it)."""
+        if self.count:
+            means = {key: total / self.count for key, total in self.sums.items()}
+            self.rows.append({"episode": episode, "env_steps": env_steps, "updates": updates, "n_updates": self.count, **means})
+        self.sums, self.count = {}, 0
+
+
+@dataclass
 class EpisodeTimes:
     """Seconds of training spent inside ``env.step`` and inside the learner's ``update`` (gradient steps);
     the rest of a trial's wall time (acting, storing, evaluation, bookkeeping) is overhead."""
@@ -35,10 +58,16 @@ class EpisodeTimes:
 
 
 def run_episode(
-    env, agent, multi_agent: bool, explore: bool, reset_kwargs: dict, times: EpisodeTimes | None = None
+    env,
+    agent,
+    multi_agent: bool,
+    explore: bool,
+    reset_kwargs: dict,
+    times: EpisodeTimes | None = None,
+    on_update: Callable[[dict[str, float]], None] | None = None,
 ) -> dict[str, Any]:
     """Runs one episode of ``agent`` through :func:`envs.rollout.run_episode`; when exploring it stores every transition
-    and lets the agent update after each step. Returns the episode's row values."""
+    and lets the agent update after each step, handing what an update reports to ``on_update``. Returns the row values."""
     n = env.action_space.shape[0]
     view = (lambda o: agent_observations(o, n)) if multi_agent else (lambda o: o)
 
@@ -49,9 +78,11 @@ def run_episode(
         action = action.reshape(n, 1) if multi_agent else action
         agent.store(Transition(view(obs), obs, action, reward, view(next_obs), next_obs, terminated))
         start = time.perf_counter()
-        agent.update()
+        diagnostics = agent.update()
         if times is not None:
             times.update_s += time.perf_counter() - start
+        if diagnostics and on_update is not None:
+            on_update(diagnostics)
 
     return rollout.run_episode(env, policy, reset_kwargs, learn if explore else None, times)
 

@@ -18,10 +18,20 @@ import torch
 from envs import UR5SuctionEnv
 
 from ..config import RunConfig
-from ..store import EPISODE_COLUMNS, EVAL_COLUMNS, claim_trial, is_complete, read_json, write_json, write_table, write_torch
+from ..store import (
+    DIAGNOSTIC_INDEX,
+    EPISODE_COLUMNS,
+    EVAL_COLUMNS,
+    claim_trial,
+    is_complete,
+    read_json,
+    write_json,
+    write_table,
+    write_torch,
+)
 from . import provenance
 from .agents import build_agent
-from .rollout import EpisodeTimes, episode_seed, evaluate, evaluation_targets, run_episode
+from .rollout import Diagnostics, EpisodeTimes, episode_seed, evaluate, evaluation_targets, run_episode
 
 
 def run_trial(algo: str, seed: int, config: RunConfig, run_dir: Path, progress: Callable[[int], None] | None = None) -> str:
@@ -51,6 +61,7 @@ class Progress:
     times: EpisodeTimes = field(default_factory=EpisodeTimes)
     started_at: str = field(default_factory=provenance.now)
     git_commit: str = field(default_factory=provenance.code_commit)
+    diagnostics: Diagnostics = field(default_factory=Diagnostics)
 
 
 def save_checkpoint(path: Path, algo: str, seed: int, config: RunConfig, agent: Any, progress: Progress) -> None:
@@ -69,6 +80,7 @@ def save_checkpoint(path: Path, algo: str, seed: int, config: RunConfig, agent: 
             "times": vars(progress.times),
             "started_at": progress.started_at,
             "git_commit": progress.git_commit,
+            "diagnostics": vars(progress.diagnostics),
         },
     )
 
@@ -89,6 +101,7 @@ def resume(path: Path, algo: str, seed: int, config: RunConfig, agent: Any) -> P
         EpisodeTimes(**saved["times"]),
         saved["started_at"],
         saved.get("git_commit", "unknown"),
+        Diagnostics(**saved.get("diagnostics", {})),  # checkpoints written before diagnostics were recorded have none
     )
 
 
@@ -116,12 +129,14 @@ def _train_in(
     def record_evaluation(episode: int) -> None:
         result = evaluate(env, agent, multi_agent, targets, train.eval_seed)
         progress.evals.append({"episode": episode, "env_steps": agent.env_steps, **result})
+        progress.diagnostics.close_interval(episode, agent.env_steps, agent.updates)
 
     clock_start = time.perf_counter()
     if progress.next_episode == 0:
         record_evaluation(0)
     for episode in range(progress.next_episode, train.episodes):
-        row = run_episode(env, agent, multi_agent, True, {"seed": episode_seed(seed, episode)}, progress.times)
+        reset = {"seed": episode_seed(seed, episode)}
+        row = run_episode(env, agent, multi_agent, True, reset, progress.times, progress.diagnostics.add)
         wall = wall_offset + time.perf_counter() - clock_start
         progress.episodes.append(
             {"episode": episode + 1, "env_steps": agent.env_steps, "updates": agent.updates, **row, "wall_time_s": wall}
@@ -140,6 +155,7 @@ def _train_in(
     times = progress.times
     write_table(run_dir / "episodes.parquet", pd.DataFrame(progress.episodes, columns=EPISODE_COLUMNS))
     write_table(run_dir / "evals.parquet", pd.DataFrame(progress.evals, columns=EVAL_COLUMNS))
+    write_table(run_dir / "diagnostics.parquet", pd.DataFrame(progress.diagnostics.rows, columns=diagnostic_columns(progress)))
     write_torch(run_dir / "policy.pt", agent.policy_state_dict())
     write_json(
         run_dir / "meta.json",
@@ -166,6 +182,13 @@ def _train_in(
     checkpoint_path.unlink(missing_ok=True)
     (run_dir / "progress.json").unlink(missing_ok=True)
     return "complete"
+
+
+def diagnostic_columns(progress: Progress) -> list[str]:
+    """The diagnostics table's columns: the interval's end, then whatever this learner's updates report, sorted
+    (a reference policy reports nothing: an empty table with the interval columns)."""
+    reported = sorted({key for row in progress.diagnostics.rows for key in row} - set(DIAGNOSTIC_INDEX))
+    return [*DIAGNOSTIC_INDEX, *reported]
 
 
 def trial_progress(run_dir: Path) -> int:
