@@ -57,17 +57,29 @@ def trial_dir(root: Path, profile: str, algo: str, seed: int) -> Path:
 
 
 def _atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """Runs ``write`` on a temporary file in the target folder, then renames it over ``path``."""
+    """Runs ``write`` on a temporary file in the target folder, flushes it to disk, then renames it over ``path``
+    (and flushes the folder): a reader, or a machine that lost power, sees the old file or the new one, never half."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
         write(Path(tmp))
         os.chmod(tmp, 0o644)  # mkstemp makes files private; results are for everyone to read
+        with open(tmp, "rb") as handle:
+            os.fsync(handle.fileno())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    folder = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(folder)
+    finally:
+        os.close(folder)
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    _atomic(path, lambda tmp: tmp.write_bytes(data))
 
 
 @contextlib.contextmanager

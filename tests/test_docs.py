@@ -3,6 +3,8 @@
 import json
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -114,3 +116,17 @@ def test_committed_env_report_matches_todays_code(tmp_path):
 
     stale = differences(fresh, committed)
     assert not stale, f"results/reference/env_report.json is stale ({stale}); run make reproduce or python -m envs.report"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "profile", sorted(p.name.split("_tolerance.csv")[0] for p in (ROOT / "results/tables").glob("*_tolerance.csv"))
+)
+def test_committed_tolerance_tables_match_the_committed_policies(tmp_path, profile):
+    """The tolerance tables roll the committed final policies out again (minutes per profile: the slow suite)."""
+    import filecmp
+
+    from harness.run.tolerance import write_tolerance_table
+
+    path = write_tolerance_table(ROOT / "results/runs", profile, tmp_path)
+    assert filecmp.cmp(path, ROOT / "results/tables" / path.name, shallow=False), f"run make tables PROFILE={profile}"

@@ -20,8 +20,10 @@ class ReferenceAgent:
     """A fixed policy behind the learner protocol (it acts and learns nothing): the scripted IK ceiling or a
     uniform random floor."""
 
-    def __init__(self, act: Callable[[np.ndarray], np.ndarray]) -> None:
-        self._act, self.env_steps, self.updates = act, 0, 0
+    def __init__(self, act: Callable[[np.ndarray], np.ndarray], rng: np.random.Generator | None = None) -> None:
+        """``rng``: the generator ``act`` draws from, if any; its state is checkpointed so a resumed trial continues
+        the same stream."""
+        self._act, self.rng, self.env_steps, self.updates = act, rng, 0, 0
 
     def act(self, obs: np.ndarray, explore: bool) -> np.ndarray:
         return self._act(obs)
@@ -33,10 +35,12 @@ class ReferenceAgent:
         return {}
 
     def state_dict(self) -> dict[str, Any]:
-        return {"env_steps": self.env_steps}
+        return {"env_steps": self.env_steps, "rng": self.rng.bit_generator.state if self.rng is not None else None}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.env_steps = state["env_steps"]
+        if self.rng is not None:
+            self.rng.bit_generator.state = state["rng"]
 
     def policy_state_dict(self) -> dict[str, Any]:
         return {}
@@ -65,7 +69,7 @@ def build_agent(algo: str, env: UR5SuctionEnv, config: RunConfig, seed: int) -> 
         return ReferenceAgent(ScriptedIKPolicy(env.config).act), False
     if algo == RANDOM:
         rng = np.random.default_rng(seed)
-        return ReferenceAgent(lambda obs: rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)), False
+        return ReferenceAgent(lambda obs: rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32), rng), False
     spec = get_spec(algo)
     dims = dims_for(env, spec.multi_agent)
     return make_learner(

@@ -31,6 +31,7 @@ from ..store import (
 )
 from . import provenance
 from .agents import build_agent
+from .checkpoint import load_checkpoint_file, save_checkpoint_file
 from .rollout import Diagnostics, EpisodeTimes, episode_seed, evaluate, evaluation_targets, run_episode
 
 
@@ -66,7 +67,7 @@ class Progress:
 
 def save_checkpoint(path: Path, algo: str, seed: int, config: RunConfig, agent: Any, progress: Progress) -> None:
     """The full state of a trial in progress (learner, replay, RNG, rows), to resume it after a kill."""
-    write_torch(
+    save_checkpoint_file(
         path,
         {
             "algo": algo,
@@ -89,7 +90,7 @@ def resume(path: Path, algo: str, seed: int, config: RunConfig, agent: Any) -> P
     """Loads the checkpoint at ``path`` into ``agent`` and returns the trial's progress; a fresh start without one."""
     if not path.exists():
         return Progress()
-    saved = torch.load(path, weights_only=False)
+    saved = load_checkpoint_file(path)
     if saved["config"] != config.to_dict() or saved["algo"] != algo or saved["seed"] != seed:
         raise ValueError(f"{path} was written with another configuration; delete it to restart the trial")
     agent.load_state_dict(saved["agent"])
