@@ -72,8 +72,9 @@ check: $(STAMP)  ## train the smoke profile afresh and compare with results/base
 	$(PY) -m harness run --profile smoke --algos all --jobs $(JOBS) --root $(CHECK_ROOT) --no-progress
 	$(PY) -m harness check --profile smoke --root $(CHECK_ROOT)
 
-baseline: $(STAMP)  ## regenerate results/baselines/smoke.json from the committed smoke results
+baseline: $(STAMP)  ## regenerate results/baselines/smoke.json: one entry per CPU kind, from that kind's committed smoke results
 	$(PY) -m harness check --profile smoke --write-baseline
+	for root in results/reference/check_runs/*; do $(PY) -m harness check --profile smoke --write-baseline --root $$root; done
 
 clean:
 	rm -rf $(VENV) .pytest_cache build

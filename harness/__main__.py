@@ -128,11 +128,27 @@ def build_parser() -> argparse.ArgumentParser:
         help="record this CPU's retrained prefixes in results/reference/reproduction_guard.parquet",
     )
 
+    migrate = commands.add_parser(
+        "migrate", help="write manifest.json for complete trials that have none (one-off, store format 1)"
+    )
+    migrate.add_argument("--root", type=Path, default=RUNS_DIR)
+
     commands.add_parser("list", help="profiles, algorithms and complete trials")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Runs one command; a damaged or inconsistent store is one line on stderr and exit status 2, not a traceback."""
+    from .store import StoreError
+
+    try:
+        return _main(argv)
+    except StoreError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+
+
+def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "list":
         from algorithms import ALGORITHMS
@@ -216,6 +232,13 @@ def main(argv: list[str] | None = None) -> int:
 
         for path in update_documents(args.tables, args.profile):
             print(f"updated {path}")
+        return 0
+
+    if args.command == "migrate":
+        from .store import migrate
+
+        written = migrate(args.root)
+        print(f"wrote {len(written)} manifest(s) under {args.root}")
         return 0
 
     if args.command == "guard":

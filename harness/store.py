@@ -2,7 +2,8 @@
 
 Layout: ``results/runs/<profile>/<algo>/seed_<n>/`` holds ``episodes.parquet``, ``evals.parquet``,
 ``diagnostics.parquet`` (training diagnostics per evaluation interval; trials run before it existed lack it),
-``policy.pt`` and ``meta.json`` (whose ``status: complete`` is written last). While a trial runs it also
+``policy.pt``, ``meta.json`` and, written last, ``manifest.json`` (identity, config hash, row counts and the
+SHA-256 of every file: readers verify a trial against it before using it). While a trial runs it also
 holds ``checkpoint.pt`` (full learner state, replay included: never committed) and ``progress.json``.
 """
 
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import hashlib
 import json
 import os
 import tempfile
@@ -18,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
+import pyarrow.parquet as pq
 
 RESULTS_DIR = Path(__file__).resolve().parents[1] / "results"
 RUNS_DIR = RESULTS_DIR / "runs"
@@ -117,25 +120,143 @@ def write_torch(path: Path, payload: Any) -> None:
     _atomic(path, lambda tmp: torch.save(payload, tmp))
 
 
+class StoreError(ValueError):
+    """A trial folder whose files do not match their manifest, or trials that may not be averaged together."""
+
+
 def read_json(path: Path) -> dict[str, Any] | None:
+    """The JSON object in ``path``; None when there is no such file; a :class:`StoreError` naming it when it is damaged."""
     try:
         return json.loads(Path(path).read_text())
     except FileNotFoundError:
         return None
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise StoreError(
+            f"{path} is not valid JSON ({error}): restore it (git checkout -- {path}) or delete its trial folder"
+        ) from None
+
+
+MANIFEST = "manifest.json"
+MANIFEST_FORMAT = "cd-maddpg-trial/1"
+TABLES = ("episodes", "evals", "diagnostics")
+TRIAL_FILES = ("episodes.parquet", "evals.parquet", "diagnostics.parquet", "policy.pt", "meta.json")
+
+
+def config_hash(config: dict[str, Any]) -> str:
+    """SHA-256 of a resolved config (every default filled in) without its profile name: a run's identity. How a
+    trial was run (``--jobs``, the backend) is not part of the config, so it never changes the hash."""
+    values = {key: value for key, value in config.items() if key != "profile"}
+    return hashlib.sha256(json.dumps(values, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def write_manifest(run_dir: Path) -> dict[str, Any]:
+    """Records a finished trial's identity, row counts and file hashes; written last, so its presence means complete."""
+    run_dir = Path(run_dir)
+    meta = read_json(run_dir / "meta.json")
+    if not meta or meta.get("status") != "complete":
+        raise StoreError(f"{run_dir}: no complete meta.json to write a manifest for")
+    files = {name: _sha256(run_dir / name) for name in TRIAL_FILES if (run_dir / name).exists()}
+    rows = {
+        name: int(pq.ParquetFile(run_dir / f"{name}.parquet").metadata.num_rows) for name in TABLES if f"{name}.parquet" in files
+    }
+    manifest = {
+        "format": MANIFEST_FORMAT,
+        "profile": meta["profile"],
+        "algo": meta["algo"],
+        "seed": int(meta["seed"]),
+        "config_hash": config_hash(meta["config"]),
+        "rows": rows,
+        "files": files,
+    }
+    write_json(run_dir / MANIFEST, manifest)
+    return manifest
+
+
+def verify_trial(run_dir: Path) -> dict[str, Any]:
+    """The meta.json of a complete trial after checking every file and the config's hash against the manifest; a
+    :class:`StoreError` naming the file, what differs and what to do otherwise."""
+    run_dir = Path(run_dir)
+    remedy = f"restore the folder (git checkout -- {run_dir}) or delete it to retrain the trial"
+    manifest = read_json(run_dir / MANIFEST)
+    if manifest is None or manifest.get("format") != MANIFEST_FORMAT:
+        raise StoreError(f"{run_dir / MANIFEST} is missing or not a manifest of this harness: {remedy}")
+    for name, digest in manifest["files"].items():
+        if not (run_dir / name).exists() or _sha256(run_dir / name) != digest:
+            raise StoreError(f"{run_dir / name} is missing or differs from its manifest (SHA-256): {remedy}")
+    meta = read_json(run_dir / "meta.json")
+    if config_hash(meta["config"]) != manifest["config_hash"]:
+        raise StoreError(f"{run_dir}: its config's hash differs from its manifest's: {remedy}")
+    return meta | {"manifest": manifest}
+
+
+def _check_place(run_dir: Path, manifest: dict[str, Any]) -> None:
+    """A trial in the store sits at ``<profile>/<algo>/seed_<n>``, and its manifest must say the same."""
+    place = {"profile": run_dir.parent.parent.name, "algo": run_dir.parent.name, "seed": run_dir.name.removeprefix("seed_")}
+    recorded = {"profile": manifest["profile"], "algo": manifest["algo"], "seed": str(manifest["seed"])}
+    if place != recorded:
+        raise StoreError(
+            f"{run_dir}: its manifest names {recorded}, its place in the store {place}: move the folder back or delete it"
+        )
 
 
 def is_complete(run_dir: Path) -> bool:
-    meta = read_json(Path(run_dir) / "meta.json")
-    return bool(meta) and meta.get("status") == "complete"
+    """Whether a trial finished: its manifest, written last, exists (:func:`verify_trial` checks what it says)."""
+    return (Path(run_dir) / MANIFEST).exists()
+
+
+def _flatten(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out = {}
+    for key, value in values.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def migrate(root: Path) -> list[Path]:
+    """Writes the manifest of every complete trial under ``root`` that has none (trials from before manifests), after
+    checking that its meta.json names the profile, algorithm and seed of its folder; returns the folders."""
+    written = []
+    for meta_path in sorted(Path(root).glob("*/*/seed_*/meta.json")):
+        folder = meta_path.parent
+        meta = read_json(meta_path)
+        if (folder / MANIFEST).exists() or not meta or meta.get("status") != "complete":
+            continue
+        place = (folder.parent.parent.name, folder.parent.name, folder.name)
+        if (meta["profile"], meta["algo"], f"seed_{meta['seed']}") != place:
+            raise StoreError(f"{meta_path} names {meta['profile']}/{meta['algo']}/seed_{meta['seed']}, not its folder {place}")
+        write_manifest(folder)
+        written.append(folder)
+    return written
 
 
 def completed_trials(root: Path, profile: str) -> list[tuple[str, int, Path]]:
-    """(algo, seed, folder) of every complete trial of a profile, sorted."""
-    found = []
-    for meta_path in sorted((Path(root) / profile).glob("*/seed_*/meta.json")):
-        meta = read_json(meta_path)
-        if meta and meta.get("status") == "complete":
-            found.append((meta["algo"], int(meta["seed"]), meta_path.parent))
+    """(algo, seed, folder) of every complete trial of a profile, sorted, each verified against its manifest. Refuses,
+    naming the trials and the keys, trials of one profile whose configs differ (they may not be averaged)."""
+    found, configs = [], {}
+    for manifest_path in sorted((Path(root) / profile).glob(f"*/seed_*/{MANIFEST}")):
+        meta = verify_trial(manifest_path.parent)
+        _check_place(manifest_path.parent, meta["manifest"])
+        found.append((meta["algo"], int(meta["seed"]), manifest_path.parent))
+        configs.setdefault(config_hash(meta["config"]), (manifest_path.parent, meta["config"]))
+    if len(configs) > 1:
+        (first, a), (second, b) = list(configs.values())[:2]
+        flat_a, flat_b = _flatten(a), _flatten(b)
+        keys = sorted(k for k in set(flat_a) | set(flat_b) if k != "profile" and flat_a.get(k) != flat_b.get(k))
+        raise StoreError(
+            f"profile {profile!r} under {root} holds trials of {len(configs)} configurations, which are never averaged: "
+            f"{first} and {second} differ in {', '.join(keys)}; keep one configuration per profile (a run with --set "
+            "belongs under its own --root)"
+        )
     return sorted(found, key=lambda t: (t[0], t[1]))
 
 

@@ -5,7 +5,7 @@ import pandas as pd
 
 from harness.analysis import paper
 from harness.analysis.claims import MIN_SEEDS, claims_markdown, claims_table, initial_descent, ordering_verdict, verdict
-from harness.store import load_tables, write_json, write_table
+from harness.store import load_tables, write_json, write_manifest, write_table
 
 
 def test_verdict_rule_in_both_directions():
@@ -59,8 +59,9 @@ def _store(root, seeds, profile="unit", env=paper.TASK):
                     }
                 ),
             )
-            meta = {"algo": algo, "seed": seed, "status": "complete", "config": {"env": env}}
+            meta = {"algo": algo, "seed": seed, "status": "complete", "profile": profile, "config": {"env": env}}
             write_json(folder / "meta.json", meta)
+            write_manifest(folder)
     return root
 
 
@@ -87,8 +88,8 @@ def test_every_claim_has_a_row_while_algorithms_are_missing(tmp_path):
     full = claims_table(_store(tmp_path / "full", seeds=MIN_SEEDS), "unit")
     partial_root = _store(tmp_path / "partial", seeds=MIN_SEEDS)
     for algo in ("maddpg", "random"):
-        for meta in (partial_root / "unit" / algo).glob("seed_*/meta.json"):
-            meta.unlink()  # no longer a complete trial
+        for manifest in (partial_root / "unit" / algo).glob("seed_*/manifest.json"):
+            manifest.unlink()  # no longer a complete trial
     partial = claims_table(partial_root, "unit").set_index("claim")
     assert list(partial.index) == list(full["claim"])
     waiting = partial[partial["note"].str.startswith("no complete trial of")]

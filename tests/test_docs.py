@@ -75,7 +75,7 @@ def test_replace_section_refuses_missing_markers():
 
 def test_sweep_status_counts_the_complete_trials_and_the_compute_left(tmp_path):
     from harness.analysis.report import sweep_status_section
-    from harness.store import write_json
+    from harness.store import write_json, write_manifest
 
     for algo, seed, wall, status in (
         ("cd_maddpg", 0, 600.0, "complete"),
@@ -83,10 +83,13 @@ def test_sweep_status_counts_the_complete_trials_and_the_compute_left(tmp_path):
         ("ddpg", 0, 7200.0, "complete"),
         ("ddpg", 1, 1.0, "running"),
     ):
+        folder = tmp_path / "smoke" / algo / f"seed_{seed}"
         write_json(
-            tmp_path / "smoke" / algo / f"seed_{seed}" / "meta.json",
-            {"algo": algo, "seed": seed, "status": status, "wall_time_s": wall},
+            folder / "meta.json",
+            {"algo": algo, "seed": seed, "status": status, "wall_time_s": wall, "profile": "smoke", "config": {}},
         )
+        if status == "complete":
+            write_manifest(folder)
     text = sweep_status_section(tmp_path, "smoke", seeds=3)
     assert "| CD-MADDPG | 2 | 0, 1 | 20 | 1 |" in text  # median of 10 and 30 min
     assert "| DDPG | 1 | 0 | 120 | 2 |" in text  # the unfinished trial is neither counted nor timed

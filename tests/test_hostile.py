@@ -128,3 +128,72 @@ def test_every_entrant_resumes_bit_identically(tmp_path, algo):
     for name in ("episodes", "evals", "diagnostics"):
         a, b = (pd.read_parquet(tmp_path / f / f"{name}.parquet") for f in ("whole", "resumed"))
         assert tables_equal_but_wall_time(a, b), f"{algo}: {name} differ after resuming"
+
+
+@pytest.fixture(scope="module")
+def small_store(tmp_path_factory):
+    """Two complete ddpg_single trials of one configuration, in the store's layout."""
+    from harness.run.sweep import plan, run_sweep
+
+    root = tmp_path_factory.mktemp("store")
+    config = tiny_config("train.episodes=4")
+    assert run_sweep(config, plan(config, ["ddpg_single"], [0, 1], root), jobs=1, show_progress=False).ok
+    return root
+
+
+def _copy(store, tmp_path):
+    import shutil
+
+    shutil.copytree(store, tmp_path / "copy")
+    return tmp_path / "copy", tmp_path / "copy" / "smoke" / "ddpg_single" / "seed_0"
+
+
+@pytest.mark.parametrize(
+    "tamper",
+    [
+        "halve_episodes",
+        "force_success",
+        "drop_column",
+        "relabel_algo",
+        "relabel_seed",
+        "truncate_meta",
+        "delete_policy",
+    ],
+)
+def test_a_tampered_trial_never_reaches_a_table(small_store, tmp_path, tamper):
+    import json
+
+    from harness.analysis.tables import write_tables
+    from harness.store import StoreError
+
+    root, folder = _copy(small_store, tmp_path)
+    episodes = pd.read_parquet(folder / "episodes.parquet")
+    meta = json.loads((folder / "meta.json").read_text())
+    if tamper == "halve_episodes":
+        episodes.head(len(episodes) // 2).to_parquet(folder / "episodes.parquet")
+    elif tamper == "force_success":
+        episodes.assign(success=True).to_parquet(folder / "episodes.parquet")
+    elif tamper == "drop_column":
+        episodes.drop(columns="success").to_parquet(folder / "episodes.parquet")
+    elif tamper in ("relabel_algo", "relabel_seed"):
+        meta["algo" if tamper == "relabel_algo" else "seed"] = "maddpg" if tamper == "relabel_algo" else 7
+        (folder / "meta.json").write_text(json.dumps(meta))
+    elif tamper == "truncate_meta":
+        (folder / "meta.json").write_text((folder / "meta.json").read_text()[:40])
+    else:
+        (folder / "policy.pt").unlink()
+    with pytest.raises(StoreError, match=str(folder)):
+        write_tables(root, "smoke", tmp_path / "tables")
+
+
+def test_trials_of_two_configs_are_never_averaged(small_store, tmp_path):
+    from harness.analysis.tables import write_tables
+    from harness.run.trial import run_trial as run
+    from harness.store import StoreError, trial_dir
+
+    root, _ = _copy(small_store, tmp_path)
+    other = tiny_config("train.episodes=4", "learner.batch_size=8")
+    assert run("ddpg_single", 2, other, trial_dir(root, "smoke", "ddpg_single", 2)) == "complete"
+    with pytest.raises(StoreError, match=r"2 configurations.*differ in learner\.batch_size"):
+        write_tables(root, "smoke", tmp_path / "tables")
+    assert write_tables(small_store, "smoke", tmp_path / "clean")  # the untouched store still aggregates

@@ -18,7 +18,7 @@ from harness.analysis.stats import (
     tail_mean,
 )
 from harness.analysis.tables import episodes_to_threshold, final_table, headline_table, write_tables
-from harness.store import write_json, write_table
+from harness.store import write_json, write_manifest, write_table
 
 
 def test_point_estimates_by_hand():
@@ -108,8 +108,10 @@ def _synthetic_store(root, profile="unit"):
                     "cpu": "unit CPU",
                     "torch_threads": 1,
                     "config": {"env": paper.TASK},
+                    "profile": "unit",
                 },
             )
+            write_manifest(folder)
     return root
 
 
@@ -196,12 +198,15 @@ def test_check_fails_on_a_degraded_result_and_passes_otherwise(tmp_path, capsys)
     assert run_check(root, "unit", baseline, write=True) == 0
     assert run_check(root, "unit", baseline) == 0
     degraded = tmp_path / "degraded.json"
-    write_json(
-        degraded,
-        {"algorithms": {"cd_maddpg": {"success": 0.9, "tolerance": 0.1}, "ddpg_single": {"success": 0.95, "tolerance": 0.1}}},
-    )
+    strict = {"cd_maddpg": {"success": 0.9, "tolerance": 0.1}, "ddpg_single": {"success": 0.95, "tolerance": 0.1}}
+    write_json(degraded, {"cpus": {"unit CPU": {"algorithms": strict}}})
     assert run_check(root, "unit", degraded) == 1
     assert "REGRESSION DDPG-Single: final evaluation success 0.65 < baseline 0.95" in capsys.readouterr().err
+    # a CPU kind without an entry of its own is held to the loosest floor among the known kinds
+    loose = {"cd_maddpg": {"success": 0.9, "tolerance": 0.5}, "ddpg_single": {"success": 0.7, "tolerance": 0.1}}
+    write_json(degraded, {"cpus": {"other CPU": {"algorithms": strict}, "third CPU": {"algorithms": loose}}})
+    assert run_check(root, "unit", degraded) == 0
+    assert "no baseline for CPU 'unit CPU'" in capsys.readouterr().out
 
 
 def test_figures_are_written_headless(tmp_path):

@@ -1,16 +1,18 @@
 """The CI regression gate: each algorithm's final evaluation success must not fall below the committed baseline.
 
-The baseline (``results/baselines/<profile>.json``) is regenerated from real results by
-``python -m harness check --profile smoke --write-baseline``, never edited by hand.
+The baseline (``results/baselines/<profile>.json``) has one entry per CPU kind, each regenerated from committed
+results of that kind by ``python -m harness check --profile smoke --write-baseline --root ROOT`` (``make baseline``),
+never edited by hand: ``results/runs`` (AMD EPYC) and ``results/reference/check_runs/<kind>``.
 """
 
 from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 from ..cast import REFERENCES, label
-from ..store import load_tables, read_json, write_json
+from ..store import StoreError, load_meta, load_tables, read_json, write_json
 from .finals import per_seed_final
 
 MIN_TOLERANCE = 0.15
@@ -38,29 +40,65 @@ def compare(current: dict[str, float], baseline: dict[str, dict[str, float]]) ->
     return failures
 
 
+def trials_cpu(root: Path, profile: str) -> str:
+    """The CPU kind the checked trials ran on (one kind: trajectories differ between kinds)."""
+    cpus = set(load_meta(root, profile)["cpu"])
+    if len(cpus) != 1:
+        raise StoreError(
+            f"the {profile!r} trials under {root} ran on several CPU kinds ({', '.join(sorted(cpus))}); check one kind at a time"
+        )
+    return cpus.pop()
+
+
+def baseline_for(stored: dict[str, Any], cpu: str) -> tuple[dict[str, dict[str, float]], str]:
+    """The baseline of this CPU kind, or (for a kind without one) each algorithm's loosest floor among the known kinds."""
+    kinds = stored["cpus"]
+    if cpu in kinds:
+        return kinds[cpu]["algorithms"], f"the baseline of this CPU kind ({cpu})"
+    loosest: dict[str, dict[str, float]] = {}
+    for entry in kinds.values():
+        for algo, value in entry["algorithms"].items():
+            if (
+                algo not in loosest
+                or value["success"] - value["tolerance"] < loosest[algo]["success"] - loosest[algo]["tolerance"]
+            ):
+                loosest[algo] = value
+    return loosest, f"no baseline for CPU {cpu!r}: the loosest floor of {', '.join(sorted(kinds))}"
+
+
 def run_check(root: Path, profile: str, baseline_path: Path, write: bool = False) -> int:
-    """Prints the comparison; returns the exit code (0 pass, 1 regression, 2 no baseline)."""
+    """Prints the comparison; returns the exit code (0 pass, 1 regression, 2 no baseline).
+
+    The baseline holds one entry per CPU kind, each from committed trials of that kind: the same code on the same
+    kind reproduces its trials bit for bit, while another kind's trajectories differ from the first update on
+    (README, Determinism), which at 3 seeds can move a mean success by a third. ``write`` adds or replaces the
+    entry of the kind that ran the trials under ``root``.
+    """
     current = current_success(root, profile)
+    cpu = trials_cpu(root, profile)
+    stored = read_json(baseline_path)
     if write:
         entries = {algo: {"success": value, "tolerance": max(MIN_TOLERANCE, value / 2)} for algo, value in current.items()}
-        write_json(
-            baseline_path, {"profile": profile, "metric": "final evaluation success rate, mean over seeds", "algorithms": entries}
-        )
-        print(f"wrote {baseline_path}")
+        kinds = (stored or {}).get("cpus", {})
+        kinds[cpu] = {"algorithms": entries}
+        metric = "final evaluation success rate, mean over seeds"
+        write_json(baseline_path, {"profile": profile, "metric": metric, "cpus": kinds})
+        print(f"wrote the {cpu} entry of {baseline_path}")
         return 0
-    stored = read_json(baseline_path)
     if stored is None:
         print(
             f"no baseline at {baseline_path}; create it with: python -m harness check --profile {profile} --write-baseline",
             file=sys.stderr,
         )
         return 2
-    for algo, entry in sorted(stored["algorithms"].items()):
+    baseline, source = baseline_for(stored, cpu)
+    print(f"comparing with {source}")
+    for algo, entry in sorted(baseline.items()):
         print(
             f"{label(algo):22s} now {current.get(algo, float('nan')):.2f}   baseline {entry['success']:.2f} +- "
             f"{entry['tolerance']:.2f}"
         )
-    failures = compare(current, stored["algorithms"])
+    failures = compare(current, baseline)
     for message in failures:
         print(f"REGRESSION {message}", file=sys.stderr)
     print("check passed" if not failures else f"check FAILED for {len(failures)} algorithm(s)")

@@ -25,7 +25,9 @@ from ..store import (
     claim_trial,
     is_complete,
     read_json,
+    verify_trial,
     write_json,
+    write_manifest,
     write_table,
     write_torch,
 )
@@ -45,7 +47,7 @@ def run_trial(algo: str, seed: int, config: RunConfig, run_dir: Path, progress: 
         if not claimed:
             return "busy"
         if is_complete(run_dir):
-            if RunConfig.from_dict(read_json(run_dir / "meta.json")["config"]) != config:
+            if RunConfig.from_dict(verify_trial(run_dir)["config"]) != config:
                 raise ValueError(f"{run_dir} holds a complete trial of another configuration; use another --root or delete it")
             return "skipped"
         return _train(algo, seed, config, run_dir, progress)
@@ -180,6 +182,7 @@ def _train_in(
             "status": "complete",
         },
     )
+    write_manifest(run_dir)  # last: from here on the trial is complete
     checkpoint_path.unlink(missing_ok=True)
     (run_dir / "progress.json").unlink(missing_ok=True)
     return "complete"
