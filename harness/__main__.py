@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 
 from .cast import ABLATIONS, ENTRANTS, PAPER_ALGORITHMS, REFERENCE_DESCRIPTIONS
-from .profiles import available_profiles
+from .profiles import available_profiles, check_name
 from .store import RESULTS_DIR, RUNS_DIR, TABLES_DIR
 
 FIGURES_DIR = Path(__file__).resolve().parents[1] / "figures"
@@ -61,8 +61,27 @@ def parse_algos(text: str) -> list[str]:
     return algos
 
 
-def _profile_arg(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--profile", default="smoke", help=f"one of: {', '.join(available_profiles())}")
+def _profile(text: str) -> str:
+    try:
+        return check_name(text) if not text.endswith(".toml") else text
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def _profile_arg(parser: argparse.ArgumentParser, files: bool = False) -> None:
+    """``--profile``: a name from configs/ (``files``: or a TOML file given by its path)."""
+    kind = _profile if files else (lambda text: _profile(text) if not text.endswith(".toml") else check_name(text))
+    where = " or a path to a .toml file" if files else ""
+    parser.add_argument("--profile", type=kind, default="smoke", help=f"one of: {', '.join(available_profiles())}{where}")
+
+
+def _outputs(args: argparse.Namespace) -> None:
+    """Where a command writes, when not told: beside the committed results for the default store, else inside the
+    given ``--root`` (``<root>/tables``, ``<root>/figures``): nothing is written outside ``--root`` or ``--out``."""
+    default = args.root == RUNS_DIR
+    args.tables = TABLES_DIR if default else args.root / "tables"
+    if getattr(args, "out", "absent") is None:
+        args.out = (FIGURES_DIR if default else args.root / "figures") if args.command == "figures" else args.tables
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -72,7 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True)
 
     run = commands.add_parser("run", help="run (or resume) a sweep of seeded trials")
-    _profile_arg(run)
+    _profile_arg(run, files=True)
     run.add_argument("--algos", type=parse_algos, default=list(PAPER_ALGORITHMS), help="all | ablations | comma list of ids")
     run.add_argument("--seeds", type=parse_seeds, default=None, help="e.g. 0-4 or 0,3,7 (default: the profile's seeds)")
     run.add_argument("--jobs", type=int, default=2, help="parallel trial processes (local backend)")
@@ -91,8 +110,10 @@ def build_parser() -> argparse.ArgumentParser:
     ):
         sub = commands.add_parser(name, help=help_text)
         _profile_arg(sub)
-        sub.add_argument("--root", type=Path, default=RUNS_DIR)
-        sub.add_argument("--out", type=Path, default=TABLES_DIR if name == "aggregate" else FIGURES_DIR)
+        sub.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+        sub.add_argument(
+            "--out", type=Path, default=None, help="default: results/tables or figures/, or <root>/tables or <root>/figures"
+        )
     scenes = commands.add_parser("scenes", help="render the scene figures 3-4 (figures/fig3_scene_front, fig4_scene_top)")
     scenes.add_argument("--out", type=Path, default=FIGURES_DIR)
 
@@ -100,18 +121,21 @@ def build_parser() -> argparse.ArgumentParser:
         "tolerance", help="roll out the final policies: results/tables/<profile>_tolerance.csv (success vs thresholds)"
     )
     _profile_arg(tolerance)
-    tolerance.add_argument("--root", type=Path, default=RUNS_DIR)
-    tolerance.add_argument("--out", type=Path, default=TABLES_DIR)
+    tolerance.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+    tolerance.add_argument("--out", type=Path, default=None, help="default: results/tables, or <root>/tables")
 
     sensitivity = commands.add_parser(
         "sensitivity", help="results/tables/sensitivity.csv and .md: the headline under the quick profile's variants"
     )
-    sensitivity.add_argument("--root", type=Path, default=RUNS_DIR)
-    sensitivity.add_argument("--out", type=Path, default=TABLES_DIR)
+    sensitivity.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+    sensitivity.add_argument("--out", type=Path, default=None, help="default: results/tables, or <root>/tables")
 
     report = commands.add_parser("report", help="rewrite the generated sections of README.md and paper_repro.md from the tables")
     _profile_arg(report)
-    report.add_argument("--tables", type=Path, default=TABLES_DIR)
+    report.add_argument("--tables", type=Path, default=TABLES_DIR, help="where the tables are")
+    report.add_argument(
+        "--out", type=Path, default=None, help="write the filled README.md and paper_repro.md here (required with other --tables)"
+    )
 
     check = commands.add_parser("check", help="fail when a final success rate falls below the committed baseline")
     _profile_arg(check)
@@ -133,7 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     migrate.add_argument("--root", type=Path, default=RUNS_DIR)
 
-    commands.add_parser("list", help="profiles, algorithms and complete trials")
+    listing = commands.add_parser("list", help="profiles, algorithms and complete trials")
+    listing.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
     return parser
 
 
@@ -143,13 +168,15 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         return _main(argv)
-    except StoreError as error:
+    except (StoreError, FileNotFoundError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
 
 
 def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command in ("aggregate", "figures", "tolerance", "sensitivity"):
+        _outputs(args)
     if args.command == "list":
         from algorithms import ALGORITHMS
 
@@ -160,7 +187,7 @@ def _main(argv: list[str] | None) -> int:
             description = ALGORITHMS[entrant.id].description if entrant.id in ALGORITHMS else REFERENCE_DESCRIPTIONS[entrant.id]
             print(f"  {entrant.id:20s} {entrant.label:22s} {description}")
         for profile in available_profiles():
-            trials = completed_trials(RUNS_DIR, profile)
+            trials = completed_trials(args.root, profile)
             print(f"{profile}: {len(trials)} complete trial(s)")
         return 0
 
@@ -203,7 +230,7 @@ def _main(argv: list[str] | None) -> int:
     if args.command == "figures":
         from .analysis.figures import write_figures
 
-        for path in write_figures(args.root, args.profile, args.out):
+        for path in write_figures(args.root, args.profile, args.out, args.tables):
             print(path)
         return 0
 
@@ -228,9 +255,22 @@ def _main(argv: list[str] | None) -> int:
         return 0
 
     if args.command == "report":
-        from .analysis.report import update_documents
+        import shutil
 
-        for path in update_documents(args.tables, args.profile):
+        from .analysis.report import DOCUMENTS, update_documents
+
+        documents = DOCUMENTS
+        if args.out is not None:
+            args.out.mkdir(parents=True, exist_ok=True)
+            documents = tuple(Path(shutil.copy(doc, args.out / doc.name)) for doc in DOCUMENTS)
+        elif args.tables.resolve() != TABLES_DIR.resolve():
+            print(
+                "error: report --tables DIR would fill the committed README.md and paper_repro.md with other tables' "
+                "numbers; add --out DIR for filled copies",
+                file=sys.stderr,
+            )
+            return 2
+        for path in update_documents(args.tables, args.profile, documents):
             print(f"updated {path}")
         return 0
 

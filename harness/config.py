@@ -20,7 +20,7 @@ from typing import Any
 from algorithms import LearnerConfig
 from envs import EnvConfig
 
-from .profiles import available_profiles, profile_path
+from .profiles import available_profiles, profile_name, profile_path
 
 
 @dataclass(frozen=True)
@@ -109,8 +109,11 @@ def _profile_values(profile: str, seen: tuple[str, ...]) -> dict[str, dict[str, 
         raise ValueError(f"unknown profile {profile!r}; available: {', '.join(available_profiles())}")
     if profile in seen:
         raise ValueError(f"profiles extend each other in a cycle: {' -> '.join((*seen, profile))}")
-    with path.open("rb") as f:
-        values = tomllib.load(f)
+    try:
+        with path.open("rb") as f:
+            values = tomllib.load(f)
+    except tomllib.TOMLDecodeError as error:
+        raise ValueError(f"{path}: not valid TOML ({error})") from None
     base = values.pop("extends", None)
     unknown = sorted(set(values) - set(SECTIONS))
     if unknown:
@@ -130,6 +133,6 @@ def load_run_config(profile: str, overrides: list[str] | tuple[str, ...] = ()) -
         section, key, value = parse_override(text)
         values.setdefault(section, {})[key] = value
     try:
-        return RunConfig.from_dict({"profile": profile, **values})
+        return RunConfig.from_dict({"profile": profile_name(profile), **values})
     except (TypeError, ValueError) as error:
         raise ValueError(f"profile {profile!r}: {error}") from error

@@ -197,3 +197,51 @@ def test_trials_of_two_configs_are_never_averaged(small_store, tmp_path):
     with pytest.raises(StoreError, match=r"2 configurations.*differ in learner\.batch_size"):
         write_tables(root, "smoke", tmp_path / "tables")
     assert write_tables(small_store, "smoke", tmp_path / "clean")  # the untouched store still aggregates
+
+
+def _cli(*args, cwd=None):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    return subprocess.run([sys.executable, "-m", "harness", *map(str, args)], cwd=cwd or root, capture_output=True, text=True)
+
+
+def test_nothing_is_written_outside_root_or_out(small_store, tmp_path):
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    watched = [*sorted((repo / "results/tables").iterdir()), *sorted((repo / "figures").iterdir()), repo / "README.md"]
+    before = {p: p.stat().st_mtime_ns for p in watched}
+    root, _ = _copy(small_store, tmp_path)
+    for command in ("aggregate", "figures"):
+        result = _cli(command, "--profile", "smoke", "--root", root)
+        assert result.returncode == 0, result.stderr
+    assert (root / "tables" / "smoke_final.csv").exists() and (root / "figures" / "smoke_fig5_success_rate.png").exists()
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    refused = _cli("report", "--profile", "smoke", "--tables", empty)
+    assert refused.returncode == 2 and "--out" in refused.stderr and "Traceback" not in refused.stderr
+    missing = _cli("report", "--profile", "smoke", "--tables", empty, "--out", tmp_path / "docs")
+    assert missing.returncode == 2 and "no tables of profile 'smoke'" in missing.stderr
+    assert {p: p.stat().st_mtime_ns for p in watched} == before
+
+
+def test_a_profile_name_cannot_reach_outside_and_a_bad_toml_is_named(tmp_path):
+    escape = _cli("aggregate", "--profile", "../../elsewhere/x")
+    assert escape.returncode == 2 and "a name is letters, digits" in escape.stderr
+    broken = tmp_path / "mine.toml"
+    broken.write_text("[train\nepisodes = 3\n")
+    bad = _cli("run", "--profile", broken, "--dry-run")
+    assert bad.returncode == 2 and str(broken) in bad.stderr and "not valid TOML" in bad.stderr
+    broken.write_text('extends = "smoke"\n[train]\nepisodes = 3\n')
+    plan = _cli("run", "--profile", broken, "--dry-run", "--root", tmp_path / "runs")
+    assert plan.returncode == 0 and str(tmp_path / "runs" / "mine" / "ddpg" / "seed_0") in plan.stdout
+
+
+def test_a_damaged_store_is_one_line_not_a_traceback(small_store, tmp_path):
+    root, folder = _copy(small_store, tmp_path)
+    (folder / "meta.json").write_text("{")
+    result = _cli("aggregate", "--profile", "smoke", "--root", root)
+    assert result.returncode == 2 and "Traceback" not in result.stderr and str(folder / "meta.json") in result.stderr

@@ -301,18 +301,23 @@ def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], s
     }
 
 
-def update_documents(
-    tables_dir: Path, profile: str, documents: tuple[Path, ...] = (ROOT / "README.md", ROOT / "paper_repro.md")
-) -> list[Path]:
-    """Rewrites the generated sections for ``profile`` wherever the documents have them."""
+DOCUMENTS = (ROOT / "README.md", ROOT / "paper_repro.md")
+
+
+def update_documents(tables_dir: Path, profile: str, documents: tuple[Path, ...] = DOCUMENTS) -> list[Path]:
+    """Rewrites the generated sections for ``profile`` wherever the documents have them. Every section is built
+    before any document is written, so missing tables change nothing (FileNotFoundError naming the table)."""
+    if not (tables_dir / f"{profile}_final.csv").exists():
+        raise FileNotFoundError(f"no tables of profile {profile!r} in {tables_dir}: run make tables PROFILE={profile} first")
     sections = section_builders(tables_dir, profile)
-    changed = []
+    filled = {}
     for path in documents:
         text = original = path.read_text()
         for name, build in sections.items():
             if f"<!-- BEGIN generated:{name} -->" in text:
                 text = replace_section(text, name, build())
         if text != original:
-            path.write_text(text)
-            changed.append(path)
-    return changed
+            filled[path] = text
+    for path, text in filled.items():
+        path.write_text(text)
+    return list(filled)
