@@ -104,6 +104,8 @@ class EnvConfig:
                 raise TypeError(f"EnvConfig.{f.name}={value!r}: expected {expected.__name__}")
             if isinstance(value, float) and not math.isfinite(value):
                 raise ValueError(f"EnvConfig.{f.name}={value!r}: must be finite")
+            if isinstance(value, tuple) and not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+                raise TypeError(f"EnvConfig.{f.name}={value!r}: expected numbers")
         need(self.control_mode in ("kinematic", "dynamic"), "control_mode", "must be 'kinematic' or 'dynamic'")
         need(self.target_sampling in ("reachable", "box"), "target_sampling", "must be 'reachable' or 'box'")
         need(

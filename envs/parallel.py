@@ -8,6 +8,7 @@ observation, then its own joint angle / pi, then its one-hot id; all agents shar
 from __future__ import annotations
 
 import functools
+import warnings
 from typing import Any
 
 import numpy as np
@@ -61,6 +62,15 @@ class UR5SuctionParallelEnv(ParallelEnv):
         return {agent: per_agent[i] for i, agent in enumerate(self.possible_agents)}
 
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict, dict]:
+        """As :meth:`UR5SuctionEnv.reset`; options it does not know are dropped with a warning, not an error, since
+        PettingZoo's own API test passes a dummy option."""
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(self.env.RESET_OPTIONS))
+        if unknown:
+            warnings.warn(
+                f"reset options {unknown} are not UR5 options and were ignored; known: {self.env.RESET_OPTIONS}", stacklevel=2
+            )
+            options = {key: value for key, value in options.items() if key not in unknown}
         global_obs, info = self.env.reset(seed=seed, options=options)
         self.agents = list(self.possible_agents)
         return self._split(global_obs), {agent: dict(info) for agent in self.agents}

@@ -4,10 +4,16 @@ from __future__ import annotations
 
 import os
 import tempfile
+import weakref
 from collections.abc import Sequence
 
 import numpy as np
 import pybullet as p
+
+
+def _disconnect(client: int) -> None:
+    if p.isConnected(client):
+        p.disconnect(client)
 
 
 class BulletSim:
@@ -15,15 +21,20 @@ class BulletSim:
 
     def __init__(self, timestep_s: float = 1.0 / 240.0, gravity: float = -9.81) -> None:
         self.client = p.connect(p.DIRECT)
+        # an env dropped without close() still releases its client (and its memory) when it is collected
+        self._finalizer = weakref.finalize(self, _disconnect, self.client)
         self.bodies: dict[str, int] = {}
         p.setTimeStep(timestep_s, physicsClientId=self.client)
         p.setGravity(0, 0, gravity, physicsClientId=self.client)
 
     def close(self) -> None:
         """Disconnects the client; safe to call twice."""
-        if self.client is not None and p.isConnected(self.client):
-            p.disconnect(self.client)
+        self._finalizer()
         self.client = None
+
+    @property
+    def closed(self) -> bool:
+        return self.client is None
 
     def load_urdf_text(self, name: str, urdf: str, fixed_base: bool = True, self_collision: bool = True) -> int:
         """Loads a URDF given as text (written to a temporary file that is removed at once)."""

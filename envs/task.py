@@ -160,12 +160,13 @@ def _true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 def target_region(config: EnvConfig, reachable: tuple[float, float]) -> TargetRegion:
-    """The region targets are drawn from, given :func:`reachable_radii`; refuses an empty reachable part of the box."""
+    """The region targets are drawn from, given :func:`reachable_radii`; refuses a box with no reachable part,
+    whether targets are drawn from that part (``reachable``) or from the whole box (``box``)."""
     r_min, r_max = reachable[0] + config.reach_margin_m, reachable[1] - config.reach_margin_m
     region = TargetRegion(
         tuple(config.target_xy_low), tuple(config.target_xy_high), r_min, r_max, config.target_sampling == "reachable"
     )
-    if region.reachable_only and region.unreachable_fraction(resolution=400) >= 1.0:
+    if region.unreachable_fraction(resolution=400) >= 1.0:  # the literal box too: no target there could ever be met
         raise ValueError(
             f"EnvConfig target box {config.target_xy_low}..{config.target_xy_high} has no reachable part "
             f"(reachable radii {r_min:.3f}..{r_max:.3f} m)"

@@ -59,6 +59,9 @@ class UR5SuctionEnv(gym.Env):
         self.sim = BulletSim(timestep_s=cfg.sim_timestep_s)
         self.sim.create_ground()
         self.robot = UR5Suction(self.sim, cfg.cup_length_m, cfg.cup_radius_m)
+        if self._collides_at(np.radians(np.asarray(cfg.home_q_deg, dtype=np.float64))):
+            self.sim.close()
+            raise ValueError(f"EnvConfig.home_q_deg={cfg.home_q_deg!r}: the home pose already touches the ground")
         key = (cfg.home_q_deg, cfg.cup_length_m, cfg.cup_radius_m, cfg.target_height_m, cfg.goal_height_m)
         if key not in _REACHABLE_RADII_CACHE:
             _REACHABLE_RADII_CACHE[key] = reachable_radii(cfg, self._collides_at)
@@ -78,9 +81,24 @@ class UR5SuctionEnv(gym.Env):
         self.sim.update_contacts()
         return self.robot.in_collision("ground")
 
+    RESET_OPTIONS = ("target_xy", "home_q")
+
+    def __reduce__(self) -> tuple:
+        """Copies and pickles are fresh envs of the same config and render settings (a new PyBullet client, reset
+        before use): the simulator's state is never shared between two envs, nor carried into another process."""
+        return (_rebuild, (self.config, self.render_mode, self.camera))
+
+    def _check_open(self) -> None:
+        if self.sim.closed:
+            raise RuntimeError("this UR5SuctionEnv is closed: make a new one (UR5SuctionEnv(env.config))")
+
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
+        self._check_open()
         options = options or {}
+        unknown = sorted(set(options) - set(self.RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; known: {', '.join(self.RESET_OPTIONS)}")
+        super().reset(seed=seed)
         if "target_xy" in options:
             xy = np.asarray(options["target_xy"], dtype=np.float64)
             if xy.shape != (2,) or not np.all(np.isfinite(xy)):
@@ -113,6 +131,10 @@ class UR5SuctionEnv(gym.Env):
         return array
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        self._check_open()
+        kind = np.asarray(action).dtype
+        if kind.kind not in "fiu" or kind == np.float16:
+            raise ValueError(f"action must be real numbers (float32, float64 or integers), got dtype {kind}")
         a = np.minimum(np.maximum(self._check_vector(action, "action"), -1.0), 1.0)
         q_command = self.robot.clip_to_limits(self.q + a * self.config.max_joint_step_rad)
         if self.config.control_mode == "kinematic":
@@ -160,3 +182,7 @@ class UR5SuctionEnv(gym.Env):
 
     def close(self) -> None:
         self.sim.close()
+
+
+def _rebuild(config: EnvConfig, render_mode: str | None, camera: str) -> UR5SuctionEnv:
+    return UR5SuctionEnv(config, render_mode=render_mode, camera=camera)

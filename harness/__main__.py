@@ -17,6 +17,7 @@ torch nor pybullet): aggregate, figures, sensitivity, report, check.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -212,7 +213,20 @@ def _main(argv: list[str] | None) -> int:
             for t in trials:
                 print(f"{t.algo} seed {t.seed} -> {t.run_dir}")
             return 0
-        report = run_sweep(config, trials, args.jobs, args.backend, args.scheduler, show_progress=not args.no_progress)
+        try:
+            report = run_sweep(config, trials, args.jobs, args.backend, args.scheduler, show_progress=not args.no_progress)
+        except ValueError as error:  # a backend that cannot start: no scheduler given, or none answering
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt as stop:
+            signum = getattr(stop, "signum", signal.SIGINT)
+            print(
+                f"\n{signal.Signals(signum).name}: sweep stopped; finished trials are kept, and rerunning the same command "
+                "resumes the others from their last checkpoints",
+                file=sys.stderr,
+            )
+            return 128 + signum
+        print(report.summary())
         counts = {s: list(report.statuses.values()).count(s) for s in ("complete", "skipped", "busy", "failed")}
         print(
             f"{len(trials)} trial(s): {counts['complete']} run, {counts['skipped']} already complete, "

@@ -38,7 +38,8 @@ class TrainConfig:
     eval_seed: int = 20_261_213
     """Seed that draws the evaluation targets."""
     checkpoint_every: int = 100
-    """Episodes between resumable checkpoints (full learner state, replay included)."""
+    """Episodes between resumable checkpoints (full learner state, replay included). A trial shorter than this is
+    never checkpointed: killed, it restarts (shrinking a profile with ``--set train.episodes=N`` stays easy)."""
     torch_threads: int = 1
     """torch threads per trial process: parallel trials must not oversubscribe the cores."""
 
@@ -47,8 +48,8 @@ class TrainConfig:
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, int):
                 raise TypeError(f"TrainConfig.{f.name}={value!r}: expected int")
-            if value < 1 and f.name != "eval_seed":
-                raise ValueError(f"TrainConfig.{f.name}={value!r}: must be >= 1")
+            if value < (0 if f.name == "eval_seed" else 1):
+                raise ValueError(f"TrainConfig.{f.name}={value!r}: must be >= {0 if f.name == 'eval_seed' else 1}")
 
 
 @dataclass(frozen=True)
@@ -133,6 +134,20 @@ def load_run_config(profile: str, overrides: list[str] | tuple[str, ...] = ()) -
         section, key, value = parse_override(text)
         values.setdefault(section, {})[key] = value
     try:
-        return RunConfig.from_dict({"profile": profile_name(profile), **values})
+        config = RunConfig.from_dict({"profile": profile_name(profile), **values})
     except (TypeError, ValueError) as error:
         raise ValueError(f"profile {profile!r}: {error}") from error
+    _check_device(config.learner.device)
+    return config
+
+
+def _check_device(device: str) -> None:
+    """A run is refused when it is built, not when its first trial starts, if torch cannot use its device here."""
+    import torch
+
+    try:
+        kind = torch.device(device).type
+    except RuntimeError as error:
+        raise ValueError(f"learner.device={device!r}: {error}") from None
+    if kind == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"learner.device={device!r}: this torch has no usable CUDA device (torch.cuda.is_available() is False)")

@@ -235,7 +235,7 @@ def test_a_profile_name_cannot_reach_outside_and_a_bad_toml_is_named(tmp_path):
     broken.write_text("[train\nepisodes = 3\n")
     bad = _cli("run", "--profile", broken, "--dry-run")
     assert bad.returncode == 2 and str(broken) in bad.stderr and "not valid TOML" in bad.stderr
-    broken.write_text('extends = "smoke"\n[train]\nepisodes = 3\n')
+    broken.write_text('extends = "smoke"\n[train]\nepisodes = 3\ncheckpoint_every = 1\n')
     plan = _cli("run", "--profile", broken, "--dry-run", "--root", tmp_path / "runs")
     assert plan.returncode == 0 and str(tmp_path / "runs" / "mine" / "ddpg" / "seed_0") in plan.stdout
 
@@ -245,3 +245,182 @@ def test_a_damaged_store_is_one_line_not_a_traceback(small_store, tmp_path):
     (folder / "meta.json").write_text("{")
     result = _cli("aggregate", "--profile", "smoke", "--root", root)
     assert result.returncode == 2 and "Traceback" not in result.stderr and str(folder / "meta.json") in result.stderr
+
+
+def test_bad_env_input_is_refused_by_name(env):
+    import numpy as np
+
+    env.reset(seed=0)
+    for action in (np.ones(6, bool), np.ones(6, np.complex64), np.array(["a"] * 6), np.ones(6, np.float16)):
+        with pytest.raises(ValueError, match="action must be real numbers"):
+            env.step(action)
+    with pytest.raises(ValueError, match=r"unknown reset option\(s\) \['targte_xy'\]"):
+        env.reset(options={"targte_xy": (0.3, 0.3)})
+    from envs import EnvConfig
+
+    with pytest.raises(TypeError, match="EnvConfig.home_q_deg=.*expected numbers"):
+        EnvConfig(home_q_deg=("0",) * 6)
+
+
+def test_copies_and_pickles_are_fresh_envs_and_a_closed_env_says_so():
+    import copy
+
+    import numpy as np
+
+    from envs import UR5SuctionEnv
+
+    original = UR5SuctionEnv()
+    original.reset(seed=0, options={"target_xy": (0.4, 0.3)})
+    tip = original.robot.tip_pose()[0].copy()
+    for twin in (copy.deepcopy(original), pickle.loads(pickle.dumps(original))):
+        assert twin.sim.client != original.sim.client and twin.config == original.config
+        twin.reset(seed=1)
+        twin.step(np.ones(6, np.float32))
+        twin.close()
+    assert np.array_equal(original.robot.tip_pose()[0], tip)  # stepping a copy never moves the original
+    original.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        original.step(np.zeros(6, np.float32))
+
+
+def test_an_env_dropped_without_close_releases_its_client():
+    import gc
+
+    import pybullet as p
+
+    from envs import UR5SuctionEnv
+
+    env = UR5SuctionEnv()
+    client = env.sim.client
+    del env
+    gc.collect()
+    assert not p.isConnected(client)
+
+
+def test_run_settings_that_cannot_work_are_refused_when_built():
+    from harness.config import load_run_config
+
+    for override, message in (
+        ("train.eval_seed=-1", "eval_seed=-1: must be >= 0"),
+        ("learner.device='cuda'", "no usable CUDA device"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            load_run_config("smoke", [override])
+
+
+def _sweep_process(tmp_path, algos, episodes, jobs=2):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from harness_helpers import TINY
+
+    args = [
+        sys.executable,
+        "-m",
+        "harness",
+        "run",
+        "--profile",
+        "smoke",
+        "--algos",
+        algos,
+        "--seeds",
+        "0",
+        "--jobs",
+        str(jobs),
+        "--no-progress",
+        "--root",
+        str(tmp_path),
+        "--set",
+        f"train.episodes={episodes}",
+    ]
+    args += [a for t in TINY if not t.startswith("train.episodes") for a in ("--set", t)]
+    root = Path(__file__).resolve().parents[1]
+    return subprocess.Popen(args, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for(condition, seconds):
+    import time
+
+    deadline = time.time() + seconds
+    while time.time() < deadline:
+        if condition():
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def _children(pid):
+    from pathlib import Path
+
+    found = []
+    for status in Path("/proc").glob("[0-9]*/status"):
+        try:
+            fields = dict(line.split(":\t", 1) for line in status.read_text().splitlines() if ":\t" in line)
+        except OSError:
+            continue
+        if fields.get("PPid", "").strip() == str(pid):
+            found.append(int(status.parent.name))
+    return found
+
+
+def _training(folders):
+    return all((f / "progress.json").exists() for f in folders)
+
+
+def _free(folders):
+    from harness.store import claim_trial
+
+    states = []
+    for folder in folders:
+        with claim_trial(folder) as claimed:
+            states.append(claimed)
+    return all(states)
+
+
+@pytest.mark.slow
+def test_killing_the_sweep_alone_leaves_no_orphan_workers(tmp_path):
+    import signal
+
+    from harness.store import trial_dir
+
+    process = _sweep_process(tmp_path, "ddpg,maddpg", 4000)
+    folders = [trial_dir(tmp_path, "smoke", a, 0) for a in ("ddpg", "maddpg")]
+    assert _wait_for(lambda: _training(folders), 180), "both trials must be training when the parent dies"
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert _wait_for(lambda: _free(folders), 30), "a worker outlived its sweep (it still holds its trial's lock)"
+
+
+@pytest.mark.slow
+def test_one_dead_worker_does_not_stop_the_sweep(tmp_path):
+    import os
+    import signal
+    from pathlib import Path
+
+    from harness.store import is_complete, trial_dir
+
+    process = _sweep_process(tmp_path, "ddpg,ddpg_single,maddpg", 400)
+    folders = [trial_dir(tmp_path, "smoke", a, 0) for a in ("ddpg", "ddpg_single")]
+    assert _wait_for(lambda: _training(folders), 180)
+    trainers = [pid for pid in _children(process.pid) if b"popen_loky" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+    assert trainers, "no worker process found"
+    os.kill(trainers[0], signal.SIGKILL)
+    out, err = process.communicate(timeout=600)
+    assert process.returncode == 0, err[-2000:]
+    assert "a worker process died" in out + err and "running them again" in out + err
+    assert all(is_complete(trial_dir(tmp_path, "smoke", a, 0)) for a in ("ddpg", "ddpg_single", "maddpg"))
+    assert "complete: " in out
+
+
+@pytest.mark.slow
+def test_sigterm_is_reported_as_sigterm_with_its_exit_status(tmp_path):
+    import signal
+
+    from harness.store import trial_dir
+
+    process = _sweep_process(tmp_path, "ddpg", 4000, jobs=1)
+    assert _wait_for(lambda: _training([trial_dir(tmp_path, "smoke", "ddpg", 0)]), 180)
+    process.send_signal(signal.SIGTERM)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 128 + signal.SIGTERM and "SIGTERM: sweep stopped" in err and "KeyboardInterrupt" not in err

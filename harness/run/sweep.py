@@ -7,7 +7,10 @@ checkpoints, so rerunning a sweep continues it.
 
 from __future__ import annotations
 
+import ctypes
+import os
 import signal
+import sys
 import threading
 import traceback
 from contextlib import nullcontext
@@ -15,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from joblib import Parallel, delayed, parallel_config
+from joblib.externals.loky.process_executor import TerminatedWorkerError
 from tqdm import tqdm
 
 from ..config import RunConfig
@@ -40,21 +44,55 @@ class SweepReport:
     def ok(self) -> bool:
         return not self.failures
 
+    def summary(self) -> str:
+        """One line per status that occurred, naming its trials."""
+        by_status: dict[str, list[str]] = {}
+        for (algo, seed), status in sorted(self.statuses.items()):
+            by_status.setdefault(status, []).append(f"{algo} seed {seed}")
+        return "\n".join(f"{status}: {', '.join(names)}" for status, names in sorted(by_status.items()))
+
 
 def plan(config: RunConfig, algos: list[str], seeds: list[int], root: Path) -> list[TrialSpec]:
     """Every (algorithm, seed) trial of the sweep, seed by seed (a sweep cut short has balanced seeds across algorithms)."""
     return [TrialSpec(a, s, trial_dir(root, config.profile, a, s)) for s in seeds for a in algos]
 
 
-def _run_safely(spec: TrialSpec, config: RunConfig) -> tuple[TrialSpec, str, str | None]:
+def _die_with_parent(parent_pid: int) -> None:
+    """In a local worker process (Linux): ask the kernel for SIGTERM when the sweep that started it dies, so a killed
+    sweep leaves no orphan training its queued trials; and stop at once if it has died already."""
+    if os.getpid() == parent_pid or not sys.platform.startswith("linux"):
+        return  # --jobs 1 runs trials in the sweep's own process
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+
+PR_SET_PDEATHSIG = 1
+
+
+def _run_safely(spec: TrialSpec, config: RunConfig, parent_pid: int | None = None) -> tuple[TrialSpec, str, str | None]:
+    if parent_pid is not None:
+        _die_with_parent(parent_pid)
     try:
         return spec, run_trial(spec.algo, spec.seed, config, spec.run_dir), None
     except Exception:  # noqa: BLE001 - a failed trial is reported, the sweep goes on
         return spec, "failed", traceback.format_exc()
 
 
+SCHEDULER_TIMEOUT_S = 10
+WORKER_DEATH_RETRIES = 1
+
+
+class Stopped(KeyboardInterrupt):
+    """The sweep was stopped by a signal (SIGTERM; Ctrl-C is a plain KeyboardInterrupt)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"stopped by {signal.Signals(signum).name}")
+        self.signum = signum
+
+
 def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
+    raise Stopped(signum)
 
 
 def run_sweep(
@@ -86,22 +124,43 @@ def run_sweep(
     if backend == "dask":
         from dask.distributed import Client
 
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+        except (OSError, TimeoutError) as error:
+            raise ValueError(f"no Dask scheduler answered at {scheduler} within {SCHEDULER_TIMEOUT_S} s ({error})") from None
     # `kill PID` (SIGTERM) then stops the workers too: joblib terminates them on KeyboardInterrupt, whereas a
     # plain SIGTERM leaves them training, orphaned, beside the next sweep (each trial's lock keeps that safe).
     previous = signal.signal(signal.SIGTERM, _interrupt) if threading.current_thread() is threading.main_thread() else None
+    parent = os.getpid() if backend == "loky" else None
+    pending, done = list(trials), 0
     try:
         context = parallel_config(backend="dask") if backend == "dask" else nullcontext()
         with context:
-            runner = Parallel(n_jobs=-1 if backend == "dask" else jobs, return_as="generator_unordered")
-            for done, (spec, status, error) in enumerate(runner(delayed(_run_safely)(t, config) for t in trials), start=1):
-                report.statuses[(spec.algo, spec.seed)] = status
-                if error:
-                    report.failures[(spec.algo, spec.seed)] = error
-                    tqdm.write(f"FAILED {spec.algo} seed {spec.seed}:\n{error}")
-                else:  # one line per trial, so a sweep run in the background logs its progress
-                    tqdm.write(f"{status} {spec.algo} seed {spec.seed} ({done}/{len(trials)})")
-                bar.set_description(f"{config.profile}: {done}/{len(trials)} trials")
+            for attempt in range(1 + WORKER_DEATH_RETRIES):
+                runner = Parallel(n_jobs=-1 if backend == "dask" else jobs, return_as="generator_unordered")
+                try:
+                    batch = list(pending)  # pending shrinks as trials finish: iterate over a copy
+                    for spec, status, error in runner(delayed(_run_safely)(t, config, parent) for t in batch):
+                        done += 1
+                        pending.remove(spec)
+                        report.statuses[(spec.algo, spec.seed)] = status
+                        if error:
+                            report.failures[(spec.algo, spec.seed)] = error
+                            tqdm.write(f"FAILED {spec.algo} seed {spec.seed}:\n{error}")
+                        else:  # one line per trial, so a sweep run in the background logs its progress
+                            tqdm.write(f"{status} {spec.algo} seed {spec.seed} ({done}/{len(trials)})")
+                        bar.set_description(f"{config.profile}: {done}/{len(trials)} trials")
+                    break
+                except TerminatedWorkerError as error:  # a worker was killed: the others were stopped with it
+                    names = ", ".join(f"{t.algo} seed {t.seed}" for t in pending)
+                    again = attempt < WORKER_DEATH_RETRIES
+                    tqdm.write(
+                        f"a worker process died ({str(error).splitlines()[0]}); not finished: {names}; "
+                        + ("running them again (each resumes from its last checkpoint)" if again else "giving up")
+                    )
+            for spec in pending:
+                report.statuses[(spec.algo, spec.seed)] = "failed"
+                report.failures[(spec.algo, spec.seed)] = "its worker process died on every attempt"
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)

@@ -22,6 +22,7 @@ from ..store import (
     DIAGNOSTIC_INDEX,
     EPISODE_COLUMNS,
     EVAL_COLUMNS,
+    StoreError,
     claim_trial,
     is_complete,
     read_json,
@@ -196,9 +197,12 @@ def diagnostic_columns(progress: Progress) -> list[str]:
 
 
 def trial_progress(run_dir: Path) -> int:
-    """Episodes a trial has finished, from its files (for progress bars across processes)."""
-    if is_complete(run_dir):
-        meta = read_json(run_dir / "meta.json")
-        return int(meta["config"]["train"]["episodes"])
-    progress = read_json(run_dir / "progress.json")
-    return int(progress["episodes"]) if progress else 0
+    """Episodes a trial has finished, from its files (for progress bars across processes); 0 for a folder it cannot
+    read (the trial itself reports that)."""
+    try:
+        if is_complete(run_dir):
+            return int(read_json(run_dir / "meta.json")["config"]["train"]["episodes"])
+        progress = read_json(run_dir / "progress.json")
+        return int(progress["episodes"]) if progress else 0
+    except (StoreError, KeyError, TypeError, ValueError):
+        return 0
