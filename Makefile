@@ -49,6 +49,7 @@ reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 [SEEDS=0-4] [ALGOS=all]
 	$(PY) -m harness scenes
 
 tables: $(STAMP)  ## results/tables/<PROFILE>_*.csv and .md from the results store, and the generated sections of the docs
+	$(PY) -m harness verify --profile $(PROFILE)
 	$(PY) -m harness aggregate --profile $(PROFILE)
 	$(PY) -m harness tolerance --profile $(PROFILE)
 	$(PY) -m harness report --profile $(PROFILE)

@@ -153,6 +153,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="record this CPU's retrained prefixes in results/reference/reproduction_guard.parquet",
     )
 
+    verify = commands.add_parser("verify", help="check a profile's trials against their manifests and the profile's own config")
+    _profile_arg(verify, files=True)
+    verify.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+    verify.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE")
+
     migrate = commands.add_parser(
         "migrate", help="write manifest.json for complete trials that have none (one-off, store format 1)"
     )
@@ -286,6 +291,26 @@ def _main(argv: list[str] | None) -> int:
             return 2
         for path in update_documents(args.tables, args.profile, documents):
             print(f"updated {path}")
+        return 0
+
+    if args.command == "verify":
+        from .config import load_run_config
+        from .store import completed_trials, config_hash, read_json
+
+        expected = config_hash(load_run_config(args.profile, args.overrides).to_dict())
+        trials = completed_trials(args.root, Path(args.profile).stem)  # every manifest and file verified on the way
+        stale = [
+            f"{algo} seed {seed}"
+            for algo, seed, folder in trials
+            if read_json(folder / "manifest.json")["config_hash"] != expected
+        ]
+        print(f"{len(trials)} complete trial(s) of {args.profile!r} verified against their manifests")
+        if stale:
+            print(
+                f"error: {len(stale)} trial(s) ran with another config than the profile's now: {', '.join(stale)}",
+                file=sys.stderr,
+            )
+            return 1
         return 0
 
     if args.command == "migrate":
