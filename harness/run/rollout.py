@@ -94,16 +94,6 @@ def evaluate(env, agent, multi_agent: bool, targets: np.ndarray, seed: int) -> d
         for i, xy in enumerate(targets)
     ]
     frame = pd.DataFrame(rows)
-    out = {
-        k: float(frame[k].mean())
-        for k in (
-            "return",
-            "min_horizontal_distance_m",
-            "final_horizontal_distance_m",
-            "final_height_m",
-            "final_angle_deg",
-            "length",
-        )
-    }
+    out = {k: float(frame[k].mean()) for k in rollout.ROW_KEYS if k not in ("success", "collision")}
     out.update(success_rate=float(frame["success"].mean()), collision_rate=float(frame["collision"].mean()))
     return out
