@@ -57,6 +57,9 @@ def plan(config: RunConfig, algos: list[str], seeds: list[int], root: Path) -> l
     return [TrialSpec(a, s, trial_dir(root, config.profile, a, s)) for s in seeds for a in algos]
 
 
+PR_SET_PDEATHSIG = 1  # prctl(2)
+
+
 def _die_with_parent(parent_pid: int) -> None:
     """In a local worker process (Linux): ask the kernel for SIGTERM when the sweep that started it dies, so a killed
     sweep leaves no orphan training its queued trials; and stop at once if it has died already."""
@@ -65,9 +68,6 @@ def _die_with_parent(parent_pid: int) -> None:
     ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
     if os.getppid() != parent_pid:
         os._exit(1)
-
-
-PR_SET_PDEATHSIG = 1
 
 
 def _run_safely(spec: TrialSpec, config: RunConfig, parent_pid: int | None = None) -> tuple[TrialSpec, str, str | None]:
