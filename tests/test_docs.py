@@ -126,7 +126,8 @@ def test_committed_env_report_matches_todays_code(tmp_path):
     "profile", sorted(p.name.split("_tolerance.csv")[0] for p in (ROOT / "results/tables").glob("*_tolerance.csv"))
 )
 def test_committed_tolerance_tables_match_the_committed_policies(tmp_path, profile):
-    """The tolerance tables roll the committed final policies out again (minutes per profile: the slow suite)."""
+    """The tolerance tables roll the committed final policies out again (minutes per profile: the slow suite). On
+    another CPU kind than the one that last regenerated a table, a policy's rollout can end differently on a target."""
     import filecmp
 
     from harness.run.tolerance import write_tolerance_table
