@@ -79,6 +79,30 @@ def results_section(tables_dir: Path, profile: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def verdict_section(tables_dir: Path, profile: str) -> str:
+    """The answer up front: how the paper's claims fare at this profile, its two headline numbers against ours, n."""
+    claims = pd.read_csv(tables_dir / f"{profile}_claims.csv", keep_default_na=False).set_index("claim")
+    final = pd.read_csv(tables_dir / f"{profile}_final.csv")
+    pick = final[final.source == "final_eval"].set_index(["algo", "metric"])
+    counts = claims["verdict"].value_counts()
+    tally = ", ".join(f"{n} {verdict}" for verdict, n in counts.items())
+    seeds = ", ".join(f"{label(a)} {int(pick.loc[(a, 'success'), 'n'])}" for a in PAPER_ORDER if (a, "success") in pick.index)
+    lines = [f"**What we found** (profile `{profile}`; of the paper's {len(claims)} claims: {tally}; seeds: {seeds})."]
+    for claim in ("CD-MADDPG final success rate", "CD-MADDPG converged minimum distance"):
+        if claim in claims.index:
+            row = claims.loc[claim]
+            lines.append(f"{claim}: ours {row['ours']} (n = {row['n_seeds']}), paper {row['paper']}: **{row['verdict']}**.")
+    if ("ddpg_single", "success") in pick.index:
+        single = pick.loc[("ddpg_single", "success")]
+        lines.append(f"DDPG-Single's: {format_ci(single['mean'], single['ci_low'], single['ci_high'], 100, '.0f', '%')}.")
+    lines.append(
+        "Every learner setting the paper leaves out is ours (paper_repro.md, assumptions), and some may handicap the "
+        "multi-agent learners: until each learner is tuned under one equal budget, these verdicts speak of our settings "
+        "as much as of the paper."
+    )
+    return " ".join(lines) + "\n"
+
+
 SOURCE_NAMES = {
     "final_eval": "final evaluation",
     "eval_last_10pct": "last 10% of evaluations",
@@ -288,6 +312,7 @@ def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], s
 
     return {
         f"{profile}_results": lambda: results_section(tables_dir, profile),
+        f"{profile}_verdict": lambda: verdict_section(tables_dir, profile),
         f"{profile}_headline": lambda: headline_section(tables_dir, profile),
         f"{profile}_claims": lambda: claims_markdown(table(f"{profile}_claims", keep_default_na=False), profile),
         f"{profile}_ablations": lambda: ablation_markdown(table(f"{profile}_ablations"), profile),
