@@ -13,9 +13,12 @@ CHECK_ROOT := build/check
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: install lint test test-all bench reproduce tables studies figures check baseline clean
+.PHONY: help install lint test test-all bench reproduce tables studies figures check baseline clean
 
-install: $(STAMP)
+help:  ## this list
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:[^#]*## /\t/' | expand -t 12
+
+install: $(STAMP)  ## the pinned environment in .venv (every other target does this first)
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)

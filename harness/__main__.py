@@ -73,7 +73,7 @@ def _profile_arg(parser: argparse.ArgumentParser, files: bool = False) -> None:
     """``--profile``: a name from configs/ (``files``: or a TOML file given by its path)."""
     kind = _profile if files else (lambda text: _profile(text) if not text.endswith(".toml") else check_name(text))
     where = " or a path to a .toml file" if files else ""
-    parser.add_argument("--profile", type=kind, default="smoke", help=f"one of: {', '.join(available_profiles())}{where}")
+    parser.add_argument("--profile", type=kind, default="quick", help=f"one of: {', '.join(available_profiles())}{where}")
 
 
 def _outputs(args: argparse.Namespace) -> None:
@@ -85,11 +85,19 @@ def _outputs(args: argparse.Namespace) -> None:
         args.out = (FIGURES_DIR if default else args.root / "figures") if args.command == "figures" else args.tables
 
 
+class _CommandParser(argparse.ArgumentParser):
+    """A subcommand's parser: ``--help`` shows every option's default."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        super().__init__(*args, **kwargs)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m harness", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    commands = parser.add_subparsers(dest="command", required=True)
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_CommandParser)
 
     run = commands.add_parser("run", help="run (or resume) a sweep of seeded trials")
     _profile_arg(run, files=True)
@@ -103,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
     run.add_argument("--dry-run", action="store_true", help="print the plan and the resolved config, run nothing")
-    run.add_argument("--no-progress", action="store_true")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar (one line per finished trial still)")
 
     for name, help_text in (
         ("aggregate", "write results/tables/<profile>_*.csv and .md"),

@@ -94,7 +94,8 @@ def verdict_section(tables_dir: Path, profile: str) -> str:
             lines.append(f"{claim}: ours {row['ours']} (n = {row['n_seeds']}), paper {row['paper']}: **{row['verdict']}**.")
     if ("ddpg_single", "success") in pick.index:
         single = pick.loc[("ddpg_single", "success")]
-        lines.append(f"DDPG-Single's: {format_ci(single['mean'], single['ci_low'], single['ci_high'], 100, '.0f', '%')}.")
+        rate = format_ci(single["mean"], single["ci_low"], single["ci_high"], 100, ".0f", "%")
+        lines.append(f"DDPG-Single's final success rate: {rate}.")
     lines.append(
         "Every learner setting the paper leaves out is ours (paper_repro.md, assumptions), and some may handicap the "
         "multi-agent learners: until each learner is tuned under one equal budget, these verdicts speak of our settings "
