@@ -23,24 +23,36 @@ from .stats import mean_and_band, smooth  # noqa: E402
 from .thresholds import thresholds_of  # noqa: E402
 
 
-def convergence_figure(episodes: pd.DataFrame, column: str, ylabel: str, scale: float, title: str, window: int):
-    """Mean over seeds of the smoothed per-episode ``column`` against episodes, with a 95% bootstrap band."""
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), layout="constrained")
+def convergence_figure(
+    episodes: pd.DataFrame, column: str, ylabel: str, scale: float, title: str, window: int, paper_value: float | None = None
+):
+    """Mean over seeds of the smoothed per-episode ``column`` against episodes, with a 95% bootstrap band, from the
+    first full smoothing window on (before it a trailing mean of a few episodes spikes). The references run as
+    trials (random, scripted IK) are level lines at their mean, and ``paper_value`` (already scaled) is the paper's
+    own; success rates keep the axis [0, 1]. The legend sits outside the data."""
+    fig, ax = plt.subplots(figsize=(7.6, 4.0), layout="constrained")
     for algo, frame in episodes.groupby("algo", sort=True):
-        if algo in REFERENCES:
-            continue
         pivot = frame.pivot_table(index="seed", columns="episode", values=column).dropna(axis=1)
-        curves = smooth(pivot.to_numpy(np.float64) * scale, window)
+        if algo in REFERENCES:
+            level = float(pivot.to_numpy(np.float64).mean() * scale)
+            ax.axhline(level, color=colour(algo), linestyle="--", linewidth=1, label=f"{label(algo)} (n={len(pivot)}, mean)")
+            continue
+        start = min(window, pivot.shape[1]) - 1
+        curves = smooth(pivot.to_numpy(np.float64) * scale, window)[:, start:]
         middle, low, high = mean_and_band(curves)
-        x = pivot.columns.to_numpy()
+        x = pivot.columns.to_numpy()[start:]
         color = colour(algo)
         ax.plot(x, middle, color=color, label=f"{label(algo)} (n={len(pivot)})", linewidth=1.5)
         ax.fill_between(x, low, high, color=color, alpha=0.2, linewidth=0)
+    if paper_value is not None:
+        ax.axhline(paper_value, color="#D55E00", linestyle=":", linewidth=1.5, label="paper: CD-MADDPG")
+    if column == "success":
+        ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("training episode")
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return fig, ax
 
 
@@ -54,7 +66,7 @@ TOLERANCE_AXES = {  # criterion of harness.run.tolerance.GRID -> (x label, scale
 def tolerance_figure(table: pd.DataFrame, defaults: dict[str, float], title: str):
     """Final-policy success rate against each success threshold (the others at the profile's values), mean over
     seeds, 95% band."""
-    fig, axes = plt.subplots(1, 3, figsize=(11.0, 3.6), layout="constrained", sharey=True)
+    fig, axes = plt.subplots(1, 3, figsize=(12.5, 3.6), layout="constrained", sharey=True)
     for ax, (criterion, (xlabel, scale)) in zip(axes, TOLERANCE_AXES.items()):
         rows = table[table.criterion == criterion]
         for algo, frame in rows.groupby("algo", sort=True):
@@ -67,7 +79,8 @@ def tolerance_figure(table: pd.DataFrame, defaults: dict[str, float], title: str
         ax.set_xlabel(xlabel)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("final-policy success rate")
-    axes[0].legend(fontsize=7)
+    axes[0].set_ylim(-0.02, 1.02)
+    axes[-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     fig.suptitle(title, fontsize=10)
     return fig, axes
 
@@ -102,6 +115,10 @@ def diagnostics_figure(diagnostics: pd.DataFrame, clip_norm: float, title: str):
     return fig, axes
 
 
+# The paper's own values of what a convergence figure plots (figures 5 and 7), drawn as reference lines.
+PAPER_VALUES = {"success": paper.SUCCESS_RATE, "min_horizontal_distance_m": paper.MIN_DISTANCE_M}
+
+
 def save_figure(fig, out_dir: Path, stem: str) -> list[Path]:
     """Writes ``fig`` as PNG and PDF (without a creation date, so regenerating it changes no byte) and closes it."""
     paths = [out_dir / f"{stem}.png", out_dir / f"{stem}.pdf"]
@@ -124,7 +141,9 @@ def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = TA
             f"Fig. {figure.number}, profile {profile}: mean over seeds (n in legend)\n"
             f"95% bootstrap band, {window}-episode trailing mean"
         )
-        fig, _ = convergence_figure(episodes, figure.column, figure.ylabel, figure.plot_scale, title, window)
+        claimed = PAPER_VALUES.get(figure.column)
+        paper_value = claimed * figure.plot_scale if claimed is not None else None
+        fig, _ = convergence_figure(episodes, figure.column, figure.ylabel, figure.plot_scale, title, window, paper_value)
         paths += save_figure(fig, out_dir, f"{profile}_{figure.stem}")
     diagnostics = load_tables(root, profile, "diagnostics", optional=True)
     if len(diagnostics):
