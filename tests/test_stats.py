@@ -57,9 +57,9 @@ def test_one_seed_has_no_interval():
     assert format_ci(-0.034, -0.05, 0.01, 100, "+.1f", " cm") == "-3.4 cm [-5.0, +1.0]"
 
 
-def _synthetic_store(root, profile="unit"):
+def _synthetic_store(root, profile="unit", algos=("cd_maddpg", "ddpg_single")):
     """Two algorithms x 2 seeds, 10 episodes each, with values chosen so the tables can be checked by hand."""
-    for algo, offset in (("cd_maddpg", 0.5), ("ddpg_single", 0.0)):
+    for algo, offset in zip(algos, (0.5, 0.0)):
         for seed in (0, 1):
             folder = root / profile / algo / f"seed_{seed}"
             success = np.zeros(10)
@@ -225,3 +225,14 @@ def test_scene_figures_are_rendered_headless(tmp_path):
     paths = write_scene_figures(tmp_path)
     assert {p.name for p in paths} == {"fig3_scene_front.png", "fig3_scene_front.pdf", "fig4_scene_top.png", "fig4_scene_top.pdf"}
     assert all(p.stat().st_size > 5_000 for p in paths)
+
+
+def test_results_of_an_outside_learner_appear_under_its_own_name(tmp_path):
+    """Trials in the store's format from an algorithm the cast does not know: every table and figure shows it."""
+    from harness.analysis.figures import write_figures
+
+    root = _synthetic_store(tmp_path, algos=("cd_maddpg", "my_sac"))
+    paths = write_tables(root, "unit", tmp_path / "tables")
+    final = (tmp_path / "tables" / "unit_final.md").read_text()
+    assert "my_sac" in final and any(p.name == "unit_claims.md" for p in paths)
+    assert write_figures(root, "unit", tmp_path / "figures")
