@@ -9,7 +9,8 @@ from envs.parallel import AGENTS, agent_observations
 
 
 def test_pettingzoo_parallel_api():
-    parallel_api_test(UR5SuctionParallelEnv(), num_cycles=300)
+    with pytest.warns(UserWarning, match=r"reset options \['options'\] are not UR5 options"):  # PettingZoo's dummy option
+        parallel_api_test(UR5SuctionParallelEnv(), num_cycles=300)
 
 
 def test_agent_observation_is_global_state_plus_own_joint_plus_id():
