@@ -54,7 +54,7 @@ def run_episodes(
         actions = act(running, [obs[k] for k in running])
         still = []
         for k, action in zip(running, actions):
-            t0 = time.perf_counter()
+            t0 = time.perf_counter() if clock is not None else 0.0
             next_obs, reward, terminated, truncated, info = envs[k].step(action)
             if clock is not None:
                 clock.env_s += time.perf_counter() - t0

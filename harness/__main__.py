@@ -62,16 +62,20 @@ def parse_algos(text: str) -> list[str]:
     return algos
 
 
-def _profile(text: str) -> str:
+def _profile_name(text: str) -> str:
     try:
-        return check_name(text) if not text.endswith(".toml") else text
+        return check_name(text)
     except ValueError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
 
 
+def _profile_name_or_file(text: str) -> str:
+    return text if text.endswith(".toml") else _profile_name(text)
+
+
 def _profile_arg(parser: argparse.ArgumentParser, files: bool = False) -> None:
     """``--profile``: a name from configs/ (``files``: or a TOML file given by its path)."""
-    kind = _profile if files else (lambda text: _profile(text) if not text.endswith(".toml") else check_name(text))
+    kind = _profile_name_or_file if files else _profile_name
     where = " or a path to a .toml file" if files else ""
     parser.add_argument("--profile", type=kind, default="quick", help=f"one of: {', '.join(available_profiles())}{where}")
 
@@ -81,7 +85,7 @@ def _outputs(args: argparse.Namespace) -> None:
     given ``--root`` (``<root>/tables``, ``<root>/figures``): nothing is written outside ``--root`` or ``--out``."""
     default = args.root == RUNS_DIR
     args.tables = TABLES_DIR if default else args.root / "tables"
-    if getattr(args, "out", "absent") is None:
+    if args.out is None:
         args.out = (FIGURES_DIR if default else args.root / "figures") if args.command == "figures" else args.tables
 
 

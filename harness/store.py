@@ -231,9 +231,7 @@ def migrate(root: Path) -> list[Path]:
         meta = read_json(meta_path)
         if (folder / MANIFEST).exists() or not meta or meta.get("status") != "complete":
             continue
-        place = (folder.parent.parent.name, folder.parent.name, folder.name)
-        if (meta["profile"], meta["algo"], f"seed_{meta['seed']}") != place:
-            raise StoreError(f"{meta_path} names {meta['profile']}/{meta['algo']}/seed_{meta['seed']}, not its folder {place}")
+        _check_place(folder, meta)  # meta.json names the profile, algo and seed as a manifest does
         write_manifest(folder)
         written.append(folder)
     return written

@@ -310,31 +310,11 @@ def test_run_settings_that_cannot_work_are_refused_when_built():
 
 def _sweep_process(tmp_path, algos, episodes, jobs=2):
     import subprocess
-    import sys
     from pathlib import Path
 
-    from harness_helpers import TINY
+    from harness_helpers import tiny_run_command
 
-    args = [
-        sys.executable,
-        "-m",
-        "harness",
-        "run",
-        "--profile",
-        "smoke",
-        "--algos",
-        algos,
-        "--seeds",
-        "0",
-        "--jobs",
-        str(jobs),
-        "--no-progress",
-        "--root",
-        str(tmp_path),
-        "--set",
-        f"train.episodes={episodes}",
-    ]
-    args += [a for t in TINY if not t.startswith("train.episodes") for a in ("--set", t)]
+    args = [*tiny_run_command(algos, jobs, f"train.episodes={episodes}"), "--root", str(tmp_path)]
     root = Path(__file__).resolve().parents[1]
     return subprocess.Popen(args, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 

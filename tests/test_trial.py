@@ -3,13 +3,12 @@
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
-from harness_helpers import TINY, tables_equal_but_wall_time, tiny_config
+from harness_helpers import tables_equal_but_wall_time, tiny_config, tiny_run_command
 
 from harness.config import RunConfig
 from harness.run import sweep as sweep_module
@@ -66,26 +65,7 @@ def test_same_seed_same_results_across_jobs_1_and_2(tmp_path):
 
 
 def test_a_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
-    args = [
-        sys.executable,
-        "-m",
-        "harness",
-        "run",
-        "--profile",
-        "smoke",
-        "--algos",
-        "cd_maddpg",
-        "--seeds",
-        "0",
-        "--jobs",
-        "1",
-        "--no-progress",
-        "--set",
-        "train.episodes=60",
-        "--set",
-        "env.max_episode_steps=30",
-    ]
-    args += [a for t in TINY if not t.startswith(("train.episodes", "env.max_episode_steps")) for a in ("--set", t)]
+    args = tiny_run_command("cd_maddpg", 1, "train.episodes=60", "env.max_episode_steps=30")
     folder = trial_dir(tmp_path / "killed", "smoke", "cd_maddpg", 0)
     process = subprocess.Popen(
         [*args, "--root", str(tmp_path / "killed")], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
@@ -119,26 +99,7 @@ def test_a_trial_another_process_is_training_is_left_alone(tmp_path):
 
 
 def test_sigterm_stops_the_sweep_and_its_workers(tmp_path):
-    args = [
-        sys.executable,
-        "-m",
-        "harness",
-        "run",
-        "--profile",
-        "smoke",
-        "--algos",
-        "ddpg,maddpg",
-        "--seeds",
-        "0",
-        "--jobs",
-        "2",
-        "--no-progress",
-        "--root",
-        str(tmp_path),
-        "--set",
-        "train.episodes=2000",
-    ]
-    args += [a for t in TINY if not t.startswith("train.episodes") for a in ("--set", t)]
+    args = [*tiny_run_command("ddpg,maddpg", 2, "train.episodes=2000"), "--root", str(tmp_path)]
     folders = [trial_dir(tmp_path, "smoke", algo, 0) for algo in ("ddpg", "maddpg")]
     process = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
@@ -192,21 +153,7 @@ def test_a_failing_trial_is_reported_and_the_sweep_goes_on(tmp_path, monkeypatch
 
 
 def test_cli_exits_non_zero_when_a_trial_fails(tmp_path):
-    args = [
-        sys.executable,
-        "-m",
-        "harness",
-        "run",
-        "--profile",
-        "smoke",
-        "--algos",
-        "ddpg_single",
-        "--seeds",
-        "0",
-        "--no-progress",
-        "--root",
-        str(tmp_path),
-    ] + [a for t in TINY for a in ("--set", t)]
+    args = [*tiny_run_command("ddpg_single"), "--root", str(tmp_path)]
     folder = trial_dir(tmp_path, "smoke", "ddpg_single", 0)
     folder.mkdir(parents=True)
     (folder / "checkpoint.pt").write_text("not a checkpoint")  # a corrupt checkpoint makes the trial fail

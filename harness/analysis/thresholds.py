@@ -32,8 +32,8 @@ def task_description(env: Mapping[str, Any]) -> str:
 
 def task_differences(env: Mapping[str, Any]) -> list[str]:
     """Where a result's task differs from :data:`paper.TASK`, one ``key = ours (paper's task: value)`` per key."""
-    return [f"{key} = {env[key]!r} (paper's task: {value!r})" for key, value in paper.TASK.items() if list_of(env[key]) != value]
+    return [f"{key} = {env[key]!r} (paper's task: {value!r})" for key, value in paper.TASK.items() if _listed(env[key]) != value]
 
 
-def list_of(value: Any) -> Any:
+def _listed(value: Any) -> Any:
     return list(value) if isinstance(value, tuple) else value

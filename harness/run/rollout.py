@@ -69,7 +69,14 @@ def run_episode(
     """Runs one episode of ``agent`` through :func:`envs.rollout.run_episode`; when exploring it stores every transition
     and lets the agent update after each step, handing what an update reports to ``on_update``. Returns the row values."""
     n = env.action_space.shape[0]
-    view = (lambda o: agent_observations(o, n)) if multi_agent else (lambda o: o)
+    last: list = [None, None]  # the last global observation and its per-joint view: each is computed once a step
+
+    def view(obs: np.ndarray) -> np.ndarray:
+        if not multi_agent:
+            return obs
+        if last[0] is not obs:
+            last[0], last[1] = obs, agent_observations(obs, n)
+        return last[1]
 
     def policy(obs: np.ndarray) -> np.ndarray:
         return agent.act(view(obs), explore).reshape(n)
