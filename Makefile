@@ -13,7 +13,7 @@ CHECK_ROOT := build/check
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: help install lint test test-all bench reproduce tables studies figures check baseline clean
+.PHONY: help install lint test test-all bench reproduce tables studies figures animations check baseline clean
 
 help:  ## this list
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:[^#]*## /\t/' | expand -t 12
@@ -42,14 +42,16 @@ bench: $(STAMP)  ## speed benchmarks (pytest-benchmark) -> results/bench/<date>-
 	$(PY) -m harness.analysis.bench $(BENCH_OUT).json > $(BENCH_OUT).md
 	@cat $(BENCH_OUT).md
 
-reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 [SEEDS=0-4] [ALGOS=all]: run or resume the sweep, then tables and figures
-	$(PY) -m envs.report --out results/reference/env_report.json
-	$(PY) -m harness run --profile $(PROFILE) --algos $(ALGOS) --jobs $(JOBS) $(if $(SEEDS),--seeds $(SEEDS))
-	$(PY) -m harness aggregate --profile $(PROFILE)
-	$(PY) -m harness tolerance --profile $(PROFILE)
-	$(PY) -m harness report --profile $(PROFILE)
-	$(PY) -m harness figures --profile $(PROFILE)
-	$(PY) -m harness scenes
+ROOT ?=
+ROOT_ARG := $(if $(ROOT),--root $(ROOT))
+reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 [SEEDS=0-4] [ALGOS=all] [ROOT=dir]: run or resume the sweep, then tables and figures (with ROOT: a store of its own, nothing committed is touched)
+	$(PY) -m envs.report --out $(if $(ROOT),$(ROOT)/env_report.json,results/reference/env_report.json)
+	$(PY) -m harness run --profile $(PROFILE) --algos $(ALGOS) --jobs $(JOBS) $(if $(SEEDS),--seeds $(SEEDS)) $(ROOT_ARG)
+	$(PY) -m harness aggregate --profile $(PROFILE) $(ROOT_ARG)
+	$(PY) -m harness tolerance --profile $(PROFILE) $(ROOT_ARG)
+	$(PY) -m harness report --profile $(PROFILE) $(if $(ROOT),--tables $(ROOT)/tables --out $(ROOT))
+	$(PY) -m harness figures --profile $(PROFILE) $(ROOT_ARG)
+	$(PY) -m harness scenes $(if $(ROOT),--out $(ROOT)/figures)
 
 tables: $(STAMP)  ## results/tables/<PROFILE>_*.csv and .md from the results store, and the generated sections of the docs
 	$(PY) -m harness verify --profile $(PROFILE)
@@ -70,6 +72,10 @@ studies: $(STAMP)  ## ablations on quick, the schedule and sensitivity variants 
 figures: $(STAMP)  ## figures/<PROFILE>_fig5..9 and the tolerance figure (from files), and the scene figures 3-4 (rendered), PNG and PDF
 	$(PY) -m harness figures --profile $(PROFILE)
 	$(PY) -m harness scenes
+
+animations: $(STAMP)  ## figures/animations/<PROFILE>_<algo>.gif (each learner's median seed, rendered) and the README section
+	$(PY) -m harness animations --profile $(PROFILE)
+	$(PY) -m harness report --profile $(PROFILE)
 
 check: $(STAMP)  ## train the smoke profile afresh and compare with results/baselines/smoke.json
 	rm -rf $(CHECK_ROOT)

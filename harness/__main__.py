@@ -1,8 +1,9 @@
 """Command line over both wings:
-``python -m harness {run, tolerance, scenes, guard, aggregate, figures, sensitivity, report, check, list}``.
+``python -m harness {run, replay, tolerance, scenes, guard, verify, migrate, aggregate, figures, sensitivity, report,
+check, export, watch, list}``.
 
-Running (builds envs and learners): run, tolerance, scenes, guard. Analysing (reads files only, needs neither
-torch nor pybullet): aggregate, figures, sensitivity, report, check.
+Running (builds envs and learners): run, replay, tolerance, scenes, guard. Analysing (reads files only, needs neither
+torch nor pybullet): aggregate, figures, sensitivity, report, check, export, watch.
 
     python -m harness run --profile quick --algos all --seeds 0-4 --jobs 2
     python -m harness run --profile smoke --set train.episodes=20 --dry-run
@@ -11,6 +12,8 @@ torch nor pybullet): aggregate, figures, sensitivity, report, check.
     python -m harness figures --profile quick ; python -m harness scenes
     python -m harness check --profile smoke
     python -m harness report --profile quick
+    python -m harness replay results/runs/paper/ddpg_single/seed_0 --out ddpg_single.gif
+    python -m harness export --profile paper ; python -m harness watch --profile paper --every 30
     python -m harness list
 """
 
@@ -26,6 +29,7 @@ from .profiles import available_profiles, check_name
 from .store import RESULTS_DIR, RUNS_DIR, TABLES_DIR
 
 FIGURES_DIR = Path(__file__).resolve().parents[1] / "figures"
+BUILD_DIR = Path(__file__).resolve().parents[1] / "build"
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -54,12 +58,30 @@ def parse_algos(text: str) -> list[str]:
     algos: list[str] = []
     for token in text.split(","):
         for algo in groups.get(token, [token]):
+            if ":" in algo:  # an outside learner, package.module:factory
+                algos.append(_outside_learner(algo))
+                continue
             if algo not in ENTRANTS:
                 known = ", ".join(["all", "ablations", *ENTRANTS])
                 raise argparse.ArgumentTypeError(f"unknown algorithm {algo!r}; known: {known}")
             if algo not in algos:
                 algos.append(algo)
     return algos
+
+
+def _outside_learner(entry_point: str) -> str:
+    """An outside learner's entry point, once it imports and its name (the factory's) can name a store folder that no
+    registered entrant uses."""
+    from .run.agents import entrant_id, load_factory
+
+    try:
+        load_factory(entry_point)
+        name = check_name(entrant_id(entry_point))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    if name in ENTRANTS:
+        raise argparse.ArgumentTypeError(f"{entry_point!r}: its name {name!r} is a registered entrant's; rename the factory")
+    return entry_point
 
 
 def _profile_name(text: str) -> str:
@@ -86,7 +108,8 @@ def _outputs(args: argparse.Namespace) -> None:
     default = args.root == RUNS_DIR
     args.tables = TABLES_DIR if default else args.root / "tables"
     if args.out is None:
-        args.out = (FIGURES_DIR if default else args.root / "figures") if args.command == "figures" else args.tables
+        figures = args.command in ("figures", "animations")
+        args.out = (FIGURES_DIR if default else args.root / "figures") if figures else args.tables
 
 
 class _CommandParser(argparse.ArgumentParser):
@@ -105,13 +128,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = commands.add_parser("run", help="run (or resume) a sweep of seeded trials")
     _profile_arg(run, files=True)
-    run.add_argument("--algos", type=parse_algos, default=list(PAPER_ALGORITHMS), help="all | ablations | comma list of ids")
+    run.add_argument(
+        "--algos",
+        type=parse_algos,
+        default=list(PAPER_ALGORITHMS),
+        help="all | ablations | comma list of ids and outside learners' package.module:factory",
+    )
     run.add_argument("--seeds", type=parse_seeds, default=None, help="e.g. 0-4 or 0,3,7 (default: the profile's seeds)")
     run.add_argument("--jobs", type=int, default=2, help="parallel trial processes (local backend)")
     run.add_argument("--backend", choices=["loky", "dask"], default="loky")
     run.add_argument("--scheduler", default=None, help="Dask scheduler address for --backend dask")
     run.add_argument(
         "--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override a profile value"
+    )
+    run.add_argument(
+        "--name",
+        type=_profile_name,
+        default=None,
+        help="store the trials under this name instead of the profile's (default with --set: <profile>-<config hash>)",
     )
     run.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
     run.add_argument("--dry-run", action="store_true", help="print the plan and the resolved config, run nothing")
@@ -169,11 +203,45 @@ def build_parser() -> argparse.ArgumentParser:
     _profile_arg(verify, files=True)
     verify.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
     verify.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    verify.add_argument("--name", type=_profile_name, default=None, help="the name the trials are stored under (as for run)")
 
     migrate = commands.add_parser(
         "migrate", help="write manifest.json for complete trials that have none (one-off, store format 1)"
     )
     migrate.add_argument("--root", type=Path, default=RUNS_DIR)
+
+    replay = commands.add_parser(
+        "replay", help="render a stored policy's episodes on its profile's first evaluation targets (GIF or MP4)"
+    )
+    replay.add_argument("run_dir", type=Path, help="a complete trial's folder, e.g. results/runs/paper/ddpg_single/seed_0")
+    replay.add_argument("--targets", type=int, default=3, help="how many of the profile's evaluation targets, in order")
+    replay.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help=".gif or .mp4 (default: build/replays/<profile>_<algo>_<seed>.gif)",
+    )
+    replay.add_argument("--fps", type=int, default=10, help="frames per second (one frame per env step)")
+    replay.add_argument("--camera", choices=["front", "top"], default="front")
+
+    animations = commands.add_parser(
+        "animations", help="figures/animations/<profile>_<algo>.gif: each learner's median seed on the first targets"
+    )
+    _profile_arg(animations)
+    animations.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+    animations.add_argument("--out", type=Path, default=None, help="default: figures/, or <root>/figures")
+
+    export = commands.add_parser(
+        "export", help="one long table per kind of row, per-seed finals and rliable score arrays of a profile"
+    )
+    _profile_arg(export)
+    export.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+    export.add_argument("--out", type=Path, default=None, help="default: build/export/<profile>")
+
+    watch = commands.add_parser("watch", help="the trials of a profile in progress: episodes, recent success and distance, ETA")
+    _profile_arg(watch, files=True)
+    watch.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+    watch.add_argument("--every", type=float, default=0.0, help="refresh every this many seconds until Ctrl-C (0: once)")
 
     listing = commands.add_parser("list", help="profiles, algorithms and complete trials")
     listing.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
@@ -193,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    if args.command in ("aggregate", "figures", "tolerance", "sensitivity"):
+    if args.command in ("aggregate", "figures", "tolerance", "sensitivity", "animations"):
         _outputs(args)
     if args.command == "list":
         from algorithms import ALGORITHMS
@@ -213,16 +281,20 @@ def _main(argv: list[str] | None) -> int:
         if args.jobs < 1:
             print("--jobs must be >= 1", file=sys.stderr)
             return 2
-        from .config import load_run_config
+        from .config import load_run_config, named_run
         from .run.sweep import plan, run_sweep
+        from .store import check_same_config
 
         try:
-            config = load_run_config(args.profile, args.overrides)
+            config = named_run(load_run_config(args.profile, args.overrides), args.overrides, args.name)
         except ValueError as error:
             print(f"error: {error}", file=sys.stderr)
             return 2
+        check_same_config(args.root, config.profile, config.to_dict())
         seeds = args.seeds if args.seeds is not None else list(range(config.train.seeds))
         trials = plan(config, args.algos, seeds, args.root)
+        if config.profile != Path(args.profile).stem:
+            print(f"stored as {config.profile!r}: {args.root / config.profile}", file=sys.stderr)
         if args.dry_run:
             import json
 
@@ -306,17 +378,18 @@ def _main(argv: list[str] | None) -> int:
         return 0
 
     if args.command == "verify":
-        from .config import load_run_config
+        from .config import load_run_config, named_run
         from .store import completed_trials, config_hash, read_json
 
-        expected = config_hash(load_run_config(args.profile, args.overrides).to_dict())
-        trials = completed_trials(args.root, Path(args.profile).stem)  # every manifest and file verified on the way
+        config = named_run(load_run_config(args.profile, args.overrides), args.overrides, args.name)
+        expected = config_hash(config.to_dict())
+        trials = completed_trials(args.root, config.profile)  # every manifest and file verified on the way
         stale = [
             f"{algo} seed {seed}"
             for algo, seed, folder in trials
             if read_json(folder / "manifest.json")["config_hash"] != expected
         ]
-        print(f"{len(trials)} complete trial(s) of {args.profile!r} verified against their manifests")
+        print(f"{len(trials)} complete trial(s) of {config.profile!r} verified against their manifests")
         if stale:
             print(
                 f"error: {len(stale)} trial(s) ran with another config than the profile's now: {', '.join(stale)}",
@@ -324,6 +397,57 @@ def _main(argv: list[str] | None) -> int:
             )
             return 1
         return 0
+
+    if args.command == "replay":
+        from .run.replay import write_replay
+        from .store import read_json
+
+        meta = read_json(args.run_dir / "meta.json")
+        if meta is None:
+            print(f"error: {args.run_dir} holds no trial (no meta.json)", file=sys.stderr)
+            return 2
+        out = args.out or BUILD_DIR / "replays" / f"{meta['profile']}_{meta['algo']}_{meta['seed']}.gif"
+        try:
+            rows = write_replay(args.run_dir, out, args.targets, args.fps, camera=args.camera)
+        except ValueError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+        for i, row in enumerate(rows):
+            print(
+                f"target {i}: {'success' if row['success'] else 'no success'}, final distance "
+                f"{100 * row['final_horizontal_distance_m']:.1f} cm, angle {row['final_angle_deg']:.1f} deg"
+            )
+        print(out)
+        return 0
+
+    if args.command == "animations":
+        from .run.replay import write_animations
+
+        for path in write_animations(args.root, args.profile, args.out, args.tables):
+            print(path)
+        return 0
+
+    if args.command == "export":
+        from .analysis.export import export_profile
+
+        for path in export_profile(args.root, args.profile, args.out or BUILD_DIR / "export" / args.profile):
+            print(path)
+        return 0
+
+    if args.command == "watch":
+        import time
+
+        from .analysis.live import running_trials
+
+        profile = Path(args.profile).stem
+        while True:
+            table = running_trials(args.root, profile)
+            print(f"{profile}: {len(table)} trial(s) in progress under {args.root / profile}")
+            if len(table):
+                print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}", na_rep="-"))
+            if args.every <= 0:
+                return 0
+            time.sleep(args.every)
 
     if args.command == "migrate":
         from .store import migrate

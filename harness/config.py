@@ -20,7 +20,8 @@ from typing import Any
 from algorithms import LearnerConfig
 from envs import EnvConfig
 
-from .profiles import available_profiles, profile_name, profile_path
+from .profiles import available_profiles, check_name, profile_name, profile_path
+from .store import config_hash
 
 
 @dataclass(frozen=True)
@@ -138,6 +139,18 @@ def load_run_config(profile: str, overrides: list[str] | tuple[str, ...] = ()) -
     except (TypeError, ValueError) as error:
         raise ValueError(f"profile {profile!r}: {error}") from error
     _check_device(config.learner.device)
+    return config
+
+
+def named_run(config: RunConfig, overrides: list[str] | tuple[str, ...] = (), name: str | None = None) -> RunConfig:
+    """The config under the name its trials are stored as: ``name`` when given; else, for a run with ``--set``
+    overrides, the profile's name plus the first 8 hex digits of the resolved config's hash (so such a run never lands
+    among the profile's own trials, and rerunning the same overrides finds its trials again to resume); else the
+    profile's own name."""
+    if name is not None:
+        return dataclasses.replace(config, profile=check_name(name))
+    if overrides:
+        return dataclasses.replace(config, profile=f"{config.profile}-{config_hash(config.to_dict())[:8]}")
     return config
 
 

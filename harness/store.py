@@ -1,10 +1,15 @@
 """The results store: where a trial's files live, atomic writes, and readers that concatenate trials.
 
-Layout: ``results/runs/<profile>/<algo>/seed_<n>/`` holds ``episodes.parquet``, ``evals.parquet``,
-``diagnostics.parquet`` (training diagnostics per evaluation interval; trials run before it existed lack it),
-``policy.pt``, ``meta.json`` and, written last, ``manifest.json`` (identity, config hash, row counts and the
-SHA-256 of every file: readers verify a trial against it before using it). While a trial runs it also
-holds ``checkpoint.pt`` (full learner state, replay included: never committed) and ``progress.json``.
+Layout: ``results/runs/<profile>/<algo>/seed_<n>/`` holds ``episodes.parquet``, ``evals.parquet`` (means over the
+fixed targets), ``eval_targets.parquet`` (each evaluation per target), ``diagnostics.parquet`` (training diagnostics
+per evaluation interval), ``policy.pt``, ``meta.json`` and, written last, ``manifest.json`` (identity, config hash,
+row counts and the SHA-256 of every file: readers verify a trial against it before using it). Every row of a
+trial's tables starts with its ``profile``, ``algo`` and ``seed`` (trials run before these existed lack the
+per-target and diagnostics tables and those columns: the readers add the columns). While a trial runs it also holds
+``checkpoint.pt`` (full learner state, replay included: never committed), ``progress.json`` (episodes done, recent
+success and distance, ETA; rewritten every few seconds) and ``episodes.live.parquet`` / ``evals.live.parquet`` (the
+rows so far, rewritten at each checkpoint, to watch and plot a running trial). Only complete trials are ever
+aggregated.
 """
 
 from __future__ import annotations
@@ -39,6 +44,22 @@ EPISODE_COLUMNS = [
     "final_angle_deg",
     "length",
     "wall_time_s",
+]
+TIDY_COLUMNS = ["profile", "algo", "seed"]  # first in every row a trial writes
+EVAL_TARGET_COLUMNS = [
+    "episode",
+    "env_steps",
+    "target",
+    "target_x_m",
+    "target_y_m",
+    "return",
+    "success",
+    "collision",
+    "min_horizontal_distance_m",
+    "final_horizontal_distance_m",
+    "final_height_m",
+    "final_angle_deg",
+    "length",
 ]
 DIAGNOSTIC_INDEX = ["episode", "env_steps", "updates", "n_updates"]  # then the means of what the updates report
 EVAL_COLUMNS = [
@@ -114,6 +135,14 @@ def write_table(path: Path, frame: pd.DataFrame) -> None:
     _atomic(path, lambda tmp: frame.to_parquet(tmp, index=False))
 
 
+def tidy(rows: list[dict], columns: list[str], profile: str, algo: str, seed: int) -> pd.DataFrame:
+    """A trial's rows as a table whose every row starts with the trial's profile, algo and seed."""
+    frame = pd.DataFrame(rows, columns=columns)
+    for position, (name, value) in enumerate(zip(TIDY_COLUMNS, (profile, algo, seed), strict=True)):
+        frame.insert(position, name, pd.Series([value] * len(frame), dtype="int64" if name == "seed" else "str"))
+    return frame
+
+
 def write_torch(path: Path, payload: Any) -> None:
     import torch
 
@@ -138,8 +167,9 @@ def read_json(path: Path) -> dict[str, Any] | None:
 
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "cd-maddpg-trial/1"
-TABLES = ("episodes", "evals", "diagnostics")
-TRIAL_FILES = ("episodes.parquet", "evals.parquet", "diagnostics.parquet", "policy.pt", "meta.json")
+TABLES = ("episodes", "evals", "eval_targets", "diagnostics")
+TRIAL_FILES = (*(f"{table}.parquet" for table in TABLES), "policy.pt", "meta.json")
+LIVE_TABLES = ("episodes", "evals")  # rewritten at each checkpoint as <table>.live.parquet while a trial runs
 
 
 def config_hash(config: dict[str, Any]) -> str:
@@ -222,6 +252,25 @@ def _flatten(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
+def differing_keys(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
+    """The ``section.key`` names whose values differ between two resolved configs (the profile name aside)."""
+    flat_a, flat_b = _flatten(a), _flatten(b)
+    return sorted(k for k in set(flat_a) | set(flat_b) if k != "profile" and flat_a.get(k) != flat_b.get(k))
+
+
+def check_same_config(root: Path, profile: str, config: dict[str, Any]) -> None:
+    """Refuses, before anything trains, a run whose resolved config differs from the complete trials already stored
+    under its profile name (they could never be averaged together)."""
+    for _, _, folder in completed_trials(root, profile):
+        stored = read_json(folder / "meta.json")["config"]
+        if config_hash(stored) != config_hash(config):
+            raise StoreError(
+                f"{Path(root) / profile} holds complete trials of another configuration (they differ in "
+                f"{', '.join(differing_keys(stored, config))}): give this run another --name or --root"
+            )
+        return  # completed_trials has checked that they all share one configuration
+
+
 def migrate(root: Path) -> list[Path]:
     """Writes the manifest of every complete trial under ``root`` that has none (trials from before manifests), after
     checking that its meta.json names the profile, algorithm and seed of its folder; returns the folders."""
@@ -248,30 +297,40 @@ def completed_trials(root: Path, profile: str) -> list[tuple[str, int, Path]]:
         configs.setdefault(config_hash(meta["config"]), (manifest_path.parent, meta["config"]))
     if len(configs) > 1:
         (first, a), (second, b) = list(configs.values())[:2]
-        flat_a, flat_b = _flatten(a), _flatten(b)
-        keys = sorted(k for k in set(flat_a) | set(flat_b) if k != "profile" and flat_a.get(k) != flat_b.get(k))
+        keys = differing_keys(a, b)
         raise StoreError(
             f"profile {profile!r} under {root} holds trials of {len(configs)} configurations, which are never averaged: "
-            f"{first} and {second} differ in {', '.join(keys)}; keep one configuration per profile (a run with --set "
-            "belongs under its own --root)"
+            f"{first} and {second} differ in {', '.join(keys)}; keep one configuration per profile (a run with "
+            "--set is stored under a name of its own)"
         )
     return sorted(found, key=lambda t: (t[0], t[1]))
 
 
 def load_tables(root: Path, profile: str, name: str, optional: bool = False) -> pd.DataFrame:
-    """One tidy table (``episodes``, ``evals`` or ``diagnostics``) of every complete trial, with ``algo`` and ``seed``
-    columns; with ``optional`` the trials without that file are left out (an empty table when none has it)."""
+    """One table (``episodes``, ``evals``, ``eval_targets`` or ``diagnostics``) of every complete trial of a profile,
+    with ``algo`` and ``seed`` as its last columns (as for trials written before rows carried them); with ``optional``
+    the trials without that file are left out (an empty table when none has it)."""
     frames = []
     for algo, seed, folder in completed_trials(root, profile):
         if optional and not (folder / f"{name}.parquet").exists():
             continue
-        frame = pd.read_parquet(folder / f"{name}.parquet")
+        frame = pd.read_parquet(folder / f"{name}.parquet").drop(columns=TIDY_COLUMNS, errors="ignore")
         frames.append(frame.assign(algo=algo, seed=seed))
     if not frames and optional:
         return pd.DataFrame(columns=["algo", "seed"])
     if not frames:
         raise FileNotFoundError(f"no complete trials of profile {profile!r} under {root}")
     return pd.concat(frames, ignore_index=True)
+
+
+def read_progress(run_dir: Path) -> dict[str, Any] | None:
+    """A running trial's ``progress.json`` (episodes, of, and, from this harness on, recent success and distance, the
+    last evaluation's success and the ETA); None when there is none or it cannot be read (the trial reports that)."""
+    try:
+        progress = read_json(Path(run_dir) / "progress.json")
+    except StoreError:
+        return None
+    return progress if isinstance(progress, dict) and isinstance(progress.get("episodes"), int) else None
 
 
 def profile_config(root: Path, profile: str) -> dict[str, Any]:

@@ -26,10 +26,11 @@ def tables_equal_but_wall_time(a, b) -> bool:
 
 
 def tiny_run_command(algos: str, jobs: int = 2, *overrides: str) -> list[str]:
-    """``python -m harness run`` of seed 0 of ``algos`` on the tiny smoke config, ``overrides`` replacing its values."""
+    """``python -m harness run`` of seed 0 of ``algos`` on the tiny smoke config, ``overrides`` replacing its values,
+    stored under the name ``smoke`` (a run with ``--set`` is otherwise stored as ``smoke-<config hash>``)."""
     import sys
 
     replaced = {o.split("=", 1)[0] for o in overrides}
     settings = [t for t in TINY if t.split("=", 1)[0] not in replaced] + list(overrides)
-    command = [sys.executable, "-m", "harness", "run", "--profile", "smoke", "--algos", algos, "--seeds", "0"]
+    command = [sys.executable, "-m", "harness", "run", "--profile", "smoke", "--name", "smoke", "--algos", algos, "--seeds", "0"]
     return command + ["--jobs", str(jobs), "--no-progress"] + [a for s in settings for a in ("--set", s)]

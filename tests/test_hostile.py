@@ -409,5 +409,5 @@ def test_sigterm_is_reported_as_sigterm_with_its_exit_status(tmp_path):
 def test_verify_checks_the_committed_trials_against_the_profile_as_it_is_now():
     ok = _cli("verify", "--profile", "smoke")
     assert ok.returncode == 0 and "15 complete trial(s) of 'smoke' verified" in ok.stdout
-    changed = _cli("verify", "--profile", "smoke", "--set", "learner.gamma=0.9")
+    changed = _cli("verify", "--profile", "smoke", "--set", "learner.gamma=0.9", "--name", "smoke")
     assert changed.returncode == 1 and "ran with another config than the profile's now" in changed.stderr

@@ -14,7 +14,7 @@ from harness.config import RunConfig
 from harness.run import sweep as sweep_module
 from harness.run.sweep import plan, run_sweep
 from harness.run.trial import run_trial
-from harness.store import EPISODE_COLUMNS, EVAL_COLUMNS, claim_trial, is_complete, read_json, trial_dir
+from harness.store import EPISODE_COLUMNS, EVAL_COLUMNS, TIDY_COLUMNS, claim_trial, is_complete, read_json, trial_dir
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -28,8 +28,8 @@ def test_a_trial_writes_its_tables_meta_and_policy(tmp_path):
     folder = tmp_path / "t"
     assert run_trial("cd_maddpg", 0, config, folder) == "complete"
     episodes, evals = _tables(folder)
-    assert list(episodes.columns) == EPISODE_COLUMNS and len(episodes) == 6
-    assert list(evals.columns) == EVAL_COLUMNS and evals["episode"].tolist() == [0, 3, 6]
+    assert list(episodes.columns) == [*TIDY_COLUMNS, *EPISODE_COLUMNS] and len(episodes) == 6
+    assert list(evals.columns) == [*TIDY_COLUMNS, *EVAL_COLUMNS] and evals["episode"].tolist() == [0, 3, 6]
     assert episodes["env_steps"].is_monotonic_increasing and episodes["updates"].iloc[-1] > 0
     meta = read_json(folder / "meta.json")
     assert meta["status"] == "complete" and RunConfig.from_dict(meta["config"]) == config and meta["torch_threads"] == 1

@@ -110,7 +110,8 @@ def diagnostics_figure(diagnostics: pd.DataFrame, clip_norm: float, title: str):
         ax.grid(alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel("training episode")
-    axes[0, 0].legend(fontsize=7)
+    if axes[0, 0].get_legend_handles_labels()[0]:  # an outside learner may report none of these diagnostics
+        axes[0, 0].legend(fontsize=7)
     fig.suptitle(title, fontsize=10)
     return fig, axes
 

@@ -52,3 +52,13 @@ def seed_values(finals: pd.DataFrame, algo: str, source: str, metric: str) -> np
     """One algorithm's per-seed values of a :func:`per_seed_final` quantity, in seed order."""
     pick = finals[(finals.algo == algo) & (finals.source == source) & (finals.metric == metric)]
     return pick.sort_values("seed")["value"].to_numpy(np.float64)
+
+
+def median_seed(finals: pd.DataFrame, algo: str, source: str = "final_eval", metric: str = "success") -> int:
+    """The seed whose value is the algorithm's median (the lower of the two middle ones for an even count; ties by
+    seed number): a typical trial chosen by a rule, not by eye (the README's animations)."""
+    pick = finals[(finals.algo == algo) & (finals.source == source) & (finals.metric == metric)]
+    if pick.empty:
+        raise ValueError(f"no {source} {metric} of {algo!r} to choose a seed from")
+    ordered = pick.sort_values(["value", "seed"], kind="stable")
+    return int(ordered["seed"].iloc[(len(ordered) - 1) // 2])

@@ -186,6 +186,42 @@ def figures_section(tables_dir: Path, profile: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def animations_section(tables_dir: Path, profile: str) -> str:
+    """The README's animations (``<profile>_animations.csv``, written by ``make animations``): each learner's final
+    policy of its median seed on the profile's first evaluation targets, with the rule that chose them."""
+    table = pd.read_csv(tables_dir / f"{profile}_animations.csv")
+    order = [a for a in PAPER_ORDER if a in set(table.algo)] + sorted(set(table.algo) - set(PAPER_ORDER))
+    targets = int(table.target.nunique())
+    cells, outcomes = [], []
+    for algo in order:
+        rows = table[table.algo == algo].sort_values("target")
+        first = rows.iloc[0]
+        cells.append(
+            f"![{first.label}]({first.animation})<br>{first.label}: seed {first.seed} of {first.seeds}, "
+            f"final evaluation success {100 * first.final_eval_success:.0f}%"
+        )
+        outcomes.append(
+            "; ".join(
+                f"{'success' if r.success else 'no success'} ({100 * r.final_horizontal_distance_m:.1f} cm, "
+                f"{r.final_angle_deg:.0f} deg)"
+                for r in rows.itertuples()
+            )
+        )
+    lines = [
+        f"Each learner's final policy on the first {targets} evaluation targets of profile `{profile}` (the same targets for "
+        "every algorithm, reset as in the evaluations). The seed shown is the one whose final evaluation success is the "
+        "algorithm's median over its seeds (the lower middle one for an even number; ties by seed). Regenerate with "
+        f"`make animations PROFILE={profile}`; replay any other trial with `python -m harness replay RUN_DIR`.",
+        "",
+    ]
+    for start in range(0, len(cells), 2):
+        pair = cells[start : start + 2]
+        lines += ["| " + " | ".join(pair) + " |", "|" + "---|" * len(pair)] if start == 0 else ["| " + " | ".join(pair) + " |"]
+    lines += ["", "Per target, in order (final horizontal distance, cup angle):", ""]
+    lines += [f"- {table[table.algo == a].iloc[0].label}: {o}" for a, o in zip(order, outcomes)]
+    return "\n".join(lines) + "\n"
+
+
 def paper_estimate_section(
     tables_dir: Path,
     measured: tuple[str, ...] = ("quick", "quick_dense", "quick_maddpg_schedule"),
@@ -319,6 +355,7 @@ def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], s
         f"{profile}_ablations": lambda: ablation_markdown(table(f"{profile}_ablations"), profile),
         f"{profile}_figures": lambda: figures_section(tables_dir, profile),
         f"{profile}_tolerance": lambda: tolerance_section(tables_dir, profile),
+        f"{profile}_animations": lambda: animations_section(tables_dir, profile),
         "sensitivity": lambda: sensitivity_markdown(table("sensitivity")),
         "runtime": lambda: runtime_section(tables_dir, RUNTIME_PROFILES),
         "paper_estimate": lambda: paper_estimate_section(tables_dir),

@@ -1,10 +1,13 @@
-"""What acts in a trial: a registered learner wired to the env's sizes, or a fixed reference policy (scripted IK, random)."""
+"""What acts in a trial: a registered learner wired to the env's sizes, a fixed reference policy (scripted IK, random),
+or a learner of the user's own named by its entry point ``package.module:factory``."""
 
 from __future__ import annotations
 
 import functools
+import importlib
+import re
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -14,6 +17,72 @@ from envs.parallel import agent_observations
 
 from ..cast import RANDOM, SCRIPTED
 from ..config import RunConfig
+
+
+class Agent(Protocol):
+    """What a trial needs of whatever acts: the registered learners, the references and outside learners all have it.
+
+    ``act`` gets the global observation ``[obs_dim]`` (or, when the agent has ``multi_agent = True``, the per-joint
+    observations ``[6, joint_obs_dim]``) and returns the action; ``store`` gets each training transition and
+    ``update`` runs after it (returning what it wants recorded in ``diagnostics.parquet``, or ``{}``);
+    ``state_dict``/``load_state_dict`` checkpoint everything (weights, optimizer, replay, random streams) as tensors,
+    arrays and plain Python values; ``policy_state_dict`` is what ``policy.pt`` keeps (tensors and plain values: it
+    is loaded with ``weights_only=True``) and ``load_policy_state_dict`` loads it for replays and tolerance rollouts.
+    """
+
+    env_steps: int
+    updates: int
+
+    def act(self, obs: np.ndarray, explore: bool) -> np.ndarray: ...
+    def store(self, transition: Transition) -> None: ...
+    def update(self) -> dict[str, float]: ...
+    def state_dict(self) -> dict[str, Any]: ...
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...
+    def policy_state_dict(self) -> dict[str, Any]: ...
+    def load_policy_state_dict(self, state: dict[str, Any]) -> None: ...
+
+
+AGENT_MEMBERS = (
+    "act",
+    "store",
+    "update",
+    "state_dict",
+    "load_state_dict",
+    "policy_state_dict",
+    "load_policy_state_dict",
+    "env_steps",
+    "updates",
+)
+ENTRY_POINT = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_]\w*")
+
+
+def is_entry_point(algo: str) -> bool:
+    """Whether ``algo`` names an outside learner (``package.module:factory``) rather than a registered id."""
+    return ":" in algo
+
+
+def entrant_id(algo: str) -> str:
+    """The name a trial is stored and shown under: a registered id itself, an entry point's factory name."""
+    return algo.rsplit(":", 1)[1] if is_entry_point(algo) else algo
+
+
+def load_factory(entry_point: str) -> Callable[[UR5SuctionEnv, RunConfig, int], Agent]:
+    """The factory ``package.module:factory`` names, imported; a ValueError saying what is wrong otherwise.
+
+    The factory is called as ``factory(env, config, seed)`` (the trial's env, its :class:`RunConfig`, the seed) and
+    returns an :class:`Agent`."""
+    if not ENTRY_POINT.fullmatch(entry_point):
+        raise ValueError(f"{entry_point!r}: an outside learner is named as package.module:factory")
+    module_name, attribute = entry_point.split(":")
+    try:
+        factory = getattr(importlib.import_module(module_name), attribute)
+    except ImportError as error:
+        raise ValueError(f"{entry_point!r}: cannot import {module_name} ({error})") from None
+    except AttributeError:
+        raise ValueError(f"{entry_point!r}: module {module_name} has no {attribute}") from None
+    if not callable(factory):
+        raise ValueError(f"{entry_point!r}: {attribute} is not callable")
+    return factory
 
 
 class ReferenceAgent:
@@ -45,6 +114,9 @@ class ReferenceAgent:
     def policy_state_dict(self) -> dict[str, Any]:
         return {}
 
+    def load_policy_state_dict(self, state: dict[str, Any]) -> None:
+        pass  # a fixed policy has no weights
+
 
 def dims_for(env: Any, multi_agent: bool) -> Dims:
     """Learner sizes for a Box env: one agent on the global observation, or one agent per action dimension
@@ -64,7 +136,15 @@ def observation_view(dims: Dims, multi_agent: bool) -> Callable[[np.ndarray], np
 
 
 def build_agent(algo: str, env: UR5SuctionEnv, config: RunConfig, seed: int) -> tuple[Any, bool]:
-    """The learner (or the scripted reference) for ``algo``, and whether it takes per-joint observations."""
+    """The learner (a registered one, a reference or an outside one) for ``algo``, and whether it takes per-joint
+    observations."""
+    if is_entry_point(algo):
+        agent = load_factory(algo)(env, config, seed)
+        missing = [name for name in AGENT_MEMBERS if not hasattr(agent, name)]
+        if missing:
+            kind = type(agent).__name__
+            raise TypeError(f"{algo} returned a {kind} without {', '.join(missing)} (see harness.run.agents.Agent)")
+        return agent, bool(getattr(agent, "multi_agent", False))
     if algo == SCRIPTED:
         return ReferenceAgent(ScriptedIKPolicy(env.config).act), False
     if algo == RANDOM:

@@ -65,9 +65,11 @@ def run_episode(
     reset_kwargs: dict,
     times: EpisodeTimes | None = None,
     on_update: Callable[[dict[str, float]], None] | None = None,
+    on_step: rollout.OnStep | None = None,
 ) -> dict[str, Any]:
     """Runs one episode of ``agent`` through :func:`envs.rollout.run_episode`; when exploring it stores every transition
-    and lets the agent update after each step, handing what an update reports to ``on_update``. Returns the row values."""
+    and lets the agent update after each step, handing what an update reports to ``on_update``; otherwise it calls
+    ``on_step`` after each step (a replay renders there). Returns the row values."""
     n = env.action_space.shape[0]
     last: list = [None, None]  # the last global observation and its per-joint view: each is computed once a step
 
@@ -91,16 +93,30 @@ def run_episode(
         if diagnostics and on_update is not None:
             on_update(diagnostics)
 
-    return rollout.run_episode(env, policy, reset_kwargs, learn if explore else None, times)
+    return rollout.run_episode(env, policy, reset_kwargs, learn if explore else on_step, times)
 
 
-def evaluate(env, agent, multi_agent: bool, targets: np.ndarray, seed: int) -> dict[str, float]:
-    """Means over the fixed targets of the deterministic policy's episodes."""
-    rows = [
-        run_episode(env, agent, multi_agent, False, {"seed": seed + i, "options": {"target_xy": xy}})
+def evaluate_per_target(env, agent, multi_agent: bool, targets: np.ndarray, seed: int) -> list[dict[str, Any]]:
+    """One row per fixed target: its index and position, then the deterministic policy's episode on it."""
+    return [
+        {
+            "target": i,
+            "target_x_m": float(xy[0]),
+            "target_y_m": float(xy[1]),
+            **run_episode(env, agent, multi_agent, False, {"seed": seed + i, "options": {"target_xy": xy}}),
+        }
         for i, xy in enumerate(targets)
     ]
+
+
+def summarize_evaluation(rows: list[dict[str, Any]]) -> dict[str, float]:
+    """Means over the targets of :func:`evaluate_per_target`'s rows (success and collision as rates)."""
     frame = pd.DataFrame(rows)
     out = {k: float(frame[k].mean()) for k in rollout.ROW_KEYS if k not in ("success", "collision")}
     out.update(success_rate=float(frame["success"].mean()), collision_rate=float(frame["collision"].mean()))
     return out
+
+
+def evaluate(env, agent, multi_agent: bool, targets: np.ndarray, seed: int) -> dict[str, float]:
+    """Means over the fixed targets of the deterministic policy's episodes."""
+    return summarize_evaluation(evaluate_per_target(env, agent, multi_agent, targets, seed))

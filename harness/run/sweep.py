@@ -22,13 +22,15 @@ from joblib.externals.loky.process_executor import TerminatedWorkerError
 from tqdm import tqdm
 
 from ..config import RunConfig
-from ..store import trial_dir
+from ..store import read_progress, trial_dir
+from .agents import entrant_id
 from .trial import run_trial, trial_progress
 
 
 @dataclass(frozen=True)
 class TrialSpec:
     algo: str
+    """A registered id, a reference, or an outside learner's ``package.module:factory``."""
     seed: int
     run_dir: Path
 
@@ -54,7 +56,22 @@ class SweepReport:
 
 def plan(config: RunConfig, algos: list[str], seeds: list[int], root: Path) -> list[TrialSpec]:
     """Every (algorithm, seed) trial of the sweep, seed by seed (a sweep cut short has balanced seeds across algorithms)."""
-    return [TrialSpec(a, s, trial_dir(root, config.profile, a, s)) for s in seeds for a in algos]
+    return [TrialSpec(a, s, trial_dir(root, config.profile, entrant_id(a), s)) for s in seeds for a in algos]
+
+
+def running_summary(trials: list[TrialSpec]) -> str:
+    """One short entry per trial in progress, for the progress bar: its share done, the recent training success and
+    minimum distance, and its ETA (``ddpg/4 35% succ 0.10 3.2cm eta 40m``)."""
+    entries = []
+    for t in trials:
+        progress = read_progress(t.run_dir)
+        if progress is None or "eta_s" not in progress:
+            continue
+        entries.append(
+            f"{entrant_id(t.algo)}/{t.seed} {progress['episodes'] / progress['of']:.0%} succ {progress['recent_success']:.2f} "
+            f"{100 * progress['recent_min_distance_m']:.1f}cm eta {progress['eta_s'] / 60:.0f}m"
+        )
+    return "; ".join(entries)
 
 
 PR_SET_PDEATHSIG = 1  # prctl(2)
@@ -115,6 +132,7 @@ def run_sweep(
     def poll() -> None:  # progress from the trials' files, so it works across processes and machines
         while not stop.wait(2.0):
             bar.n = sum(trial_progress(t.run_dir) for t in trials)
+            bar.set_postfix_str(running_summary(trials), refresh=False)
             bar.refresh()
 
     poller = threading.Thread(target=poll, daemon=True)

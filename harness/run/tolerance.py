@@ -23,7 +23,7 @@ from ..analysis.thresholds import thresholds_of
 from ..cast import REFERENCES
 from ..config import RunConfig
 from ..store import completed_trials, read_json
-from .agents import build_agent
+from .replay import final_policy
 from .rollout import evaluation_targets
 
 # (criterion, thresholds swept); the other two criteria stay at the profile's values.
@@ -90,8 +90,7 @@ def tolerance_table(root: Path, profile: str) -> pd.DataFrame:
         config = RunConfig.from_dict(read_json(folder / "meta.json")["config"])
         torch.set_num_threads(config.train.torch_threads)  # as in training: never oversubscribe a sweep running beside
         env = UR5SuctionEnv(config.env.replace(**NEVER_SUCCEEDS))
-        agent, multi_agent = build_agent(algo, env, config, seed)
-        agent.load_policy_state_dict(torch.load(folder / "policy.pt", weights_only=True))
+        agent, multi_agent, _ = final_policy(folder, env)
         targets = evaluation_targets(env, config.train.eval_episodes, config.train.eval_seed)
         metrics = rollout_metrics(env, agent, multi_agent, targets, config.train.eval_seed)
         env.close()

@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import pandas as pd
 import torch
 
 from envs import UR5SuctionEnv
@@ -22,10 +21,14 @@ from ..store import (
     DIAGNOSTIC_INDEX,
     EPISODE_COLUMNS,
     EVAL_COLUMNS,
+    EVAL_TARGET_COLUMNS,
+    LIVE_TABLES,
     StoreError,
     claim_trial,
     is_complete,
     read_json,
+    read_progress,
+    tidy,
     verify_trial,
     write_json,
     write_manifest,
@@ -33,13 +36,25 @@ from ..store import (
     write_torch,
 )
 from . import provenance
-from .agents import build_agent
+from .agents import build_agent, entrant_id, is_entry_point
 from .checkpoint import load_checkpoint_file, save_checkpoint_file
-from .rollout import Diagnostics, EpisodeTimes, episode_seed, evaluate, evaluation_targets, run_episode
+from .rollout import (
+    Diagnostics,
+    EpisodeTimes,
+    episode_seed,
+    evaluate_per_target,
+    evaluation_targets,
+    run_episode,
+    summarize_evaluation,
+)
+
+PROGRESS_EVERY_S = 5.0  # how often a running trial rewrites progress.json
+RECENT_EPISODES = 100  # the training episodes progress.json's recent success and distance average over
 
 
 def run_trial(algo: str, seed: int, config: RunConfig, run_dir: Path, progress: Callable[[int], None] | None = None) -> str:
-    """Trains and evaluates one trial into ``run_dir``, resuming from its checkpoint.
+    """Trains and evaluates one trial into ``run_dir``, resuming from its checkpoint. ``algo`` is a registered id,
+    a reference (``random``, ``scripted_ik``) or an outside learner's ``package.module:factory``.
 
     Returns 'complete', 'skipped' (already complete) or 'busy' (another process is training it right now).
     """
@@ -66,6 +81,8 @@ class Progress:
     started_at: str = field(default_factory=provenance.now)
     git_commit: str = field(default_factory=provenance.code_commit)
     diagnostics: Diagnostics = field(default_factory=Diagnostics)
+    eval_targets: list[dict] | None = field(default_factory=list)
+    """Each evaluation per target; None for a trial resumed from a checkpoint that predates them (it records none)."""
 
 
 def save_checkpoint(path: Path, algo: str, seed: int, config: RunConfig, agent: Any, progress: Progress) -> None:
@@ -85,6 +102,7 @@ def save_checkpoint(path: Path, algo: str, seed: int, config: RunConfig, agent: 
             "started_at": progress.started_at,
             "git_commit": progress.git_commit,
             "diagnostics": vars(progress.diagnostics),
+            "eval_targets": progress.eval_targets,
         },
     )
 
@@ -106,6 +124,7 @@ def resume(path: Path, algo: str, seed: int, config: RunConfig, agent: Any) -> P
         saved["started_at"],
         saved.get("git_commit", "unknown"),
         Diagnostics(**saved.get("diagnostics", {})),  # checkpoints written before diagnostics were recorded have none
+        saved.get("eval_targets"),
     )
 
 
@@ -125,17 +144,21 @@ def _train_in(
 ) -> str:
     train = config.train
     agent, multi_agent = build_agent(algo, env, config, seed)
+    stored_as = entrant_id(algo)
     targets = evaluation_targets(env, train.eval_episodes, train.eval_seed)
     checkpoint_path = run_dir / "checkpoint.pt"
     progress = resume(checkpoint_path, algo, seed, config, agent)
     wall_offset = progress.wall_time_s
 
     def record_evaluation(episode: int) -> None:
-        result = evaluate(env, agent, multi_agent, targets, train.eval_seed)
-        progress.evals.append({"episode": episode, "env_steps": agent.env_steps, **result})
+        per_target = evaluate_per_target(env, agent, multi_agent, targets, train.eval_seed)
+        progress.evals.append({"episode": episode, "env_steps": agent.env_steps, **summarize_evaluation(per_target)})
+        if progress.eval_targets is not None:
+            progress.eval_targets += [{"episode": episode, "env_steps": agent.env_steps, **row} for row in per_target]
         progress.diagnostics.close_interval(episode, agent.env_steps, agent.updates)
 
     clock_start = time.perf_counter()
+    start_episode, last_report = progress.next_episode, clock_start
     if progress.next_episode == 0:
         record_evaluation(0)
     for episode in range(progress.next_episode, train.episodes):
@@ -150,21 +173,35 @@ def _train_in(
             record_evaluation(done_episodes)
         if report is not None:
             report(done_episodes)
-        if done_episodes % train.checkpoint_every == 0 and done_episodes < train.episodes:
+        checkpoint = done_episodes % train.checkpoint_every == 0 and done_episodes < train.episodes
+        if checkpoint:
             progress.next_episode, progress.wall_time_s = done_episodes, wall_offset + time.perf_counter() - clock_start
             save_checkpoint(checkpoint_path, algo, seed, config, agent, progress)
-            write_json(run_dir / "progress.json", {"episodes": done_episodes, "of": train.episodes})
+            live = {"episodes": (progress.episodes, EPISODE_COLUMNS), "evals": (progress.evals, EVAL_COLUMNS)}
+            for table, (rows, columns) in live.items():
+                write_table(run_dir / f"{table}.live.parquet", tidy(rows, columns, config.profile, stored_as, seed))
+        if checkpoint or time.perf_counter() - last_report >= PROGRESS_EVERY_S:
+            last_report = time.perf_counter()
+            rate = (last_report - clock_start) / (done_episodes - start_episode)
+            write_json(run_dir / "progress.json", progress_summary(progress, train.episodes, rate))
 
     wall_time = wall_offset + time.perf_counter() - clock_start
     times = progress.times
-    write_table(run_dir / "episodes.parquet", pd.DataFrame(progress.episodes, columns=EPISODE_COLUMNS))
-    write_table(run_dir / "evals.parquet", pd.DataFrame(progress.evals, columns=EVAL_COLUMNS))
-    write_table(run_dir / "diagnostics.parquet", pd.DataFrame(progress.diagnostics.rows, columns=diagnostic_columns(progress)))
+    tables = {
+        "episodes": (progress.episodes, EPISODE_COLUMNS),
+        "evals": (progress.evals, EVAL_COLUMNS),
+        "diagnostics": (progress.diagnostics.rows, diagnostic_columns(progress)),
+    }
+    if progress.eval_targets is not None:
+        tables["eval_targets"] = (progress.eval_targets, EVAL_TARGET_COLUMNS)
+    for table, (rows, columns) in tables.items():
+        write_table(run_dir / f"{table}.parquet", tidy(rows, columns, config.profile, stored_as, seed))
     write_torch(run_dir / "policy.pt", agent.policy_state_dict())
     write_json(
         run_dir / "meta.json",
         {
-            "algo": algo,
+            "algo": stored_as,
+            **({"entry_point": algo} if is_entry_point(algo) else {}),
             "seed": seed,
             "profile": config.profile,
             "config": config.to_dict(),
@@ -184,9 +221,24 @@ def _train_in(
         },
     )
     write_manifest(run_dir)  # last: from here on the trial is complete
-    checkpoint_path.unlink(missing_ok=True)
-    (run_dir / "progress.json").unlink(missing_ok=True)
+    for leftover in ("checkpoint.pt", "progress.json", *(f"{table}.live.parquet" for table in LIVE_TABLES)):
+        (run_dir / leftover).unlink(missing_ok=True)
     return "complete"
+
+
+def progress_summary(progress: Progress, episodes: int, seconds_per_episode: float) -> dict[str, Any]:
+    """What ``progress.json`` says of a running trial: episodes done, the mean success and minimum distance of the
+    last :data:`RECENT_EPISODES` training episodes, the last evaluation's success rate and the ETA in seconds."""
+    recent = progress.episodes[-RECENT_EPISODES:]
+    done = len(progress.episodes)
+    return {
+        "episodes": done,
+        "of": episodes,
+        "recent_success": sum(bool(row["success"]) for row in recent) / len(recent),
+        "recent_min_distance_m": sum(row["min_horizontal_distance_m"] for row in recent) / len(recent),
+        "eval_success_rate": progress.evals[-1]["success_rate"],
+        "eta_s": round(seconds_per_episode * (episodes - done), 1),
+    }
 
 
 def diagnostic_columns(progress: Progress) -> list[str]:
@@ -202,7 +254,7 @@ def trial_progress(run_dir: Path) -> int:
     try:
         if is_complete(run_dir):
             return int(read_json(run_dir / "meta.json")["config"]["train"]["episodes"])
-        progress = read_json(run_dir / "progress.json")
-        return int(progress["episodes"]) if progress else 0
     except (StoreError, KeyError, TypeError, ValueError):
         return 0
+    progress = read_progress(run_dir)
+    return progress["episodes"] if progress else 0

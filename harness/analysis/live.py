@@ -1,0 +1,43 @@
+"""Trials in progress, read from their files: what ``python -m harness watch`` shows (complete trials are the
+tables' business; nothing here feeds a claim or the CI gate)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from ..store import is_complete, read_progress
+
+WATCH_COLUMNS = ["algo", "seed", "episodes", "of", "recent_success", "recent_min_distance_cm", "eval_success_rate", "eta_min"]
+
+
+def running_trials(root: Path, profile: str) -> pd.DataFrame:
+    """One row per trial of ``profile`` under ``root`` that is running or was stopped part-way: episodes done, the
+    recent training success and minimum distance, the last evaluation and the ETA (blank where its progress file
+    predates them)."""
+    rows = []
+    for folder in sorted((Path(root) / profile).glob("*/seed_*")):
+        progress = read_progress(folder)
+        if progress is None or is_complete(folder):
+            continue
+        distance = progress.get("recent_min_distance_m")
+        rows.append(
+            {
+                "algo": folder.parent.name,
+                "seed": int(folder.name.removeprefix("seed_")),
+                "episodes": progress["episodes"],
+                "of": progress.get("of"),
+                "recent_success": progress.get("recent_success"),
+                "recent_min_distance_cm": None if distance is None else 100 * distance,
+                "eval_success_rate": progress.get("eval_success_rate"),
+                "eta_min": None if progress.get("eta_s") is None else progress["eta_s"] / 60,
+            }
+        )
+    return pd.DataFrame(rows, columns=WATCH_COLUMNS)
+
+
+def live_rows(run_dir: Path, table: str = "evals") -> pd.DataFrame:
+    """The rows a running trial has written at its last checkpoint (``episodes`` or ``evals``); empty before one."""
+    path = Path(run_dir) / f"{table}.live.parquet"
+    return pd.read_parquet(path) if path.exists() else pd.DataFrame()

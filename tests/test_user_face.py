@@ -1,0 +1,179 @@
+"""What a user meets: overrides stored under their own name, an outside learner through every command, per-target
+evaluations, live progress of a running trial, the export, replays and the README's animations."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from harness_helpers import TINY, tiny_config
+
+ROOT = Path(__file__).resolve().parents[1]
+SETTINGS = [a for s in TINY for a in ("--set", s)]
+
+
+def _harness(*args, cwd=ROOT):
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "tests")}  # where the outside learner lives
+    return subprocess.run([sys.executable, "-m", "harness", *map(str, args)], cwd=cwd, capture_output=True, text=True, env=env)
+
+
+def test_a_run_with_overrides_is_stored_under_its_own_name_and_never_mixes(tmp_path):
+    from harness.config import load_run_config, named_run
+
+    name = named_run(load_run_config("smoke", TINY), TINY).profile
+    assert name.startswith("smoke-") and len(name) == len("smoke-") + 8
+    first = _harness(
+        "run", "--profile", "smoke", "--algos", "random", "--seeds", "0", "--no-progress", "--root", tmp_path, *SETTINGS
+    )
+    assert first.returncode == 0, first.stderr
+    assert (tmp_path / name / "random" / "seed_0" / "manifest.json").exists() and not (tmp_path / "smoke").exists()
+    other = named_run(load_run_config("smoke", [*TINY, "learner.gamma=0.9"]), TINY).profile
+    assert other != name  # another config, another folder
+    # a name given by hand that holds trials of another configuration is refused before anything trains
+    clash = _harness(
+        "run",
+        "--profile",
+        "smoke",
+        "--name",
+        name,
+        "--algos",
+        "random",
+        "--seeds",
+        "1",
+        "--root",
+        tmp_path,
+        "--set",
+        "train.episodes=7",
+    )
+    assert clash.returncode == 2 and "another configuration" in clash.stderr and "train.episodes" in clash.stderr
+    assert "Traceback" not in clash.stderr and not (tmp_path / name / "random" / "seed_1").exists()
+
+
+@pytest.fixture(scope="module")
+def outside_store(tmp_path_factory):
+    """An outside learner (tests/outside_learner.py, registered nowhere) and the random floor, trained by the CLI."""
+    root = tmp_path_factory.mktemp("outside")
+    run = _harness(
+        "run", "--profile", "smoke", "--name", "byo", "--algos", "outside_learner:hill_climber,random", "--seeds", "0",
+        "--jobs", "1", "--no-progress", "--root", root, *SETTINGS,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    return root
+
+
+def test_an_outside_learner_trains_and_appears_in_the_tables_and_figures_under_its_own_name(outside_store, tmp_path):
+    meta = json.loads((outside_store / "byo" / "hill_climber" / "seed_0" / "meta.json").read_text())
+    assert meta["algo"] == "hill_climber" and meta["entry_point"] == "outside_learner:hill_climber"
+    assert _harness("aggregate", "--profile", "byo", "--root", outside_store).returncode == 0
+    final = pd.read_csv(outside_store / "tables" / "byo_final.csv")
+    assert {"hill_climber", "random"} <= set(final["algo"])
+    assert _harness("figures", "--profile", "byo", "--root", outside_store).returncode == 0
+    assert (outside_store / "figures" / "byo_fig5_success_rate.png").exists()
+    assert _harness("tolerance", "--profile", "byo", "--root", outside_store).returncode == 0
+    assert "hill_climber" in set(pd.read_csv(outside_store / "tables" / "byo_tolerance.csv")["algo"])
+
+
+def test_a_bad_outside_learner_is_one_line_of_error(tmp_path):
+    for entry, says in (
+        ("no_such_module:f", "cannot import no_such_module"),
+        ("outside_learner:nothing", "has no nothing"),
+        ("outside_learner:hill_climber.x", "package.module:factory"),
+    ):
+        result = _harness("run", "--profile", "smoke", "--algos", entry, "--root", tmp_path, "--dry-run")
+        assert result.returncode == 2 and says in result.stderr and "Traceback" not in result.stderr, result.stderr
+
+
+def test_every_row_carries_its_trial_and_evaluations_are_kept_per_target(outside_store):
+    folder = outside_store / "byo" / "random" / "seed_0"
+    for table in ("episodes", "evals", "eval_targets"):
+        frame = pd.read_parquet(folder / f"{table}.parquet")
+        assert list(frame.columns[:3]) == ["profile", "algo", "seed"]
+        assert set(frame["profile"]) == {"byo"} and set(frame["algo"]) == {"random"} and set(frame["seed"]) == {0}
+    evals, per_target = pd.read_parquet(folder / "evals.parquet"), pd.read_parquet(folder / "eval_targets.parquet")
+    assert len(per_target) == len(evals) * 2  # the tiny profile's 2 targets
+    means = per_target.groupby("episode")[["min_horizontal_distance_m", "final_angle_deg", "success"]].mean()
+    assert np.array_equal(means["min_horizontal_distance_m"].to_numpy(), evals["min_horizontal_distance_m"].to_numpy())
+    assert np.array_equal(means["success"].to_numpy(), evals["success_rate"].to_numpy())
+    assert not any(folder.glob("*.live.parquet")) and not (folder / "progress.json").exists()
+
+
+def test_export_writes_long_tables_finals_and_rliable_scores(outside_store, tmp_path):
+    result = _harness("export", "--profile", "byo", "--root", outside_store, "--out", tmp_path)
+    assert result.returncode == 0, result.stderr
+    episodes = pd.read_parquet(tmp_path / "byo_episodes.parquet")  # one call for the whole profile
+    assert list(episodes.columns[:3]) == ["profile", "algo", "seed"] and len(episodes) == 2 * 6
+    scores = np.load(tmp_path / "byo_scores.npz")
+    evals = pd.read_parquet(outside_store / "byo" / "hill_climber" / "seed_0" / "evals.parquet")
+    assert scores["hill_climber"].shape == (1, 1) and scores["hill_climber"][0, 0] == evals["success_rate"].iloc[-1]
+    assert scores["hill_climber_per_target"].shape == (1, 2)
+    finals = pd.read_csv(tmp_path / "byo_finals.csv")
+    assert set(finals["source"]) == {"train_last_10pct", "final_eval", "eval_last_10pct"}
+    empty = _harness("export", "--profile", "nothing_here", "--root", outside_store)
+    assert empty.returncode == 2 and "no complete trials" in empty.stderr and "Traceback" not in empty.stderr
+
+
+def test_a_replay_shows_exactly_the_final_evaluation(outside_store, tmp_path):
+    from harness.run.replay import replay_frames
+
+    folder = outside_store / "byo" / "hill_climber" / "seed_0"
+    frames, rows = replay_frames(folder, targets=2, width=64, height=48)
+    final = pd.read_parquet(folder / "eval_targets.parquet").query("episode == episode.max()").sort_values("target")
+    for row, (_, stored) in zip(rows, final.iterrows(), strict=True):
+        assert row["final_horizontal_distance_m"] == stored["final_horizontal_distance_m"]
+        assert row["success"] == stored["success"] and row["length"] == stored["length"]
+    assert len(frames) == final["length"].sum() + 2 * 5 and frames[0].shape == (48, 64, 3)
+    gif = _harness("replay", folder, "--targets", "1", "--out", tmp_path / "r.gif")
+    assert gif.returncode == 0 and "target 0:" in gif.stdout and (tmp_path / "r.gif").stat().st_size > 1000
+    bad = _harness("replay", folder, "--out", tmp_path / "r.avi")
+    assert bad.returncode == 2 and ".gif or .mp4" in bad.stderr
+
+
+def test_a_running_trial_can_be_watched_from_its_files(tmp_path):
+    from harness.analysis.live import live_rows, running_trials
+    from harness.run.trial import run_trial
+
+    seen = {}
+
+    def look(episode: int) -> None:  # called after each episode, in the trial's process
+        if episode == 5:  # after the checkpoint at episode 4
+            seen["table"] = running_trials(tmp_path, "smoke")
+            seen["live"] = live_rows(tmp_path / "smoke" / "ddpg" / "seed_0", "episodes")
+
+    run_trial("ddpg", 0, tiny_config("train.checkpoint_every=4"), tmp_path / "smoke" / "ddpg" / "seed_0", look)
+    row = seen["table"].iloc[0]
+    assert (row["algo"], row["seed"], row["episodes"], row["of"]) == ("ddpg", 0, 4, 6)
+    assert 0 <= row["recent_success"] <= 1 and row["recent_min_distance_cm"] > 0 and row["eta_min"] >= 0
+    assert list(seen["live"]["episode"]) == [1, 2, 3, 4] and set(seen["live"]["algo"]) == {"ddpg"}
+    assert running_trials(tmp_path, "smoke").empty  # complete: nothing in progress, live files gone
+
+
+def test_the_median_seed_is_chosen_by_rule():
+    from harness.analysis.finals import median_seed
+
+    finals = pd.DataFrame(
+        {"algo": "a", "seed": [0, 1, 2, 3], "source": "final_eval", "metric": "success", "value": [0.9, 0.1, 0.5, 0.5]}
+    )
+    assert median_seed(finals, "a") == 2  # sorted 0.1 (1), 0.5 (2), 0.5 (3), 0.9 (0): the lower middle one
+    assert median_seed(finals[finals.seed != 3], "a") == 2
+    with pytest.raises(ValueError, match="no final_eval"):
+        median_seed(finals, "b")
+
+
+def test_the_readme_animations_are_those_of_the_committed_median_seeds():
+    from harness.analysis.finals import median_seed
+
+    table = pd.read_csv(ROOT / "results" / "tables" / "paper_animations.csv")
+    final = pd.read_csv(ROOT / "results" / "tables" / "paper_final.csv")
+    readme = (ROOT / "README.md").read_text()
+    for algo, rows in table.groupby("algo"):
+        assert (ROOT / rows["animation"].iloc[0]).stat().st_size > 10_000 and rows["animation"].iloc[0] in readme
+        assert rows["seeds"].iloc[0] == final[(final.algo == algo) & (final.metric == "success")]["n"].iloc[0]
+    from harness.analysis.finals import per_seed_final
+    from harness.store import RUNS_DIR, load_tables
+
+    finals = per_seed_final(load_tables(RUNS_DIR, "paper", "episodes"), load_tables(RUNS_DIR, "paper", "evals"))
+    assert {algo: median_seed(finals, algo) for algo in table.algo.unique()} == dict(zip(table.algo, table.seed))
