@@ -53,11 +53,11 @@ reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 [SEEDS=0-4] [ALGOS=all]
 	$(PY) -m harness figures --profile $(PROFILE) $(ROOT_ARG)
 	$(PY) -m harness scenes $(if $(ROOT),--out $(ROOT)/figures)
 
-tables: $(STAMP)  ## results/tables/<PROFILE>_*.csv and .md from the results store, and the generated sections of the docs
-	$(PY) -m harness verify --profile $(PROFILE)
-	$(PY) -m harness aggregate --profile $(PROFILE)
-	$(PY) -m harness tolerance --profile $(PROFILE)
-	$(PY) -m harness report --profile $(PROFILE)
+tables: $(STAMP)  ## results/tables/<PROFILE>_*.csv and .md from the results store, and the generated sections of the docs [ROOT=dir: <dir>/tables]
+	$(PY) -m harness verify --profile $(PROFILE) $(ROOT_ARG)
+	$(PY) -m harness aggregate --profile $(PROFILE) $(ROOT_ARG)
+	$(PY) -m harness tolerance --profile $(PROFILE) $(ROOT_ARG)
+	$(PY) -m harness report --profile $(PROFILE) $(if $(ROOT),--tables $(ROOT)/tables --out $(ROOT))
 
 STUDY_SEEDS ?= 0-2
 studies: $(STAMP)  ## ablations on quick, the schedule and sensitivity variants (configs/quick_*.toml); their tables and doc sections

@@ -373,7 +373,8 @@ def _main(argv: list[str] | None) -> int:
                 file=sys.stderr,
             )
             return 2
-        for path in update_documents(args.tables, args.profile, documents):
+        shared = args.tables.resolve() == TABLES_DIR.resolve()  # the other profiles' sections need the committed tables
+        for path in update_documents(args.tables, args.profile, documents, shared):
             print(f"updated {path}")
         return 0
 
@@ -381,6 +382,10 @@ def _main(argv: list[str] | None) -> int:
         from .config import load_run_config, named_run
         from .store import completed_trials, config_hash, read_json
 
+        if not args.profile.endswith(".toml") and args.profile not in available_profiles():  # a run stored under a name
+            trials = completed_trials(args.root, args.profile)  # every manifest and file verified on the way
+            print(f"{len(trials)} complete trial(s) of {args.profile!r} verified against their manifests (no profile file)")
+            return 0
         config = named_run(load_run_config(args.profile, args.overrides), args.overrides, args.name)
         expected = config_hash(config.to_dict())
         trials = completed_trials(args.root, config.profile)  # every manifest and file verified on the way

@@ -68,12 +68,15 @@ def outside_store(tmp_path_factory):
 def test_an_outside_learner_trains_and_appears_in_the_tables_and_figures_under_its_own_name(outside_store, tmp_path):
     meta = json.loads((outside_store / "byo" / "hill_climber" / "seed_0" / "meta.json").read_text())
     assert meta["algo"] == "hill_climber" and meta["entry_point"] == "outside_learner:hill_climber"
-    assert _harness("aggregate", "--profile", "byo", "--root", outside_store).returncode == 0
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "tests")}
+    tables = subprocess.run(
+        ["make", "-s", "tables", "PROFILE=byo", f"ROOT={outside_store}"], cwd=ROOT, env=env, capture_output=True
+    )
+    assert tables.returncode == 0, tables.stderr  # as README says: verify, aggregate, tolerance, report into ROOT
     final = pd.read_csv(outside_store / "tables" / "byo_final.csv")
     assert {"hill_climber", "random"} <= set(final["algo"])
     assert _harness("figures", "--profile", "byo", "--root", outside_store).returncode == 0
     assert (outside_store / "figures" / "byo_fig5_success_rate.png").exists()
-    assert _harness("tolerance", "--profile", "byo", "--root", outside_store).returncode == 0
     assert "hill_climber" in set(pd.read_csv(outside_store / "tables" / "byo_tolerance.csv")["algo"])
 
 

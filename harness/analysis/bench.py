@@ -10,6 +10,18 @@ import sys
 from pathlib import Path
 
 
+def _duration(seconds: float) -> str:
+    """A median in the unit that reads best: us below a millisecond, ms below a second, else s."""
+    if seconds < 1e-3:
+        return f"{seconds * 1e6:.1f} us"
+    return f"{seconds * 1e3:.1f} ms" if seconds < 1 else f"{seconds:.2f} s"
+
+
+def _rate(per_second: float) -> str:
+    """Calls per second, with as many decimals as a slow case (an end-to-end trial: well under one) needs."""
+    return f"{per_second:.0f}" if per_second >= 10 else f"{per_second:.3g}"
+
+
 def summarize(path: Path) -> str:
     data = json.loads(Path(path).read_text())
     by_name = {b["name"]: b for b in data["benchmarks"]}
@@ -22,11 +34,11 @@ def summarize(path: Path) -> str:
         f"{machine.get('cpu', {}).get('count', '?')} cores; "
         "1 torch thread; OMP/MKL threads 1 (Makefile). Medians.",
         "",
-        "| benchmark | median | ops/s |",
+        "| benchmark | median | per second |",
         "|---|---|---|",
     ]
     for name, b in by_name.items():
-        lines.append(f"| {name} | {b['stats']['median'] * 1e6:.1f} us | {1 / b['stats']['median']:.0f} |")
+        lines.append(f"| {name} | {_duration(b['stats']['median'])} | {_rate(1 / b['stats']['median'])} |")
     peak_name = "test_matmul_peak"
     lines += ["", "## Ratios and rates measured in this run", ""]
     if peak_name in by_name:

@@ -367,12 +367,16 @@ def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], s
 DOCUMENTS = (ROOT / "README.md", ROOT / "paper_repro.md")
 
 
-def update_documents(tables_dir: Path, profile: str, documents: tuple[Path, ...] = DOCUMENTS) -> list[Path]:
-    """Rewrites the generated sections for ``profile`` wherever the documents have them. Every section is built
-    before any document is written, so missing tables change nothing (FileNotFoundError naming the table)."""
+def update_documents(tables_dir: Path, profile: str, documents: tuple[Path, ...] = DOCUMENTS, shared: bool = True) -> list[Path]:
+    """Rewrites the generated sections for ``profile`` wherever the documents have them (with ``shared``, also the
+    sections built from several profiles and the committed store: run time, estimates, bench, sweep status). Every
+    section is built before any document is written, so missing tables change nothing (FileNotFoundError naming the
+    table)."""
     if not (tables_dir / f"{profile}_final.csv").exists():
         raise FileNotFoundError(f"no tables of profile {profile!r} in {tables_dir}: run make tables PROFILE={profile} first")
     sections = section_builders(tables_dir, profile)
+    if not shared:
+        sections = {name: build for name, build in sections.items() if name.startswith(f"{profile}_")}
     filled = {}
     for path in documents:
         text = original = path.read_text()
