@@ -63,13 +63,24 @@ class ForwardDynamicsModel(nn.Module):
 
     def residuals(self, state: torch.Tensor, action: torch.Tensor, next_state: torch.Tensor) -> torch.Tensor:
         """Per-sample squared prediction error ``[batch]`` for ``state [B, S]``, flat ``action [B, A]``, ``next_state [B, S]``."""
-        like = dict(dtype=state.dtype, device=state.device)
-        s_mean, s_std = torch.as_tensor(self.state_stats.mean, **like), torch.as_tensor(self.state_stats.std, **like)
-        d_mean, d_std = torch.as_tensor(self.delta_stats.mean, **like), torch.as_tensor(self.delta_stats.std, **like)
-        inputs = torch.cat([(state - s_mean) / s_std, action], dim=-1)
-        predicted = self.net(inputs[None])[0]
-        target = (next_state - state - d_mean) / d_std
-        return (predicted - target).pow(2).mean(dim=-1)
+        predicted = self.net(self.standardized_input(state, action)[None])[0]
+        return (predicted - self.standardized_target(state, next_state)).pow(2).mean(dim=-1)
+
+    def standardized_input(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """The model's input ``[B, S + A]``: the standardized state and the action."""
+        s_mean, s_std = self._stats(self.state_stats, state)
+        return torch.cat([(state - s_mean) / s_std, action], dim=-1)
+
+    def standardized_target(self, state: torch.Tensor, next_state: torch.Tensor) -> torch.Tensor:
+        """What the model predicts ``[B, S]``: the standardized state change."""
+        d_mean, d_std = self._stats(self.delta_stats, state)
+        return (next_state - state - d_mean) / d_std
+
+    @staticmethod
+    def _stats(stats: RunningMeanStd, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return torch.as_tensor(stats.mean, dtype=like.dtype, device=like.device), torch.as_tensor(
+            stats.std, dtype=like.dtype, device=like.device
+        )
 
     def extra_state_dict(self) -> dict:
         return {"state_stats": self.state_stats.state_dict(), "delta_stats": self.delta_stats.state_dict()}

@@ -23,7 +23,7 @@ import torch
 from .buffers import Batch, ObsFromState, PrioritizedReplayBuffer, ReplayBuffer, Transition, linear_schedule
 from .config import LearnerConfig
 from .forward_model import ForwardDynamicsModel
-from .networks import StackedMLP, polyak_update
+from .networks import StackedMLP, polyak_update, stacked_forward
 
 
 class DivergenceError(RuntimeError):
@@ -104,20 +104,7 @@ class OffPolicyLearner:
 
     def act(self, obs: np.ndarray, explore: bool) -> np.ndarray:
         """Actions in [-1, 1]: uniform during warm-up, policy plus Gaussian noise when exploring, else the policy."""
-        obs = np.asarray(obs, np.float32)
-        single = obs.ndim == 1
-        agent_obs = obs[None] if single else obs
-        if agent_obs.shape != (self.dims.n_agents, self.dims.obs_dim):
-            raise ValueError(f"observation shape {obs.shape} does not match {self.dims}")
-        if explore and self.env_steps < self.config.warmup_steps:
-            action = self.rng.uniform(-1.0, 1.0, (self.dims.n_agents, self.dims.act_dim)).astype(np.float32)
-        else:
-            with torch.inference_mode():
-                action = self.actor(torch.from_numpy(agent_obs[:, None, :]).to(self.device)).cpu().numpy()[:, 0, :]
-            if explore:
-                noisy = action + self.rng.normal(0.0, self.noise_sigma(), action.shape)
-                action = np.minimum(np.maximum(noisy, -1.0), 1.0).astype(np.float32)
-        return action[0] if single else action
+        return act_together([self], [obs], explore)[0]
 
     # ---------------------------------------------------------------------------------------- storing
     def store(self, transition: Transition) -> None:
@@ -152,89 +139,14 @@ class OffPolicyLearner:
         t["weights"] = torch.from_numpy(batch.weights).to(self.device)
         return t
 
-    def _flat(self, agent_actions: torch.Tensor) -> torch.Tensor:
-        """Joint action ``[batch, n_agents * act_dim]`` from agent-major ``[n_agents, batch, act_dim]``."""
-        return agent_actions.transpose(0, 1).reshape(agent_actions.shape[1], -1)
-
-    def _member_actions(self, agent_actions: torch.Tensor) -> torch.Tensor:
-        """What each critic member sees of the actions: its own ``a_i``, or (centralized) the joint action of all agents."""
-        if not self.centralized_critic:
-            return agent_actions
-        return self._flat(agent_actions)[None].expand(self.dims.n_agents, -1, -1)
-
-    def _actor_loss_actions(self, policy_action: torch.Tensor, replay_action: torch.Tensor) -> torch.Tensor:
-        """Critic actions for the actor loss: member i sees mu_i(o_i) in its own slots and, when centralized,
-        the other agents' actions from the replay batch (MADDPG) or from their current policies, without gradient."""
-        if not self.centralized_critic:
-            return policy_action
-        others = self._flat(policy_action).detach() if self.config.actor_others == "current" else self._flat(replay_action)
-        return torch.where(self.own_slots, self._flat(policy_action)[None], others[None])
-
-    def _critic_input(self, obs: torch.Tensor, state: torch.Tensor, member_actions: torch.Tensor) -> torch.Tensor:
-        """Critic inputs ``[n_agents, batch, in]``: ``(obs_i, a_i)``, or ``(state, joint action)`` when centralized."""
-        if not self.centralized_critic:
-            return torch.cat([obs, member_actions], dim=-1)
-        return torch.cat([state.expand(self.dims.n_agents, -1, -1), member_actions], dim=-1)
-
     def _gradient_step(self) -> dict[str, float]:
+        return gradient_step([self])[0]
+
+    def _finish_step(self, losses: dict[str, torch.Tensor], beta: float) -> dict[str, float]:
+        """Counts a gradient step, turns its diagnostics into floats and checks them (and, now and then, every
+        parameter) for NaN and inf."""
         c = self.config
-        beta = linear_schedule(c.per_beta_start, 1.0, c.per_beta_steps, self.env_steps)
-        if self.priority:
-            batch = self.buffer.sample(c.batch_size, self.rng, beta)
-        else:
-            batch = self.buffer.sample(c.batch_size, self.rng)
-        t = self._tensors(batch)
-
-        with torch.no_grad():
-            next_action = self.actor_target(t["next_obs"])
-            q_next = self.critic_target(self._critic_input(t["next_obs"], t["next_state"], self._member_actions(next_action)))[
-                ..., 0
-            ]
-            target = t["reward"] + c.gamma * (1.0 - t["terminated"]) * q_next  # [n_agents, batch]
-        q = self.critic(self._critic_input(t["obs"], t["state"], self._member_actions(t["action"])))[..., 0]
-        td = target - q
-        critic_loss = (t["weights"] * td.pow(2)).mean(dim=1).sum()
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        critic_norm, critic_clipped = clip_grad_norm_per_member(list(self.critic.parameters()), c.grad_clip_norm)
-        self.critic_opt.step()
-
-        policy_action = self.actor(t["obs"])
-        member_actions = self._actor_loss_actions(policy_action, t["action"])
-        actor_loss = -self.critic(self._critic_input(t["obs"], t["state"], member_actions))[..., 0].mean(dim=1).sum()
-        actor_params = list(self.actor.parameters())
-        self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward(inputs=actor_params)
-        actor_norm, actor_clipped = clip_grad_norm_per_member(actor_params, c.grad_clip_norm)
-        self.actor_opt.step()
-
-        polyak_update(self.actor_target, self.actor, c.tau)
-        polyak_update(self.critic_target, self.critic, c.tau)
-
-        losses = {"critic_loss": critic_loss / self.dims.n_agents, "actor_loss": actor_loss / self.dims.n_agents}
-        if self.priority == "td":
-            scores = td.detach().abs().mean(dim=0)
-            self.buffer.update_priorities(batch.indices, scores.cpu().numpy())
-        elif self.priority == "curiosity":
-            residuals = self.forward_model.residuals(t["state"], self._flat(t["action"]), t["next_state"])
-            forward_loss = residuals.mean()
-            self.forward_opt.zero_grad(set_to_none=True)
-            forward_loss.backward()
-            self.forward_opt.step()
-            losses["forward_loss"] = forward_loss
-            self.buffer.update_priorities(batch.indices, residuals.detach().cpu().numpy())
         self.updates += 1
-
-        losses.update(
-            q_mean=q.detach().mean(),
-            critic_grad_norm=critic_norm.mean(),
-            critic_clipped=critic_clipped.float().mean(),
-            actor_grad_norm=actor_norm.mean(),
-            actor_clipped=actor_clipped.float().mean(),
-        )
-        if self.priority:  # Kish's effective sample size of the batch's importance weights, as a share of the batch
-            w = t["weights"]
-            losses["per_ess"] = w.sum().square() / (w.numel() * w.square().sum())
         values = dict(zip(losses, torch.stack([v.detach().reshape(()).to(torch.float32) for v in losses.values()]).tolist()))
         bad = [name for name, value in values.items() if not np.isfinite(value)]
         if bad:
@@ -298,3 +210,190 @@ class OffPolicyLearner:
 
     def load_policy_state_dict(self, state: dict[str, Any]) -> None:
         self.actor.load_state_dict(state["actor"])
+
+
+class _Wiring:
+    """How the critics of K seeds' learners (stacked seed-major: member ``k * n + i`` is agent ``i`` of seed ``k``)
+    see observations and actions. Joint actions are formed seed by seed with the formula (and so the memory layout)
+    one learner alone uses, and with K = 1 every tensor is the one it computes alone."""
+
+    def __init__(self, learners: list[OffPolicyLearner]) -> None:
+        first = learners[0]
+        self.k, self.n, self.centralized = len(learners), first.dims.n_agents, first.centralized_critic
+        self.own_slots = first.own_slots
+        self.others_current = first.config.actor_others == "current"
+
+    def seeds(self, stacked: torch.Tensor | list[torch.Tensor]) -> list[torch.Tensor]:
+        """Each seed's block ``[n, batch, ...]`` of a member-stacked tensor (or the blocks themselves)."""
+        return stacked if isinstance(stacked, list) else list(stacked.split(self.n))
+
+    def per_member(self, per_seed: torch.Tensor) -> torch.Tensor:
+        """``[K, batch, ...]`` (one row per seed) -> ``[K * n, batch, ...]`` (one row per member)."""
+        return per_seed.repeat_interleave(self.n, dim=0)
+
+    @staticmethod
+    def joint(agent_actions: torch.Tensor) -> torch.Tensor:
+        """One seed's joint action ``[batch, n * act_dim]`` from its agent-major ``[n, batch, act_dim]``."""
+        return agent_actions.transpose(0, 1).reshape(agent_actions.shape[1], -1)
+
+    def member_actions(self, agent_actions: torch.Tensor | list[torch.Tensor]) -> torch.Tensor:
+        """What each critic member sees of the actions: its own ``a_i``, or (centralized) its seed's joint action."""
+        if not self.centralized:
+            return _stack(self.seeds(agent_actions)) if isinstance(agent_actions, list) else agent_actions
+        return _stack([self.joint(a)[None].expand(self.n, -1, -1) for a in self.seeds(agent_actions)])
+
+    def actor_loss_actions(self, policy_action: torch.Tensor | list[torch.Tensor], replay_action: torch.Tensor) -> torch.Tensor:
+        """Critic actions for the actor loss: member i sees mu_i(o_i) in its own slots and, when centralized, the other
+        agents' actions from the replay batch (MADDPG) or from their current policies, without gradient."""
+        if not self.centralized:
+            return self.member_actions(policy_action)
+        blocks = []
+        for policy, replay in zip(self.seeds(policy_action), self.seeds(replay_action)):
+            others = self.joint(policy).detach() if self.others_current else self.joint(replay)
+            blocks.append(torch.where(self.own_slots, self.joint(policy)[None], others[None]))
+        return _stack(blocks)
+
+    def critic_input(self, obs: torch.Tensor, state: torch.Tensor, member_actions: torch.Tensor) -> torch.Tensor:
+        """Critic inputs ``[K * n, batch, in]``: ``(obs_i, a_i)``, or ``(state, joint action)`` when centralized."""
+        if not self.centralized:
+            return torch.cat([obs, member_actions], dim=-1)
+        states = [state] if self.k == 1 else list(state)
+        return torch.cat([_stack([s.expand(self.n, -1, -1) for s in states]), member_actions], dim=-1)
+
+
+def act_together(learners: list[OffPolicyLearner], observations: list[np.ndarray], explore: bool) -> list[np.ndarray]:
+    """Each learner's :meth:`~OffPolicyLearner.act` on its observation, with one stacked actor forward for all of them
+    (each draws its warm-up actions and noise from its own generator, so a seed acts as alone)."""
+    agent_obs = []
+    for learner, obs in zip(learners, observations):
+        obs = np.asarray(obs, np.float32)
+        agent_obs.append(obs[None] if obs.ndim == 1 else obs)
+        if agent_obs[-1].shape != (learner.dims.n_agents, learner.dims.obs_dim):
+            raise ValueError(f"observation shape {obs.shape} does not match {learner.dims}")
+    warming = [explore and learner.env_steps < learner.config.warmup_steps for learner in learners]
+    policy = [i for i, warm in enumerate(warming) if not warm]
+    greedy = {}
+    if policy:
+        x = np.concatenate([agent_obs[i][:, None, :] for i in policy]) if len(policy) > 1 else agent_obs[policy[0]][:, None, :]
+        with torch.inference_mode():
+            out = stacked_forward([learners[i].actor for i in policy], torch.from_numpy(x).to(learners[0].device))
+        greedy = dict(zip(policy, out.cpu().numpy()[:, 0, :].reshape(len(policy), learners[0].dims.n_agents, -1)))
+    actions = []
+    for i, (learner, obs) in enumerate(zip(learners, observations)):
+        shape = (learner.dims.n_agents, learner.dims.act_dim)
+        if warming[i]:
+            action = learner.rng.uniform(-1.0, 1.0, shape).astype(np.float32)
+        else:
+            action = greedy[i]
+            if explore:
+                noisy = action + learner.rng.normal(0.0, learner.noise_sigma(), action.shape)
+                action = np.minimum(np.maximum(noisy, -1.0), 1.0).astype(np.float32)
+        actions.append(action[0] if np.ndim(obs) == 1 else action)
+    return actions
+
+
+def _stack(values: list[torch.Tensor]) -> torch.Tensor:
+    return values[0] if len(values) == 1 else torch.cat(values)
+
+
+def gradient_step(learners: list[OffPolicyLearner]) -> list[dict[str, float]]:
+    """One gradient step of each of K learners that differ only in their seed (same dims, config and wiring), with
+    their networks run as one stack (:func:`stacked_forward`) and everything else - replay sampling, optimizers,
+    gradient clipping, target averaging, priorities - per learner, exactly as alone: a seed's step is bit for bit
+    the one it takes alone (tests/test_group.py). Returns each learner's diagnostics."""
+    first = learners[0]
+    c, k, n = first.config, len(learners), first.dims.n_agents
+    wiring = _Wiring(learners)
+    betas = [linear_schedule(c.per_beta_start, 1.0, c.per_beta_steps, learner.env_steps) for learner in learners]
+    batches = [
+        learner.buffer.sample(c.batch_size, learner.rng, beta)
+        if learner.priority
+        else learner.buffer.sample(c.batch_size, learner.rng)
+        for learner, beta in zip(learners, betas)
+    ]
+    each = [learner._tensors(batch) for learner, batch in zip(learners, batches)]
+    member_fields = ("obs", "next_obs", "action")  # [n, batch, dim] per seed -> [K * n, batch, dim]
+    t = {name: _stack([e[name] for e in each]) if name in member_fields else None for name in each[0]}
+    for name in ("state", "next_state", "reward", "terminated", "weights"):  # per seed -> [K, batch, ...] (K = 1: as is)
+        t[name] = each[0][name] if k == 1 else torch.stack([e[name] for e in each])
+    per_member = (lambda x: x) if k == 1 else wiring.per_member
+
+    actors, critics = [lr.actor for lr in learners], [lr.critic for lr in learners]
+    with torch.no_grad():
+        next_action = stacked_forward([lr.actor_target for lr in learners], t["next_obs"])
+        next_input = wiring.critic_input(t["next_obs"], t["next_state"], wiring.member_actions(next_action))
+        q_next = stacked_forward([lr.critic_target for lr in learners], next_input)[..., 0]
+        target = per_member(t["reward"]) + c.gamma * (1.0 - per_member(t["terminated"])) * q_next  # [K * n, batch]
+    q = stacked_forward(critics, wiring.critic_input(t["obs"], t["state"], wiring.member_actions(t["action"])))[..., 0]
+    td = target - q
+    member_critic_loss = (per_member(t["weights"]) * td.pow(2)).mean(dim=1)
+    for learner in learners:
+        learner.critic_opt.zero_grad(set_to_none=True)
+    member_critic_loss.sum().backward()
+    critic_clip = [clip_grad_norm_per_member(list(lr.critic.parameters()), c.grad_clip_norm) for lr in learners]
+    for learner in learners:
+        learner.critic_opt.step()
+
+    policy_action = stacked_forward(actors, t["obs"], split_output=wiring.centralized)
+    member_actions = wiring.actor_loss_actions(policy_action, t["action"])
+    member_actor_loss = -stacked_forward(critics, wiring.critic_input(t["obs"], t["state"], member_actions))[..., 0].mean(dim=1)
+    actor_params = [p for lr in learners for p in lr.actor.parameters()]
+    for learner in learners:
+        learner.actor_opt.zero_grad(set_to_none=True)
+    member_actor_loss.sum().backward(inputs=actor_params)
+    actor_clip = [clip_grad_norm_per_member(list(lr.actor.parameters()), c.grad_clip_norm) for lr in learners]
+    for learner in learners:
+        learner.actor_opt.step()
+        polyak_update(learner.actor_target, learner.actor, c.tau)
+        polyak_update(learner.critic_target, learner.critic, c.tau)
+
+    forward_losses = _forward_model_step(learners, t, wiring) if first.priority == "curiosity" else None
+    results = []
+    for i, (learner, batch) in enumerate(zip(learners, batches)):
+        members = slice(i * n, (i + 1) * n)
+        losses = {
+            "critic_loss": member_critic_loss[members].sum() / n,
+            "actor_loss": member_actor_loss[members].sum() / n,
+        }
+        if learner.priority == "td":
+            learner.buffer.update_priorities(batch.indices, td[members].detach().abs().mean(dim=0).cpu().numpy())
+        elif learner.priority == "curiosity":
+            residuals, forward_loss = forward_losses[i]
+            losses["forward_loss"] = forward_loss
+            learner.buffer.update_priorities(batch.indices, residuals.detach().cpu().numpy())
+        (critic_norm, critic_clipped), (actor_norm, actor_clipped) = critic_clip[i], actor_clip[i]
+        losses.update(
+            q_mean=q[members].detach().mean(),
+            critic_grad_norm=critic_norm.mean(),
+            critic_clipped=critic_clipped.float().mean(),
+            actor_grad_norm=actor_norm.mean(),
+            actor_clipped=actor_clipped.float().mean(),
+        )
+        if learner.priority:  # Kish's effective sample size of the batch's importance weights, as a share of the batch
+            w = each[i]["weights"]
+            losses["per_ess"] = w.sum().square() / (w.numel() * w.square().sum())
+        results.append(learner._finish_step(losses, betas[i]))
+    return results
+
+
+def _forward_model_step(learners: list[OffPolicyLearner], t: dict[str, torch.Tensor], wiring: _Wiring) -> list:
+    """One step of each seed's forward model on its batch (one stack of K models); each seed's residuals ``[batch]``
+    and loss, before the step, as alone."""
+    k = len(learners)
+    states = [t["state"]] if k == 1 else list(t["state"])
+    next_states = [t["next_state"]] if k == 1 else list(t["next_state"])
+    flat = [wiring.joint(a) for a in wiring.seeds(t["action"])]
+    models = [learner.forward_model for learner in learners]
+    inputs = [m.standardized_input(s, a) for m, s, a in zip(models, states, flat)]
+    predicted = stacked_forward([m.net for m in models], torch.stack(inputs))
+    residuals = [
+        (p - m.standardized_target(s, s_next)).pow(2).mean(dim=-1)
+        for m, p, s, s_next in zip(models, predicted, states, next_states)
+    ]
+    losses = [r.mean() for r in residuals]
+    for learner in learners:
+        learner.forward_opt.zero_grad(set_to_none=True)
+    _stack([loss[None] for loss in losses]).sum().backward()
+    for learner in learners:
+        learner.forward_opt.step()
+    return list(zip(residuals, losses))

@@ -1,8 +1,9 @@
 """Stacked networks: ``n_members`` independent MLPs evaluated by one batched matmul per layer.
 
 Weights are ``[members, in, out]`` and biases ``[members, 1, out]``; inputs ``[members, batch, in]``.
-A member is an agent (six joint agents) or, later, an independent seed. Each member's initialization is
-PyTorch's default for ``nn.Linear`` so a stacked net equals a loop of ordinary MLPs with the same weights.
+A member is an agent (six joint agents); :func:`stacked_forward` runs the nets of several seeds as one stack.
+Each member's initialization is PyTorch's default for ``nn.Linear`` so a stacked net equals a loop of ordinary
+MLPs with the same weights.
 """
 
 from __future__ import annotations
@@ -56,6 +57,39 @@ class StackedMLP(nn.Module):
             if i < last:
                 x = torch.relu(x)
         return torch.tanh(x) if self.output_activation == "tanh" else x
+
+
+def stacked_forward(nets: Sequence[StackedMLP], x: torch.Tensor, split_output: bool = False) -> torch.Tensor | list[torch.Tensor]:
+    """The nets of K seeds (equal shapes, ``n`` members each) as one stack of K * n members: one ``baddbmm`` per layer
+    on their concatenated weights, for inputs ``[K * n, batch, in]``. Each seed keeps its own parameter tensors, so its
+    optimizer, clipping and target averaging run on the same shapes as when it trains alone; the output ``tanh`` is
+    applied seed by seed for the same reason (an elementwise kernel may round a tensor's tail differently from its
+    vectorized body, and a tail depends on the tensor's length). With ``split_output`` the last layer too runs seed by
+    seed and each seed's output ``[n, batch, out]`` comes back on its own: a gradient that reaches it in another memory
+    layout (the centralized critics' joint action is a transpose) is then reduced exactly as alone. One net is simply
+    called (and its output returned in a list with ``split_output``)."""
+    if len(nets) == 1:
+        return [nets[0](x)] if split_output else nets[0](x)
+    layers = list(zip(*(net.layers for net in nets)))
+    members = nets[0].n_members
+    for i, same_layer in enumerate(layers):
+        last = i == len(layers) - 1
+        if (last and split_output) or (members == 1 and same_layer[0].weight.shape[-1] == 1):
+            # One member with one output is also computed seed by seed: torch hands it to a matrix-vector kernel,
+            # whose rounding a batched matrix product does not share.
+            outputs = [torch.baddbmm(layer.bias, block, layer.weight) for layer, block in zip(same_layer, x.split(members))]
+        else:
+            weight = torch.cat([layer.weight for layer in same_layer])
+            outputs = [torch.baddbmm(torch.cat([layer.bias for layer in same_layer]), x, weight)]
+        if not last:
+            x = torch.relu(outputs[0] if len(outputs) == 1 else torch.cat(outputs))
+    if len(outputs) == 1 and (split_output or nets[0].output_activation == "tanh"):
+        outputs = list(outputs[0].split(members))  # (a split, even into one piece, changes its gradient's layout)
+    if nets[0].output_activation == "tanh":
+        outputs = [torch.tanh(block) for block in outputs]
+    if split_output:
+        return outputs
+    return outputs[0] if len(outputs) == 1 else torch.cat(outputs)
 
 
 @torch.no_grad()

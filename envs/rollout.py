@@ -1,4 +1,6 @@
-"""The one rollout loop: K envs stepped in lockstep, one episode each, with a hook after every step.
+"""The one rollout loop: K envs stepped in lockstep, one episode each, with a hook after every step; and the
+:class:`Episode` it is made of, which a trial group steps itself (K seeds' envs, each reset anew when its episode
+ends) and can replay to resume an episode mid-way.
 
 Training (store and update in the hook), evaluation, the tolerance study (per-step metrics in the hook), the
 scene renders and the task report all run their episodes through :func:`run_episodes`, so an episode's row
@@ -31,6 +33,51 @@ ROW_KEYS = (
 OnStep = Callable[[int, np.ndarray, np.ndarray, float, np.ndarray, bool, bool, dict[str, Any]], None]
 
 
+class Episode:
+    """One env's episode in progress: the current observation, the row accumulated so far, and the reset and actions
+    that led here (an episode of a deterministic env is replayed from them, to resume it mid-way)."""
+
+    def __init__(self, env: gymnasium.Env, reset: dict[str, Any]) -> None:
+        self.env, self.reset, self.actions = env, reset, []
+        self.obs, self.info = env.reset(**reset)
+        self.row = {"return": 0.0, "length": 0, "min_horizontal_distance_m": self.info["horizontal_distance_m"]}
+        self.done = False
+
+    def step(self, action: np.ndarray, clock: Any | None = None) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Steps the env (``clock.env_s`` accumulates the seconds inside ``env.step``) and updates the row."""
+        t0 = time.perf_counter() if clock is not None else 0.0
+        next_obs, reward, terminated, truncated, info = self.env.step(action)
+        if clock is not None:
+            clock.env_s += time.perf_counter() - t0
+        row = self.row
+        row["return"], row["length"] = row["return"] + reward, row["length"] + 1
+        row["min_horizontal_distance_m"] = min(row["min_horizontal_distance_m"], info["horizontal_distance_m"])
+        self.actions.append(action)
+        self.obs, self.info, self.done = next_obs, info, terminated or truncated
+        return next_obs, reward, terminated, truncated, info
+
+    def result(self) -> dict[str, Any]:
+        """The episode's row: return, success, collision, the minimum and final horizontal distance, the final height
+        and angle, and the length."""
+        info = self.info
+        return {
+            **self.row,
+            "success": bool(info["is_success"]),
+            "collision": bool(info["collision"]),
+            "final_horizontal_distance_m": info["horizontal_distance_m"],
+            "final_height_m": info["height_m"],
+            "final_angle_deg": info["angle_deg"],
+        }
+
+    @classmethod
+    def replay(cls, env: gymnasium.Env, reset: dict[str, Any], actions: Sequence[np.ndarray]) -> Episode:
+        """The episode as it stood after ``actions``, rebuilt by resetting ``env`` the same way and stepping them."""
+        episode = cls(env, reset)
+        for action in actions:
+            episode.step(np.asarray(action))
+        return episode
+
+
 def run_episodes(
     envs: Sequence[gymnasium.Env],
     act: Act,
@@ -38,44 +85,22 @@ def run_episodes(
     on_step: OnStep | None = None,
     clock: Any | None = None,
 ) -> list[dict[str, Any]]:
-    """Runs one episode in each env (reset with ``resets[k]``) in lockstep; returns one row per env: return, success,
-    collision, the minimum and final horizontal distance, the final height and angle, and the length. ``clock``
-    (anything with an ``env_s`` attribute) accumulates the seconds inside ``env.step``."""
+    """Runs one episode in each env (reset with ``resets[k]``) in lockstep; returns one row per env
+    (:meth:`Episode.result`). ``clock`` (anything with an ``env_s`` attribute) accumulates the seconds inside
+    ``env.step``."""
     if len(envs) != len(resets):
         raise ValueError(f"{len(envs)} envs but {len(resets)} reset arguments")
-    obs, rows, infos = [], [], []
-    for env, reset in zip(envs, resets):
-        first, info = env.reset(**reset)
-        obs.append(first)
-        infos.append(info)
-        rows.append({"return": 0.0, "length": 0, "min_horizontal_distance_m": info["horizontal_distance_m"]})
+    episodes = [Episode(env, reset) for env, reset in zip(envs, resets)]
     running = list(range(len(envs)))
     while running:
-        actions = act(running, [obs[k] for k in running])
-        still = []
+        actions = act(running, [episodes[k].obs for k in running])
         for k, action in zip(running, actions):
-            t0 = time.perf_counter() if clock is not None else 0.0
-            next_obs, reward, terminated, truncated, info = envs[k].step(action)
-            if clock is not None:
-                clock.env_s += time.perf_counter() - t0
+            obs = episodes[k].obs
+            next_obs, reward, terminated, truncated, info = episodes[k].step(action, clock)
             if on_step is not None:
-                on_step(k, obs[k], action, reward, next_obs, terminated, truncated, info)
-            row = rows[k]
-            row["return"], row["length"] = row["return"] + reward, row["length"] + 1
-            row["min_horizontal_distance_m"] = min(row["min_horizontal_distance_m"], info["horizontal_distance_m"])
-            obs[k], infos[k] = next_obs, info
-            if not (terminated or truncated):
-                still.append(k)
-        running = still
-    for row, info in zip(rows, infos):
-        row.update(
-            success=bool(info["is_success"]),
-            collision=bool(info["collision"]),
-            final_horizontal_distance_m=info["horizontal_distance_m"],
-            final_height_m=info["height_m"],
-            final_angle_deg=info["angle_deg"],
-        )
-    return [{key: row[key] for key in ROW_KEYS} for row in rows]
+                on_step(k, obs, action, reward, next_obs, terminated, truncated, info)
+        running = [k for k in running if not episodes[k].done]
+    return [{key: e.result()[key] for key in ROW_KEYS} for e in episodes]
 
 
 def run_episode(

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from harness.cast import ENTRANTS
 from harness.run.checkpoint import CheckpointError, load_checkpoint_file, save_checkpoint_file
-from harness.run.trial import run_trial
+from harness.run.group import run_trial
 
 
 class _Payload:
@@ -188,7 +188,7 @@ def test_a_tampered_trial_never_reaches_a_table(small_store, tmp_path, tamper):
 
 def test_trials_of_two_configs_are_never_averaged(small_store, tmp_path):
     from harness.analysis.tables import write_tables
-    from harness.run.trial import run_trial as run
+    from harness.run.group import run_trial as run
     from harness.store import StoreError, trial_dir
 
     root, _ = _copy(small_store, tmp_path)

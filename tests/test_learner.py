@@ -8,6 +8,7 @@ import torch
 
 from algorithms import ALGORITHMS, Dims, DivergenceError, LearnerConfig, Transition, make_learner
 from algorithms.forward_model import ForwardDynamicsModel
+from algorithms.learner import _Wiring
 
 SMALL = LearnerConfig(
     hidden_sizes=(16, 16), forward_hidden_sizes=(16,), batch_size=32, buffer_size=2048, warmup_steps=64, train_every=1
@@ -59,7 +60,8 @@ def test_save_load_round_trips_and_resumes_identically(algo_id):
 
 def _critic_q(learner, obs, state, actions):
     with torch.no_grad():
-        inputs = learner._critic_input(obs, state, learner._member_actions(actions))
+        wiring = _Wiring([learner])
+        inputs = wiring.critic_input(obs, state, wiring.member_actions(actions))
         return learner.critic(inputs)[..., 0]
 
 
@@ -84,7 +86,7 @@ def test_centralized_critics_receive_the_joint_action_of_all_agents(algo_id, cen
 def test_maddpg_actor_loss_puts_each_agents_own_policy_in_its_slot(actor_others):
     learner = make_learner("maddpg", MULTI, SMALL.replace(actor_others=actor_others), seed=0)
     policy, replay = torch.full((3, 2, 1), 0.5, requires_grad=True), torch.full((3, 2, 1), -0.25)
-    joint = learner._actor_loss_actions(policy, replay)  # [member, batch, n_agents * act_dim]
+    joint = _Wiring([learner]).actor_loss_actions(policy, replay)  # [member, batch, n_agents * act_dim]
     other = 0.5 if actor_others == "current" else -0.25
     for member in range(3):
         expected = torch.full((2, 3), other)

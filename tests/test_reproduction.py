@@ -13,14 +13,28 @@ from harness.run.provenance import cpu_model
 from harness.store import RUNS_DIR
 
 
-@pytest.mark.parametrize(("profile", "algo", "seed"), GUARDED, ids=[f"{p}-{a}-{s}" for p, a, s in GUARDED])
-def test_todays_code_retrains_the_committed_episodes_bit_for_bit(profile, algo, seed):
+def _check(profile, algo, seed, group_with=()):
     expected = expected_prefix(profile, algo, seed)
     if expected is None:
         pytest.skip(f"no reference for CPU {cpu_model()!r}: run `python -m harness guard --write` on it and commit the file")
     committed, source = expected
-    retrained = retrain_prefix(RUNS_DIR / profile / algo / f"seed_{seed}")
+    retrained = retrain_prefix(RUNS_DIR / profile / algo / f"seed_{seed}", group_with=group_with)
     assert len(retrained) == len(committed) == GUARD_EPISODES
     assert algo == "random" or retrained["updates"].iloc[-1] > 0, "the prefix must reach the learner's first updates"
     differing = [c for c in committed.columns if c != "wall_time_s" and not retrained[c].equals(committed[c])]
     assert not differing, f"columns {differing} differ from {source} in the first {GUARD_EPISODES} episodes"
+
+
+@pytest.mark.parametrize(("profile", "algo", "seed"), GUARDED, ids=[f"{p}-{a}-{s}" for p, a, s in GUARDED])
+def test_todays_code_retrains_the_committed_episodes_bit_for_bit(profile, algo, seed):
+    _check(profile, algo, seed)
+
+
+LEARNERS = [g for g in GUARDED if g[1] != "random"]
+
+
+@pytest.mark.parametrize(("profile", "algo", "seed"), LEARNERS, ids=[f"{p}-{a}-{s}" for p, a, s in LEARNERS])
+def test_a_seed_trained_in_a_group_of_three_retrains_its_committed_episodes(profile, algo, seed):
+    """Seed stacking at the paper's network sizes: seed 0 trained beside seeds 1 and 2 (one stacked actor forward per
+    step, one stacked gradient step per update) gives its committed rows bit for bit."""
+    _check(profile, algo, seed, group_with=(1, 2))

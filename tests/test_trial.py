@@ -12,8 +12,8 @@ from harness_helpers import tables_equal_but_wall_time, tiny_config, tiny_run_co
 
 from harness.config import RunConfig
 from harness.run import sweep as sweep_module
+from harness.run.group import run_trial
 from harness.run.sweep import plan, run_sweep
-from harness.run.trial import run_trial
 from harness.store import EPISODE_COLUMNS, EVAL_COLUMNS, TIDY_COLUMNS, claim_trial, is_complete, read_json, trial_dir
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -137,7 +137,7 @@ def test_a_replay_shows_exactly_the_final_evaluation(outside_store, tmp_path):
 
 def test_a_running_trial_can_be_watched_from_its_files(tmp_path):
     from harness.analysis.live import live_rows, running_trials
-    from harness.run.trial import run_trial
+    from harness.run.group import run_trial
 
     seen = {}
 

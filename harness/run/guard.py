@@ -18,8 +18,8 @@ import pandas as pd
 
 from ..config import RunConfig
 from ..store import RESULTS_DIR, RUNS_DIR, read_json, write_table
+from .group import run_group
 from .provenance import cpu_model
-from .trial import run_trial
 
 GUARD_EPISODES = 50
 # One trial per learner family (the single agent, independent per-joint learners, centralized critics, curiosity
@@ -35,15 +35,18 @@ REFERENCE_PATH = RESULTS_DIR / "reference" / "reproduction_guard.parquet"
 KEYS = ["cpu", "profile", "algo", "seed"]
 
 
-def retrain_prefix(folder: Path, episodes: int = GUARD_EPISODES) -> pd.DataFrame:
+def retrain_prefix(folder: Path, episodes: int = GUARD_EPISODES, group_with: tuple[int, ...] = ()) -> pd.DataFrame:
     """The first ``episodes`` episode rows of the committed trial in ``folder``, retrained now from its recorded config
-    (the same trial cut short: nothing the first episodes depend on changes with the budget)."""
+    (the same trial cut short: nothing the first episodes depend on changes with the budget); with ``group_with``,
+    trained in a group beside those other seeds (a seed's rows must not depend on its group-mates)."""
     meta = read_json(folder / "meta.json")
     config = RunConfig.from_dict(meta["config"])
     config = dataclasses.replace(config, train=dataclasses.replace(config.train, episodes=episodes, checkpoint_every=episodes))
+    seed = int(meta["seed"])
     with tempfile.TemporaryDirectory() as scratch:
-        run_trial(meta["algo"], int(meta["seed"]), config, Path(scratch) / "trial")
-        return pd.read_parquet(Path(scratch) / "trial" / "episodes.parquet")
+        seeds = [seed, *group_with]
+        run_group(meta["algo"], seeds, config, [Path(scratch) / f"seed_{s}" for s in seeds])
+        return pd.read_parquet(Path(scratch) / f"seed_{seed}" / "episodes.parquet")
 
 
 def expected_prefix(

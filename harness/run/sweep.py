@@ -24,7 +24,8 @@ from tqdm import tqdm
 from ..config import RunConfig
 from ..store import read_progress, trial_dir
 from .agents import entrant_id
-from .trial import run_trial, trial_progress
+from .group import run_trial
+from .trial import trial_progress
 
 
 @dataclass(frozen=True)
@@ -65,7 +66,7 @@ def running_summary(trials: list[TrialSpec]) -> str:
     entries = []
     for t in trials:
         progress = read_progress(t.run_dir)
-        if progress is None or "eta_s" not in progress:
+        if progress is None or progress.get("eta_s") is None:
             continue
         entries.append(
             f"{entrant_id(t.algo)}/{t.seed} {progress['episodes'] / progress['of']:.0%} succ {progress['recent_success']:.2f} "

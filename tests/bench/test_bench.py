@@ -144,7 +144,7 @@ END_TO_END = [
 
 def _trial_meta(tmp_path, algo: str, seed: int = 0) -> dict:
     from harness.config import load_run_config
-    from harness.run.trial import run_trial
+    from harness.run.group import run_trial
     from harness.store import read_json
 
     run_dir = tmp_path / algo / f"seed_{seed}"

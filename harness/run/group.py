@@ -1,0 +1,245 @@
+"""A trial group: several seeds of one (profile, algorithm) trained in one process, in lockstep.
+
+Each seed keeps everything of its own - env, learner (replay, optimizers, random streams), evaluation targets,
+rows, trial folder and checkpoint - and steps its env once per tick, starting its next episode when one ends; the
+learners' networks run as one stack (:func:`algorithms.learner.act_together`, :func:`algorithms.learner.gradient_step`),
+which shares the per-call cost of small matrix products K ways. A seed's results do not depend on its group-mates:
+a seed trained in a group equals it trained alone, bit for bit (tests/test_group.py), and alone is a group of one.
+
+Because every seed steps each tick, the seeds of a group always have the same number of env steps, so their
+updates fall due together. A group checkpoints all its seeds at the same tick, each into its own trial folder,
+with the reset and the actions of its unfinished episode (the env is deterministic: resuming replays them). A seed
+that finishes writes its trial folder and leaves the group.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from algorithms import OffPolicyLearner, Transition
+from algorithms.learner import act_together, gradient_step
+from envs import UR5SuctionEnv
+from envs.parallel import agent_observations
+from envs.rollout import Episode
+
+from ..config import RunConfig
+from ..store import claim_trial, is_complete, verify_trial, write_json
+from .agents import build_agent
+from .rollout import episode_seed, evaluate_per_target, evaluation_targets, summarize_evaluation
+from .trial import PROGRESS_EVERY_S, Progress, progress_summary, resume, save_checkpoint, write_live_rows, write_results
+
+# progress(seed, episodes done) after each of a seed's training episodes
+Report = Callable[[int, int], None]
+
+
+@dataclass
+class Member:
+    """One seed of a group: its env, agent, fixed evaluation targets, progress and the episode it is in."""
+
+    seed: int
+    run_dir: Path
+    env: UR5SuctionEnv
+    agent: Any
+    multi_agent: bool
+    targets: np.ndarray
+    progress: Progress
+    episode: Episode | None = None
+    views: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
+
+    def view(self, obs: np.ndarray) -> np.ndarray:
+        """The agent's view of a global observation (per-joint for multi-agent learners), computed once a step: the
+        last two observations' views are kept (a step stores the current and the next one, then acts on the next)."""
+        if not self.multi_agent:
+            return obs
+        for seen, view in self.views:
+            if seen is obs:
+                return view
+        view = agent_observations(obs, self.env.action_space.shape[0])
+        self.views = [(obs, view), *self.views[:1]]
+        return view
+
+    @property
+    def episodes_done(self) -> int:
+        return len(self.progress.episodes)
+
+
+def run_trial(algo: str, seed: int, config: RunConfig, run_dir: Path, progress: Callable[[int], None] | None = None) -> str:
+    """Trains and evaluates one trial into ``run_dir`` (a group of one), resuming from its checkpoint. ``algo`` is a
+    registered id, a reference (``random``, ``scripted_ik``) or an outside learner's ``package.module:factory``.
+
+    Returns 'complete', 'skipped' (already complete) or 'busy' (another process is training it right now).
+    """
+    report = None if progress is None else (lambda _, done: progress(done))
+    return run_group(algo, [seed], config, [Path(run_dir)], report)[seed]
+
+
+def run_group(
+    algo: str, seeds: list[int], config: RunConfig, run_dirs: list[Path], report: Report | None = None
+) -> dict[int, str]:
+    """Trains the seeds of one algorithm as a group (see the module's text), each into its folder; returns each
+    seed's status: 'complete', 'skipped' (already complete: only the others train) or 'busy' (another process is
+    training it). A complete trial of another configuration in a folder is refused."""
+    statuses: dict[int, str] = {}
+    with contextlib.ExitStack() as locks:
+        todo = []
+        for seed, run_dir in zip(seeds, run_dirs):
+            if not locks.enter_context(claim_trial(Path(run_dir))):
+                statuses[seed] = "busy"
+            elif is_complete(run_dir):
+                if RunConfig.from_dict(verify_trial(run_dir)["config"]) != config:
+                    raise ValueError(
+                        f"{run_dir} holds a complete trial of another configuration; use another --root or delete it"
+                    )
+                statuses[seed] = "skipped"
+            else:
+                todo.append((seed, Path(run_dir)))
+        if todo:
+            train_group(algo, [s for s, _ in todo], config, [d for _, d in todo], report)
+        statuses.update({seed: "complete" for seed, _ in todo})
+    return {seed: statuses[seed] for seed in seeds}
+
+
+def train_group(algo: str, seeds: list[int], config: RunConfig, run_dirs: list[Path], report: Report | None = None) -> None:
+    """Trains the seeds (each into its folder, each resumed from its checkpoint if it has one) to completion. Seeds
+    whose checkpoints are at different env steps (a kill between two of a group's checkpoint writes) cannot share
+    updates: they train as separate groups, one after the other."""
+    torch.set_num_threads(config.train.torch_threads)
+    members = []
+    try:
+        for seed, run_dir in zip(seeds, run_dirs):
+            torch.manual_seed(seed)
+            env = UR5SuctionEnv(config.env)
+            members.append(_member(env, algo, seed, config, Path(run_dir)))
+        by_steps: dict[int, list[Member]] = {}
+        for member in members:
+            by_steps.setdefault(member.agent.env_steps, []).append(member)
+        for group in by_steps.values():
+            _train(group, algo, config, report)
+    finally:
+        for member in members:
+            member.env.close()
+
+
+def _member(env: UR5SuctionEnv, algo: str, seed: int, config: RunConfig, run_dir: Path) -> Member:
+    """A seed ready to train: agent built (as alone), evaluation targets drawn, progress resumed from its checkpoint."""
+    agent, multi_agent = build_agent(algo, env, config, seed)
+    targets = evaluation_targets(env, config.train.eval_episodes, config.train.eval_seed)
+    progress, partial = resume(run_dir / "checkpoint.pt", algo, seed, config, agent)
+    member = Member(seed, run_dir, env, agent, multi_agent, targets, progress)
+    if partial is not None:  # resumed mid-episode: rebuild the episode from its reset and actions
+        member.episode = Episode.replay(env, partial["reset"], partial["actions"])
+    return member
+
+
+def _evaluate(member: Member, episode: int, eval_seed: int) -> None:
+    agent, progress = member.agent, member.progress
+    per_target = evaluate_per_target(member.env, agent, member.multi_agent, member.targets, eval_seed)
+    progress.evals.append({"episode": episode, "env_steps": agent.env_steps, **summarize_evaluation(per_target)})
+    if progress.eval_targets is not None:
+        progress.eval_targets += [{"episode": episode, "env_steps": agent.env_steps, **row} for row in per_target]
+    progress.diagnostics.close_interval(episode, agent.env_steps, agent.updates)
+
+
+def _act(members: list[Member]) -> list[np.ndarray]:
+    """Each seed's exploring action for its current observation, its learners' actors run as one stack."""
+    n = members[0].env.action_space.shape[0]
+    views = [m.view(m.episode.obs) for m in members]
+    if all(isinstance(m.agent, OffPolicyLearner) for m in members):
+        actions = act_together([m.agent for m in members], views, explore=True)
+    else:  # references and outside learners act one by one
+        actions = [m.agent.act(view, True) for m, view in zip(members, views)]
+    return [np.asarray(a).reshape(n) for a in actions]
+
+
+def _update(members: list[Member]) -> list[dict[str, float]]:
+    """Each seed's update after its env step: one stacked gradient step of all learners when due (their env steps
+    are equal, so they are due together), or each agent's own ``update`` for anything else."""
+    agents = [m.agent for m in members]
+    if not all(isinstance(a, OffPolicyLearner) for a in agents):
+        return [a.update() for a in agents]
+    if not agents[0].update_due():
+        return [{} for _ in agents]
+    diagnostics: list[dict[str, float]] = [{} for _ in agents]
+    for _ in range(agents[0].config.gradient_steps):
+        diagnostics = gradient_step(agents)
+    return diagnostics
+
+
+def _train(members: list[Member], algo: str, config: RunConfig, report: Report | None) -> None:
+    """The lockstep loop over the group's unfinished seeds, until every one has written its trial folder."""
+    train = config.train
+    offsets = {m.seed: m.progress.wall_time_s for m in members}
+    clock_start = last_report = time.perf_counter()
+    starts = {m.seed: m.episodes_done for m in members}
+    for member in members:
+        if member.episodes_done == 0 and not member.progress.evals:
+            _evaluate(member, 0, train.eval_seed)
+        if member.episode is None:
+            member.episode = Episode(member.env, {"seed": episode_seed(member.seed, member.episodes_done)})
+    running = [m for m in members if m.episodes_done < train.episodes]
+    every = train.checkpoint_every  # the group checkpoints each time its slowest seed completes another `every` episodes
+    next_checkpoint = (min(m.episodes_done for m in running) // every + 1) * every if running else 0
+    while running:
+        actions = _act(running)
+        for member, action in zip(running, actions):
+            obs = member.episode.obs
+            next_obs, reward, terminated, _, _ = member.episode.step(action, member.progress.times)
+            stored = action.reshape(-1, 1) if member.multi_agent else action
+            member.agent.store(Transition(member.view(obs), obs, stored, reward, member.view(next_obs), next_obs, terminated))
+        start = time.perf_counter()
+        diagnostics = _update(running)
+        share = (time.perf_counter() - start) / len(running)  # a stacked update's time, shared by its seeds
+        for member, values in zip(running, diagnostics):
+            member.progress.times.update_s += share
+            if values:
+                member.progress.diagnostics.add(values)
+        finished = []
+        for member in running:
+            if not member.episode.done:
+                continue
+            agent, progress = member.agent, member.progress
+            wall = offsets[member.seed] + time.perf_counter() - clock_start
+            progress.episodes.append(
+                {
+                    "episode": member.episodes_done + 1,
+                    "env_steps": agent.env_steps,
+                    "updates": agent.updates,
+                    **member.episode.result(),
+                    "wall_time_s": wall,
+                }
+            )
+            done = member.episodes_done
+            if done % train.eval_every == 0 or done == train.episodes:
+                _evaluate(member, done, train.eval_seed)
+            if report is not None:
+                report(member.seed, done)
+            if done == train.episodes:
+                write_results(member.run_dir, algo, member.seed, config, agent, progress, wall, len(members))
+                finished.append(member)
+            else:
+                member.episode = Episode(member.env, {"seed": episode_seed(member.seed, done)})
+        running = [m for m in running if m not in finished]
+        checkpoint = bool(running) and min(m.episodes_done for m in running) >= next_checkpoint
+        if checkpoint:
+            next_checkpoint += every
+            for member in running:
+                member.progress.next_episode = member.episodes_done
+                member.progress.wall_time_s = offsets[member.seed] + time.perf_counter() - clock_start
+                partial = {"reset": member.episode.reset, "actions": member.episode.actions}
+                save_checkpoint(
+                    member.run_dir / "checkpoint.pt", algo, member.seed, config, member.agent, member.progress, partial
+                )
+                write_live_rows(member.run_dir, algo, member.seed, config, member.progress)
+        if checkpoint or (running and time.perf_counter() - last_report >= PROGRESS_EVERY_S):
+            last_report = time.perf_counter()
+            for member in running:
+                rate = (last_report - clock_start) / max(1, member.episodes_done - starts[member.seed])
+                write_json(member.run_dir / "progress.json", progress_summary(member.progress, train.episodes, rate))
