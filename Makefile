@@ -6,6 +6,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 PROFILE ?= quick
 JOBS ?= 2
+STACK ?= 3
 SEEDS ?=
 ALGOS ?= all
 CHECK_ROOT := build/check
@@ -44,9 +45,9 @@ bench: $(STAMP)  ## speed benchmarks (pytest-benchmark) -> results/bench/<date>-
 
 ROOT ?=
 ROOT_ARG := $(if $(ROOT),--root $(ROOT))
-reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 [SEEDS=0-4] [ALGOS=all] [ROOT=dir]: run or resume the sweep, then tables and figures (with ROOT: a store of its own, nothing committed is touched)
+reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 STACK=3 [SEEDS=0-4] [ALGOS=all] [ROOT=dir]: run or resume the sweep, then tables and figures (with ROOT: a store of its own, nothing committed is touched)
 	$(PY) -m envs.report --out $(if $(ROOT),$(ROOT)/env_report.json,results/reference/env_report.json)
-	$(PY) -m harness run --profile $(PROFILE) --algos $(ALGOS) --jobs $(JOBS) $(if $(SEEDS),--seeds $(SEEDS)) $(ROOT_ARG)
+	$(PY) -m harness run --profile $(PROFILE) --algos $(ALGOS) --jobs $(JOBS) --stack $(STACK) $(if $(SEEDS),--seeds $(SEEDS)) $(ROOT_ARG)
 	$(PY) -m harness aggregate --profile $(PROFILE) $(ROOT_ARG)
 	$(PY) -m harness tolerance --profile $(PROFILE) $(ROOT_ARG)
 	$(PY) -m harness report --profile $(PROFILE) $(if $(ROOT),--tables $(ROOT)/tables --out $(ROOT))

@@ -136,6 +136,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--seeds", type=parse_seeds, default=None, help="e.g. 0-4 or 0,3,7 (default: the profile's seeds)")
     run.add_argument("--jobs", type=int, default=2, help="parallel trial processes (local backend)")
+    run.add_argument(
+        "--stack",
+        type=int,
+        default=1,
+        help="seeds of one algorithm trained together in one process (results as alone, bit for bit; see README)",
+    )
     run.add_argument("--backend", choices=["loky", "dask"], default="loky")
     run.add_argument("--scheduler", default=None, help="Dask scheduler address for --backend dask")
     run.add_argument(
@@ -278,8 +284,8 @@ def _main(argv: list[str] | None) -> int:
         return 0
 
     if args.command == "run":
-        if args.jobs < 1:
-            print("--jobs must be >= 1", file=sys.stderr)
+        if args.jobs < 1 or args.stack < 1:
+            print("--jobs and --stack must be >= 1", file=sys.stderr)
             return 2
         from .config import load_run_config, named_run
         from .run.sweep import plan, run_sweep
@@ -303,7 +309,9 @@ def _main(argv: list[str] | None) -> int:
                 print(f"{t.algo} seed {t.seed} -> {t.run_dir}")
             return 0
         try:
-            report = run_sweep(config, trials, args.jobs, args.backend, args.scheduler, show_progress=not args.no_progress)
+            report = run_sweep(
+                config, trials, args.jobs, args.backend, args.scheduler, show_progress=not args.no_progress, stack=args.stack
+            )
         except ValueError as error:  # a backend that cannot start: no scheduler given, or none answering
             print(f"error: {error}", file=sys.stderr)
             return 2

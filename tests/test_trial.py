@@ -135,14 +135,14 @@ def test_dask_backend_on_a_local_cluster_equals_the_local_run(tmp_path):
 
 
 def test_a_failing_trial_is_reported_and_the_sweep_goes_on(tmp_path, monkeypatch, capsys):
-    real = sweep_module.run_trial
+    real = sweep_module.run_group
 
-    def flaky(algo, seed, config, run_dir):
+    def flaky(algo, seeds, config, run_dirs):
         if algo == "ddpg":
             raise RuntimeError("simulated crash")
-        return real(algo, seed, config, run_dir)
+        return real(algo, seeds, config, run_dirs)
 
-    monkeypatch.setattr(sweep_module, "run_trial", flaky)
+    monkeypatch.setattr(sweep_module, "run_group", flaky)
     config = tiny_config()
     report = run_sweep(config, plan(config, ["ddpg", "ddpg_single"], [0], tmp_path), jobs=1, show_progress=False)
     assert not report.ok

@@ -1,4 +1,5 @@
-"""Sweeps: plan the (algorithm, seed) trials of a profile, run them in parallel with joblib, report failures.
+"""Sweeps: plan the (algorithm, seed) trials of a profile, group them (``--stack K`` seeds of one algorithm per
+process), run the groups in parallel with joblib, report failures.
 
 ``backend='loky'`` runs trials in local processes; ``backend='dask'`` sends them to a Dask distributed
 cluster through joblib's Dask backend. Finished trials are skipped and unfinished ones resume from their
@@ -22,9 +23,9 @@ from joblib.externals.loky.process_executor import TerminatedWorkerError
 from tqdm import tqdm
 
 from ..config import RunConfig
-from ..store import read_progress, trial_dir
+from ..store import is_complete, read_progress, trial_dir
 from .agents import entrant_id
-from .group import run_trial
+from .group import run_group
 from .trial import trial_progress
 
 
@@ -60,6 +61,25 @@ def plan(config: RunConfig, algos: list[str], seeds: list[int], root: Path) -> l
     return [TrialSpec(a, s, trial_dir(root, config.profile, entrant_id(a), s)) for s in seeds for a in algos]
 
 
+def stack_trials(trials: list[TrialSpec], stack: int) -> list[list[TrialSpec]]:
+    """The sweep's trials in groups of up to ``stack`` seeds of one algorithm, each trained in one process
+    (:mod:`harness.run.group`); complete trials go alone (they are only checked and skipped). Groups come in the
+    order of their first seed, so a sweep cut short still has balanced seeds across algorithms."""
+    if stack < 1:
+        raise ValueError(f"--stack must be >= 1, got {stack}")
+    groups: list[list[TrialSpec]] = []
+    by_algo: dict[str, list[TrialSpec]] = {}
+    for trial in trials:
+        if is_complete(trial.run_dir):
+            groups.append([trial])
+        else:
+            by_algo.setdefault(trial.algo, []).append(trial)
+    for pending in by_algo.values():
+        groups += [pending[i : i + stack] for i in range(0, len(pending), stack)]
+    order = {(t.algo, t.seed): i for i, t in enumerate(trials)}
+    return sorted(groups, key=lambda group: order[(group[0].algo, group[0].seed)])
+
+
 def running_summary(trials: list[TrialSpec]) -> str:
     """One short entry per trial in progress, for the progress bar: its share done, the recent training success and
     minimum distance, and its ETA (``ddpg/4 35% succ 0.10 3.2cm eta 40m``)."""
@@ -88,13 +108,18 @@ def _die_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
-def _run_safely(spec: TrialSpec, config: RunConfig, parent_pid: int | None = None) -> tuple[TrialSpec, str, str | None]:
+def _run_safely(
+    group: list[TrialSpec], config: RunConfig, parent_pid: int | None = None
+) -> list[tuple[TrialSpec, str, str | None]]:
+    """Runs one group of trials in this worker; each trial's status, or the traceback that failed the group."""
     if parent_pid is not None:
         _die_with_parent(parent_pid)
     try:
-        return spec, run_trial(spec.algo, spec.seed, config, spec.run_dir), None
-    except Exception:  # noqa: BLE001 - a failed trial is reported, the sweep goes on
-        return spec, "failed", traceback.format_exc()
+        statuses = run_group(group[0].algo, [t.seed for t in group], config, [t.run_dir for t in group])
+        return [(t, statuses[t.seed], None) for t in group]
+    except Exception:  # noqa: BLE001 - a failed group is reported, the sweep goes on
+        error = traceback.format_exc()
+        return [(t, "failed", error) for t in group]
 
 
 SCHEDULER_TIMEOUT_S = 10
@@ -120,8 +145,10 @@ def run_sweep(
     backend: str = "loky",
     scheduler: str | None = None,
     show_progress: bool = True,
+    stack: int = 1,
 ) -> SweepReport:
-    """Runs the trials (``jobs`` at a time locally, or on a Dask cluster) with a progress bar over episodes."""
+    """Runs the trials in groups of up to ``stack`` seeds (:func:`stack_trials`; each group is one task: ``jobs`` at a
+    time locally, or on a Dask cluster) with a progress bar over episodes."""
     if backend not in ("loky", "dask"):
         raise ValueError(f"backend must be 'loky' or 'dask', got {backend!r}")
     if backend == "dask" and not scheduler:
@@ -151,33 +178,34 @@ def run_sweep(
     # plain SIGTERM leaves them training, orphaned, beside the next sweep (each trial's lock keeps that safe).
     previous = signal.signal(signal.SIGTERM, _interrupt) if threading.current_thread() is threading.main_thread() else None
     parent = os.getpid() if backend == "loky" else None
-    pending, done = list(trials), 0
+    pending, done = stack_trials(trials, stack), 0
     try:
         context = parallel_config(backend="dask") if backend == "dask" else nullcontext()
         with context:
             for attempt in range(1 + WORKER_DEATH_RETRIES):
                 runner = Parallel(n_jobs=-1 if backend == "dask" else jobs, return_as="generator_unordered")
                 try:
-                    batch = list(pending)  # pending shrinks as trials finish: iterate over a copy
-                    for spec, status, error in runner(delayed(_run_safely)(t, config, parent) for t in batch):
-                        done += 1
-                        pending.remove(spec)
-                        report.statuses[(spec.algo, spec.seed)] = status
-                        if error:
-                            report.failures[(spec.algo, spec.seed)] = error
-                            tqdm.write(f"FAILED {spec.algo} seed {spec.seed}:\n{error}")
-                        else:  # one line per trial, so a sweep run in the background logs its progress
-                            tqdm.write(f"{status} {spec.algo} seed {spec.seed} ({done}/{len(trials)})")
+                    batch = list(pending)  # pending shrinks as groups finish: iterate over a copy
+                    for results in runner(delayed(_run_safely)(group, config, parent) for group in batch):
+                        pending.remove([spec for spec, _, _ in results])
+                        for spec, status, error in results:
+                            done += 1
+                            report.statuses[(spec.algo, spec.seed)] = status
+                            if error:
+                                report.failures[(spec.algo, spec.seed)] = error
+                                tqdm.write(f"FAILED {spec.algo} seed {spec.seed}:\n{error}")
+                            else:  # one line per trial, so a sweep run in the background logs its progress
+                                tqdm.write(f"{status} {spec.algo} seed {spec.seed} ({done}/{len(trials)})")
                         bar.set_description(f"{config.profile}: {done}/{len(trials)} trials")
                     break
                 except TerminatedWorkerError as error:  # a worker was killed: the others were stopped with it
-                    names = ", ".join(f"{t.algo} seed {t.seed}" for t in pending)
+                    names = ", ".join(f"{t.algo} seed {t.seed}" for group in pending for t in group)
                     again = attempt < WORKER_DEATH_RETRIES
                     tqdm.write(
                         f"a worker process died ({str(error).splitlines()[0]}); not finished: {names}; "
                         + ("running them again (each resumes from its last checkpoint)" if again else "giving up")
                     )
-            for spec in pending:
+            for spec in (t for group in pending for t in group):
                 report.statuses[(spec.algo, spec.seed)] = "failed"
                 report.failures[(spec.algo, spec.seed)] = "its worker process died on every attempt"
     finally:
