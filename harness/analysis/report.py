@@ -308,16 +308,21 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
         meta = load_meta(runs_dir, profile)
     except FileNotFoundError:
         meta = pd.DataFrame(columns=["algo", "seed", "wall_time_s"])
+    meta = meta.assign(stack=meta["stack"].fillna(1) if "stack" in meta else 1)
     lines = [
-        f"| algorithm | complete seeds (of {seeds}) | which | median trial wall time (min) | trials left |",
+        f"| algorithm | complete seeds (of {seeds}) | which | median cost per trial (core-min) | trials left |",
         "|---|---|---|---|---|",
     ]
     algos = (*PAPER_ORDER, RANDOM)  # the random policy: the floor the claim "DDPG fails to learn" is judged against
-    left_trials, left_s, unknown = 0, 0.0, []
+    left_trials, left_s, unknown, stacked = 0, 0.0, [], []
     for algo in algos:
         rows = meta[meta.algo == algo]
         have = sorted(int(s) for s in rows.seed)
-        median = float(rows.wall_time_s.median()) if len(rows) else float("nan")
+        grouped = rows["stack"] > 1
+        timed = rows[grouped] if grouped.any() else rows  # stacked trials, once there are any
+        if grouped.any():
+            stacked.append(f"{label(algo)} (K = {int(timed['stack'].max())})")
+        median = float((timed["wall_time_s"] / timed["stack"]).median()) if len(rows) else float("nan")
         left = max(0, seeds - len(have))
         left_trials += left
         if left and np.isnan(median):
@@ -329,12 +334,18 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
     if left_trials and len(unknown) < len(algos):
         lines += [
             "",
-            f"Left: {left_trials} trials, at the median wall times above about {left_s / 3600:.1f} h of one core, "
+            f"Left: {left_trials} trials, at the median costs above about {left_s / 3600:.1f} h of one core, "
             f"{left_s / 3600 / jobs:.1f} h with `--jobs {jobs}`"
             + (f" (not counting {', '.join(unknown)}: no complete trial to time yet)." if unknown else "."),
         ]
     elif left_trials:
         lines += ["", f"Left: {left_trials} trials (none complete yet to time)."]
+    lines += [
+        "",
+        "A trial's cost is its wall time, or for seeds trained together (`--stack K`) the group's wall time shared by "
+        "its K seeds; where an algorithm has stacked trials only those are timed"
+        + (f": {', '.join(stacked)}." if stacked else " (none yet: every cost above is of a trial trained alone)."),
+    ]
     return "\n".join(lines) + "\n"
 
 
