@@ -167,6 +167,10 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_argument(
             "--out", type=Path, default=None, help="default: results/tables or figures/, or <root>/tables or <root>/figures"
         )
+        if name == "figures":
+            sub.add_argument(
+                "--x", dest="x_axis", choices=["episode", "env_steps"], default="episode", help="x axis of figures 5-9"
+            )
     scenes = commands.add_parser("scenes", help="render the scene figures 3-4 (figures/fig3_scene_front, fig4_scene_top)")
     scenes.add_argument("--out", type=Path, default=FIGURES_DIR)
 
@@ -341,7 +345,7 @@ def _main(argv: list[str] | None) -> int:
     if args.command == "figures":
         from .analysis.figures import write_figures
 
-        for path in write_figures(args.root, args.profile, args.out, args.tables):
+        for path in write_figures(args.root, args.profile, args.out, args.tables, args.x_axis):
             print(path)
         return 0
 

@@ -180,3 +180,22 @@ def test_the_readme_animations_are_those_of_the_committed_median_seeds():
 
     finals = per_seed_final(load_tables(RUNS_DIR, "paper", "episodes"), load_tables(RUNS_DIR, "paper", "evals"))
     assert {algo: median_seed(finals, algo) for algo in table.algo.unique()} == dict(zip(table.algo, table.seed))
+
+
+def test_convergence_figures_can_be_drawn_against_env_steps(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from harness.analysis.figures import convergence_figure
+    from harness.store import RUNS_DIR, load_tables
+
+    episodes = load_tables(RUNS_DIR, "smoke", "episodes")
+    fig, ax = convergence_figure(episodes, "success", "success rate", 1.0, "t", 10, x_axis="env_steps")
+    line = next(line for line in ax.get_lines() if line.get_label().startswith("DDPG-Single"))
+    x = line.get_xdata()
+    ddpg_single = episodes[episodes.algo == "ddpg_single"]
+    # the common grid runs from where every seed's first full window ends to where the shortest seed ends
+    assert ax.get_xlabel() == "env steps" and x[-1] == ddpg_single.groupby("seed")["env_steps"].max().min()
+    assert np.all(np.diff(x) > 0)
+    plt.close(fig)
+    result = _harness("figures", "--profile", "smoke", "--x", "env_steps", "--out", tmp_path)
+    assert result.returncode == 0 and (tmp_path / "smoke_fig5_success_rate_env_steps.png").exists()

@@ -68,7 +68,8 @@ def summarize(path: Path) -> str:
             f"{(median['test_per_sample_256'] + median['test_per_update_256']) * 1e3:.3f} ms"
         )
     lines += _end_to_end(by_name, median, peak if peak_name in by_name else None)
-    lines += _targets(median)
+    lines += _stacking(by_name, median, peak if peak_name in by_name else None)
+    lines += _targets(by_name, median)
     return "\n".join(lines) + "\n"
 
 
@@ -102,6 +103,53 @@ def _end_to_end(by_name: dict, median: dict, peak: float | None) -> list[str]:
     return lines
 
 
+STACKED_STEP, STACKED_TRIAL = "test_stacked_gradient_step", "test_stacked_trial"
+LEARNERS = ("ddpg", "ddpg_single", "maddpg", "cd_maddpg")
+
+
+def _stacked(median: dict, kind: str, algo: str, k: int) -> float | None:
+    return median.get(f"{kind}[{algo}-{k}]")
+
+
+def stacked_throughput_ratio(by_name: dict, median: dict, algo: str, k: int) -> float:
+    """Env steps per second of a group of K seeds over that of one seed alone (same run): what stacking buys."""
+    one, many = by_name[f"{STACKED_TRIAL}[{algo}-1]"], by_name[f"{STACKED_TRIAL}[{algo}-{k}]"]
+    rate = lambda b: b["extra_info"]["env_steps"] / b["stats"]["median"]  # noqa: E731
+    return rate(many) / rate(one)
+
+
+def _stacking(by_name: dict, median: dict, peak: float | None) -> list[str]:
+    """Per algorithm and K: the group's env-step throughput over one seed's, and the stacked gradient step's FLOP rate."""
+    ks = sorted({b["extra_info"]["stack"] for n, b in by_name.items() if n.startswith(STACKED_TRIAL + "[")})
+    if not ks:
+        return []
+    lines = [
+        "",
+        "## Seed stacking: K seeds of one algorithm in one process (paper schedule, 1 torch thread)",
+        "",
+        "Throughput: env steps per second of all K seeds of a 30-episode group, updates and evaluation included, over",
+        "that of one seed (K = 1) in the same run. Update rate: FLOPs of one stacked gradient step over its median time.",
+        "",
+        "| learner | " + " | ".join(f"K = {k}: throughput, update GFLOP/s (of peak)" for k in ks) + " |",
+        "|---|" + "---|" * len(ks),
+    ]
+    for algo in LEARNERS:
+        cells = []
+        for k in ks:
+            try:
+                ratio = f"{stacked_throughput_ratio(by_name, median, algo, k):.2f}x"
+            except KeyError:
+                ratio = "?"
+            step = by_name.get(f"{STACKED_STEP}[{algo}-{k}]")
+            if step:
+                rate = step["extra_info"]["flops"] / step["stats"]["median"] / 1e9
+                cells.append(f"{ratio}, {rate:.1f}" + (f" ({rate / peak:.0%})" if peak else ""))
+            else:
+                cells.append(ratio)
+        lines.append(f"| {algo} | " + " | ".join(cells) + " |")
+    return lines
+
+
 # The speed targets: (description, value from the medians, target, True when the value must be at least the target).
 TARGETS = [
     ("kinematic env steps/s", lambda m: 1 / m["test_env_step[kinematic]"], 40_000, True),
@@ -129,14 +177,36 @@ TARGETS = [
         1.8,
         True,
     ),
+    ("kinematic env step in a batch of 5 (us per env)", lambda m: m["test_env_step_in_a_batch_of_5"] / 5 * 1e6, 40, False),
+]
+# Seed stacking (issue 13), from the whole benchmark entries: (description, value, target, at least).
+STACKING_TARGETS = [
+    *(
+        (f"{algo}: throughput of K = 3 over K = 1", lambda b, m, a=algo: stacked_throughput_ratio(b, m, a, 3), target, True)
+        for algo, target in (("ddpg", 2.0), ("ddpg_single", 3.0), ("maddpg", 2.0), ("cd_maddpg", 2.0))
+    ),
+    *(
+        (
+            f"{algo}: stacked update at K = 3, share of the matmul peak",
+            lambda b, m, a=algo: (
+                b[f"{STACKED_STEP}[{a}-3]"]["extra_info"]["flops"]
+                / m[f"{STACKED_STEP}[{a}-3]"]
+                / (b["test_matmul_peak"]["extra_info"]["flops"] / m["test_matmul_peak"])
+            ),
+            0.5,
+            True,
+        )
+        for algo in LEARNERS
+    ),
 ]
 
 
-def _targets(median: dict) -> list[str]:
+def _targets(by_name: dict, median: dict) -> list[str]:
     lines = ["", "## Targets", "", "| target | measured | wanted | met |", "|---|---|---|---|"]
-    for what, value, target, at_least in TARGETS:
+    targets = [(w, lambda b, m, v=v: v(m), t, a) for w, v, t, a in TARGETS] + STACKING_TARGETS
+    for what, value, target, at_least in targets:
         try:
-            measured = value(median)
+            measured = value(by_name, median)
         except KeyError:
             continue
         met = measured >= target if at_least else measured <= target

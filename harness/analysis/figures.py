@@ -22,14 +22,27 @@ from .finals import smoothing_window  # noqa: E402
 from .stats import mean_and_band, smooth  # noqa: E402
 from .thresholds import thresholds_of  # noqa: E402
 
+X_AXES = {"episode": "training episode", "env_steps": "env steps"}
+ENV_STEP_POINTS = 200  # the common grid seeds' curves are interpolated on when plotted against env steps
+
 
 def convergence_figure(
-    episodes: pd.DataFrame, column: str, ylabel: str, scale: float, title: str, window: int, paper_value: float | None = None
+    episodes: pd.DataFrame,
+    column: str,
+    ylabel: str,
+    scale: float,
+    title: str,
+    window: int,
+    paper_value: float | None = None,
+    x_axis: str = "episode",
 ):
-    """Mean over seeds of the smoothed per-episode ``column`` against episodes, with a 95% bootstrap band, from the
-    first full smoothing window on (before it a trailing mean of a few episodes spikes). The references run as
-    trials (random, scripted IK) are level lines at their mean, and ``paper_value`` (already scaled) is the paper's
-    own; success rates keep the axis [0, 1]. The legend sits outside the data."""
+    """Mean over seeds of the smoothed per-episode ``column`` against episodes (or, with ``x_axis="env_steps"``,
+    against env steps: each seed's curve interpolated on a common grid, since seeds' episodes differ in length), with
+    a 95% bootstrap band, from the first full smoothing window on (before it a trailing mean of a few episodes
+    spikes). The references run as trials (random, scripted IK) are level lines at their mean, and ``paper_value``
+    (already scaled) is the paper's own; success rates keep the axis [0, 1]. The legend sits outside the data."""
+    if x_axis not in X_AXES:
+        raise ValueError(f"x_axis must be one of {', '.join(X_AXES)}, got {x_axis!r}")
     fig, ax = plt.subplots(figsize=(7.6, 4.0), layout="constrained")
     for algo, frame in episodes.groupby("algo", sort=True):
         pivot = frame.pivot_table(index="seed", columns="episode", values=column).dropna(axis=1)
@@ -39,8 +52,12 @@ def convergence_figure(
             continue
         start = min(window, pivot.shape[1]) - 1
         curves = smooth(pivot.to_numpy(np.float64) * scale, window)[:, start:]
-        middle, low, high = mean_and_band(curves)
         x = pivot.columns.to_numpy()[start:]
+        if x_axis == "env_steps":
+            steps = frame.pivot_table(index="seed", columns="episode", values="env_steps")[pivot.columns].to_numpy()[:, start:]
+            x = np.linspace(steps[:, 0].max(), steps[:, -1].min(), ENV_STEP_POINTS)
+            curves = np.stack([np.interp(x, s, c) for s, c in zip(steps, curves)])
+        middle, low, high = mean_and_band(curves)
         color = colour(algo)
         ax.plot(x, middle, color=color, label=f"{label(algo)} (n={len(pivot)})", linewidth=1.5)
         ax.fill_between(x, low, high, color=color, alpha=0.2, linewidth=0)
@@ -48,7 +65,7 @@ def convergence_figure(
         ax.axhline(paper_value, color="#D55E00", linestyle=":", linewidth=1.5, label="paper: CD-MADDPG")
     if column == "success":
         ax.set_ylim(-0.02, 1.02)
-    ax.set_xlabel("training episode")
+    ax.set_xlabel(X_AXES[x_axis])
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
@@ -129,9 +146,10 @@ def save_figure(fig, out_dir: Path, stem: str) -> list[Path]:
     return paths
 
 
-def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = TABLES_DIR) -> list[Path]:
+def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = TABLES_DIR, x_axis: str = "episode") -> list[Path]:
     """Writes figures 5-9 for a profile as PNG and PDF, the training diagnostics when its trials recorded them, and the
-    tolerance figure when its table exists; returns the paths."""
+    tolerance figure when its table exists; returns the paths. With ``x_axis="env_steps"`` figures 5-9 are drawn
+    against env steps instead, as ``<profile>_<figure>_env_steps``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     episodes = load_tables(root, profile, "episodes")
     budget = int(episodes["episode"].max())
@@ -144,8 +162,8 @@ def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = TA
         )
         claimed = PAPER_VALUES.get(figure.column)
         paper_value = claimed * figure.plot_scale if claimed is not None else None
-        fig, _ = convergence_figure(episodes, figure.column, figure.ylabel, figure.plot_scale, title, window, paper_value)
-        paths += save_figure(fig, out_dir, f"{profile}_{figure.stem}")
+        fig, _ = convergence_figure(episodes, figure.column, figure.ylabel, figure.plot_scale, title, window, paper_value, x_axis)
+        paths += save_figure(fig, out_dir, f"{profile}_{figure.stem}" + ("" if x_axis == "episode" else f"_{x_axis}"))
     diagnostics = load_tables(root, profile, "diagnostics", optional=True)
     if len(diagnostics):
         clip = profile_config(root, profile)["learner"]["grad_clip_norm"]

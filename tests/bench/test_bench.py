@@ -189,3 +189,81 @@ def test_two_trials_with_jobs(benchmark, tmp_path, jobs):
     round with warm workers (loky reuses them), so worker start-up does not count against --jobs 2."""
     benchmark.group = "sweep of 2 trials: --jobs 1 vs 2"
     benchmark.pedantic(_sweep_wall_time, args=(tmp_path, jobs), rounds=3)
+
+
+# ------------------------------------------------------------------------------------------- seed stacking
+STACKS = [1, 2, 3, 5]
+
+
+def _ready_group(algo: str, k: int) -> list:
+    """K learners of one algorithm at the default sizes, seeds 0..K-1, each with its own full replay."""
+    learners = []
+    for seed in range(k):
+        learner = _ready_learner(algo)
+        learner.rng = np.random.default_rng(seed)
+        learners.append(learner)
+    return learners
+
+
+@pytest.mark.parametrize("k", STACKS)
+@pytest.mark.parametrize("algo", list(LEARNERS))
+def test_stacked_gradient_step(benchmark, algo, k):
+    """One gradient step of K seeds' learners as one stack (algorithms.learner.gradient_step)."""
+    from algorithms.learner import gradient_step
+
+    learners = _ready_group(algo, k)
+    with FlopCounterMode(display=False) as counter:
+        gradient_step(learners)
+    benchmark.group = f"stacked gradient step: {algo}"
+    benchmark.extra_info.update(flops=counter.get_total_flops(), stack=k, algo=algo)
+    benchmark(gradient_step, learners)
+
+
+# A short stacked group at the paper profile's schedule (one gradient step of 256 per 10 env steps): 30 episodes,
+# updates from env step 500 on, evaluations cut to two targets.
+STACKED_TRIAL = [
+    "train.episodes=30",
+    "train.eval_every=30",
+    "train.eval_episodes=2",
+    "train.checkpoint_every=1000",
+    "learner.warmup_steps=500",
+]
+
+
+def _group_env_steps(tmp_path, algo: str, k: int) -> int:
+    from harness.config import load_run_config
+    from harness.run.group import run_group
+    from harness.store import read_json
+
+    folders = [tmp_path / algo / f"k{k}" / f"seed_{s}" for s in range(k)]
+    for folder in folders:
+        shutil.rmtree(folder, ignore_errors=True)
+    run_group(algo, list(range(k)), load_run_config("paper", STACKED_TRIAL), folders)
+    return sum(read_json(folder / "meta.json")["env_steps"] for folder in folders)
+
+
+@pytest.mark.parametrize("k", STACKS)
+@pytest.mark.parametrize("algo", list(LEARNERS))
+def test_stacked_trial(benchmark, tmp_path, algo, k):
+    """Env steps per second of all K seeds of a short group, updates, evaluation and bookkeeping included."""
+    benchmark.group = f"stacked group at the paper schedule: {algo}"
+    steps = benchmark.pedantic(_group_env_steps, args=(tmp_path, algo, k), rounds=1)
+    benchmark.extra_info.update(env_steps=steps, stack=k, algo=algo)
+
+
+def test_env_step_in_a_batch_of_5(benchmark):
+    """Five kinematic envs stepped one after another, as a group of five seeds steps them each tick."""
+    envs = [UR5SuctionEnv() for _ in range(5)]
+    for seed, env in enumerate(envs):
+        env.reset(seed=seed)
+    action = np.zeros(6, np.float32)
+
+    def step_all():
+        for env in envs:
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+
+    benchmark.group = "env step"
+    benchmark.extra_info["envs"] = 5
+    benchmark(step_all)
