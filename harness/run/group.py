@@ -227,9 +227,10 @@ def _train(members: list[Member], algo: str, config: RunConfig, report: Report |
             else:
                 member.episode = Episode(member.env, {"seed": episode_seed(member.seed, done)})
         running = [m for m in running if m not in finished]
-        checkpoint = bool(running) and min(m.episodes_done for m in running) >= next_checkpoint
+        slowest = min((m.episodes_done for m in running), default=0)
+        checkpoint = bool(running) and slowest >= next_checkpoint
         if checkpoint:
-            next_checkpoint += every
+            next_checkpoint = (slowest // every + 1) * every  # once, even when the slowest seed has just left
             for member in running:
                 member.progress.next_episode = member.episodes_done
                 member.progress.wall_time_s = offsets[member.seed] + time.perf_counter() - clock_start
