@@ -90,3 +90,25 @@ def test_seed_and_algorithm_arguments():
             parse_seeds(bad)
     with pytest.raises(Exception, match="unknown algorithm 'td3'"):
         parse_algos("td3")
+
+
+def test_every_committed_profile_states_every_env_and_learner_value_it_ran_with():
+    """Changing a default in EnvConfig or LearnerConfig must never change what a committed profile means: each
+    profile (or the profile it extends) writes every field out (issue 14, point 1)."""
+    import dataclasses
+    import tomllib
+
+    from algorithms import LearnerConfig
+    from envs import EnvConfig
+    from harness.profiles import CONFIG_DIR, available_profiles
+
+    def tables(name: str) -> dict:
+        raw = tomllib.loads((CONFIG_DIR / f"{name}.toml").read_text())
+        base = tables(raw["extends"]) if "extends" in raw else {}
+        return {s: {**base.get(s, {}), **raw.get(s, {})} for s in ("env", "learner")}
+
+    for name in available_profiles():
+        written = tables(name)
+        for section, kind in (("env", EnvConfig), ("learner", LearnerConfig)):
+            missing = {f.name for f in dataclasses.fields(kind)} - set(written[section])
+            assert not missing, f"configs/{name}.toml leaves [{section}] {sorted(missing)} to the defaults"
