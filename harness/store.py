@@ -30,11 +30,10 @@ import pyarrow.parquet as pq
 RESULTS_DIR = Path(__file__).resolve().parents[1] / "results"
 RUNS_DIR = RESULTS_DIR / "runs"
 TABLES_DIR = RESULTS_DIR / "tables"
-# The columns of a trial's tables: one row per training episode, one per evaluation (means over the fixed targets).
-EPISODE_COLUMNS = [
-    "episode",
-    "env_steps",
-    "updates",
+# The columns of a trial's tables: one row per training episode, one per evaluation (means over the fixed targets)
+# and one per evaluation and target. An episode's own values (envs.rollout.ROW_KEYS, which this torch- and
+# pybullet-free module cannot import) come in the same order in each.
+EPISODE_VALUES = [
     "return",
     "success",
     "collision",
@@ -43,24 +42,10 @@ EPISODE_COLUMNS = [
     "final_height_m",
     "final_angle_deg",
     "length",
-    "wall_time_s",
 ]
+EPISODE_COLUMNS = ["episode", "env_steps", "updates", *EPISODE_VALUES, "wall_time_s"]
+EVAL_TARGET_COLUMNS = ["episode", "env_steps", "target", "target_x_m", "target_y_m", *EPISODE_VALUES]
 TIDY_COLUMNS = ["profile", "algo", "seed"]  # first in every row a trial writes
-EVAL_TARGET_COLUMNS = [
-    "episode",
-    "env_steps",
-    "target",
-    "target_x_m",
-    "target_y_m",
-    "return",
-    "success",
-    "collision",
-    "min_horizontal_distance_m",
-    "final_horizontal_distance_m",
-    "final_height_m",
-    "final_angle_deg",
-    "length",
-]
 DIAGNOSTIC_INDEX = ["episode", "env_steps", "updates", "n_updates"]  # then the means of what the updates report
 EVAL_COLUMNS = [
     "episode",

@@ -27,6 +27,9 @@ def test_lockstep_episodes_equal_episodes_run_alone_and_the_hook_sees_every_step
         e.close()
     assert together == alone and list(seen.values()) == lengths
     assert all(list(row) == list(ROW_KEYS) for row in together) and any(row["success"] for row in together)
+    from harness.store import EPISODE_VALUES
+
+    assert list(ROW_KEYS) == EPISODE_VALUES  # the store names an episode's values as the rollout does
 
 
 def test_a_random_policy_that_crashes_ends_its_episode_at_the_collision(env):
