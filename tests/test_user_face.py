@@ -115,6 +115,11 @@ def test_export_writes_long_tables_finals_and_rliable_scores(outside_store, tmp_
     assert scores["hill_climber_per_target"].shape == (1, 2)
     finals = pd.read_csv(tmp_path / "byo_finals.csv")
     assert set(finals["source"]) == {"train_last_10pct", "final_eval", "eval_last_10pct"}
+    committed = _harness("export", "--profile", "smoke", "--out", tmp_path / "smoke")  # trials without per-target rows
+    assert committed.returncode == 0, committed.stderr
+    smoke = np.load(tmp_path / "smoke" / "smoke_scores.npz")
+    assert smoke["cd_maddpg"].shape == (3, 1) and not any(key.endswith("_per_target") for key in smoke)
+    assert not (tmp_path / "smoke" / "smoke_eval_targets.parquet").exists()
     empty = _harness("export", "--profile", "nothing_here", "--root", outside_store)
     assert empty.returncode == 2 and "no complete trials" in empty.stderr and "Traceback" not in empty.stderr
 

@@ -31,6 +31,8 @@ def score_arrays(evals: pd.DataFrame, eval_targets: pd.DataFrame) -> dict[str, n
         return frame[frame["episode"] == frame.groupby(["algo", "seed"])["episode"].transform("max")].sort_values("seed")
 
     arrays = {algo: frame["success_rate"].to_numpy(np.float64)[:, None] for algo, frame in final_rows(evals).groupby("algo")}
+    if eval_targets.empty:  # trials run before evaluations were kept per target
+        return arrays
     seeds = evals.groupby("algo")["seed"].nunique()
     for algo, frame in final_rows(eval_targets).groupby("algo"):
         if frame["seed"].nunique() == seeds[algo]:
