@@ -10,6 +10,8 @@ import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
+ADDED_LATER = {"actor_output_init": 0.0, "action_l2": 0.0}  # field -> its default (see LearnerConfig.to_dict)
+
 
 @dataclass(frozen=True)
 class LearnerConfig:
@@ -39,7 +41,7 @@ class LearnerConfig:
     noise_decay_steps: int = 100_000
     """Gaussian exploration noise (action units), decayed linearly over this many steps (TD3 uses a constant 0.1)."""
     grad_clip_norm: float = 0.5
-    """Per-network gradient-norm clip (MADDPG code: 0.5)."""
+    """Per-network gradient-norm clip (MADDPG code: 0.5); 0 turns clipping off (norms are still recorded)."""
     actor_others: Literal["replay", "current"] = "replay"
     """MADDPG actor loss: the other agents' actions from the replay batch (the paper's form) or from their current policies."""
     per_alpha: float = 0.6
@@ -51,6 +53,12 @@ class LearnerConfig:
     forward_hidden_sizes: tuple[int, ...] = (64, 64)
     forward_lr: float = 1e-3
     """The curiosity forward model: f(s, a) -> s' - s, trained on every sampled batch."""
+    actor_output_init: float = 0.0
+    """Bound b of a small uniform init U(-b, b) of each actor's last layer (DDPG paper: 3e-3); 0 keeps PyTorch's
+    default, U(-1/sqrt(fan_in), 1/sqrt(fan_in))."""
+    action_l2: float = 0.0
+    """Weight of a penalty on the actors' mean squared pre-tanh outputs in the actor loss (keeps them out of the
+    saturated range of tanh); 0 adds nothing."""
     divergence_check_every: int = 1000
     """Updates between checks that every parameter is finite (losses are checked at every update)."""
     device: str = "cpu"
@@ -75,8 +83,10 @@ class LearnerConfig:
         for name in ("hidden_sizes", "forward_hidden_sizes"):
             sizes = getattr(self, name)
             need(len(sizes) >= 1 and all(isinstance(h, int) and h >= 1 for h in sizes), name, "needs positive int widths")
-        for name in ("actor_lr", "critic_lr", "forward_lr", "grad_clip_norm", "per_eps"):
+        for name in ("actor_lr", "critic_lr", "forward_lr", "per_eps"):
             need(getattr(self, name) > 0, name, "must be > 0")
+        for name in ("grad_clip_norm", "actor_output_init", "action_l2"):
+            need(getattr(self, name) >= 0, name, "must be >= 0 (0: off)")
         need(0 <= self.gamma < 1, "gamma", "must be in [0, 1)")
         need(0 < self.tau <= 1, "tau", "must be in (0, 1]")
         for name in ("batch_size", "buffer_size", "train_every", "gradient_steps", "divergence_check_every"):
@@ -94,7 +104,10 @@ class LearnerConfig:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """Every field, except those added after trials were first stored (:data:`ADDED_LATER`) while they hold their
+        default: a trial's resolved config, and so its hash, stays what it was when such a field did not exist."""
+        values = dataclasses.asdict(self)
+        return {k: v for k, v in values.items() if not (k in ADDED_LATER and v == ADDED_LATER[k])}
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> LearnerConfig:

@@ -14,6 +14,7 @@ a single agent may pass ``[obs_dim]`` and gets ``[act_dim]`` back.
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,11 +42,14 @@ class Dims:
 
 
 def clip_grad_norm_per_member(parameters: list[torch.nn.Parameter], max_norm: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Clips each member's gradient norm separately (leading axis of stacked parameters), so agents stay independent.
-    Returns each member's pre-clip norm and whether it was clipped (diagnostics: how often the clip sets the step)."""
+    """Clips each member's gradient norm separately (leading axis of stacked parameters), so agents stay independent
+    (``max_norm`` 0: no clipping). Returns each member's pre-clip norm and whether it was clipped (diagnostics: how
+    often the clip sets the step)."""
     grads = [p.grad for p in parameters if p.grad is not None]
     squared = sum(g.pow(2).flatten(1).sum(dim=1) for g in grads)
     norm = squared.sqrt()
+    if max_norm == 0:  # clipping off: the norms are still reported
+        return norm, torch.zeros_like(norm, dtype=torch.bool)
     scale = (max_norm / (norm + 1e-6)).clamp(max=1.0)
     for g in grads:
         g.mul_(scale.view(-1, *([1] * (g.dim() - 1))))
@@ -74,6 +78,12 @@ class OffPolicyLearner:
         n, h = dims.n_agents, config.hidden_sizes
         critic_in = dims.state_dim + n * dims.act_dim if centralized_critic else dims.obs_dim + dims.act_dim
         self.actor = StackedMLP(n, dims.obs_dim, h, dims.act_dim, "tanh", generator).to(self.device)
+        if config.actor_output_init > 0:  # rescale PyTorch's draw: the generator's stream, and so the critic, stay as they are
+            last = self.actor.layers[-1]
+            with torch.no_grad():
+                factor = config.actor_output_init * math.sqrt(last.weight.shape[1])
+                last.weight.mul_(factor)
+                last.bias.mul_(factor)
         self.critic = StackedMLP(n, critic_in, h, 1, None, generator).to(self.device)
         self.actor_target, self.critic_target = copy.deepcopy(self.actor), copy.deepcopy(self.critic)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr)
@@ -334,9 +344,15 @@ def gradient_step(learners: list[OffPolicyLearner]) -> list[dict[str, float]]:
     for learner in learners:
         learner.critic_opt.step()
 
-    policy_action = stacked_forward(actors, t["obs"], split_output=wiring.centralized)
+    if c.action_l2 > 0:
+        policy_action, pre_tanh = stacked_forward(actors, t["obs"], split_output=wiring.centralized, pre_activation=True)
+    else:
+        policy_action = stacked_forward(actors, t["obs"], split_output=wiring.centralized)
     member_actions = wiring.actor_loss_actions(policy_action, t["action"])
     member_actor_loss = -stacked_forward(critics, wiring.critic_input(t["obs"], t["state"], member_actions))[..., 0].mean(dim=1)
+    if c.action_l2 > 0:  # the penalty on saturated actions, per member
+        pre = _stack(pre_tanh) if isinstance(pre_tanh, list) else pre_tanh
+        member_actor_loss = member_actor_loss + c.action_l2 * pre.pow(2).mean(dim=(1, 2))
     actor_params = [p for lr in learners for p in lr.actor.parameters()]
     for learner in learners:
         learner.actor_opt.zero_grad(set_to_none=True)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import torch
 from torch import nn
@@ -48,7 +49,9 @@ class StackedMLP(nn.Module):
         self.output_activation = output_activation
         self.n_members = n_members
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, pre_activation: bool = False) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+        """The output ``[members, batch, out]``; with ``pre_activation`` also the last layer's output before its
+        activation (for a penalty on saturated tanh outputs)."""
         # Plain baddbmm calls rather than one module call per layer: at acting time (batch 1) the
         # per-call module overhead was two thirds of the forward pass (tests/bench).
         last = len(self.layers) - 1
@@ -56,10 +59,11 @@ class StackedMLP(nn.Module):
             x = torch.baddbmm(layer.bias, x, layer.weight)
             if i < last:
                 x = torch.relu(x)
-        return torch.tanh(x) if self.output_activation == "tanh" else x
+        y = torch.tanh(x) if self.output_activation == "tanh" else x
+        return (y, x) if pre_activation else y
 
 
-def stacked_forward(nets: Sequence[StackedMLP], x: torch.Tensor, split_output: bool = False) -> torch.Tensor | list[torch.Tensor]:
+def stacked_forward(nets: Sequence[StackedMLP], x: torch.Tensor, split_output: bool = False, pre_activation: bool = False) -> Any:
     """The nets of K seeds (equal shapes, ``n`` members each) as one stack of K * n members: one ``baddbmm`` per layer
     on their concatenated weights, for inputs ``[K * n, batch, in]``. Each seed keeps its own parameter tensors, so its
     optimizer, clipping and target averaging run on the same shapes as when it trains alone; the output ``tanh`` is
@@ -67,9 +71,13 @@ def stacked_forward(nets: Sequence[StackedMLP], x: torch.Tensor, split_output: b
     vectorized body, and a tail depends on the tensor's length). With ``split_output`` the last layer too runs seed by
     seed and each seed's output ``[n, batch, out]`` comes back on its own: a gradient that reaches it in another memory
     layout (the centralized critics' joint action is a transpose) is then reduced exactly as alone. One net is simply
-    called (and its output returned in a list with ``split_output``)."""
+    called (and its output returned in a list with ``split_output``). With ``pre_activation`` the last layer's output
+    before its activation comes back too, in the same form: ``(output, pre_activation)``."""
     if len(nets) == 1:
-        return [nets[0](x)] if split_output else nets[0](x)
+        out = nets[0](x, pre_activation)
+        if not split_output:
+            return out
+        return ([out[0]], [out[1]]) if pre_activation else [out]
     layers = list(zip(*(net.layers for net in nets)))
     members = nets[0].n_members
     for i, same_layer in enumerate(layers):
@@ -85,11 +93,13 @@ def stacked_forward(nets: Sequence[StackedMLP], x: torch.Tensor, split_output: b
             x = torch.relu(outputs[0] if len(outputs) == 1 else torch.cat(outputs))
     if len(outputs) == 1 and (split_output or nets[0].output_activation == "tanh"):
         outputs = list(outputs[0].split(members))  # (a split, even into one piece, changes its gradient's layout)
+    pre = outputs
     if nets[0].output_activation == "tanh":
         outputs = [torch.tanh(block) for block in outputs]
     if split_output:
-        return outputs
-    return outputs[0] if len(outputs) == 1 else torch.cat(outputs)
+        return (outputs, pre) if pre_activation else outputs
+    joined = outputs[0] if len(outputs) == 1 else torch.cat(outputs)
+    return (joined, torch.cat(pre)) if pre_activation else joined
 
 
 @torch.no_grad()

@@ -104,3 +104,13 @@ def test_a_sweep_with_stack_2_equals_one_with_stack_1_and_groups_only_unfinished
     trials.append(TrialSpec("ddpg", 3, tmp_path / "new" / "seed_3"))
     trials.append(TrialSpec("ddpg", 4, tmp_path / "new" / "seed_4"))
     assert [[t.seed for t in group] for group in stack_trials(trials, 3)] == [[0], [1], [2], [3, 4]]
+
+
+@pytest.mark.parametrize("algo", ["ddpg_single", "maddpg"])
+def test_the_tuning_knobs_keep_a_stacked_seed_equal_to_it_alone(algo, tmp_path):
+    config = tiny_config(
+        "train.episodes=5", "learner.action_l2=0.5", "learner.actor_output_init=0.003", "learner.grad_clip_norm=0.0"
+    )
+    run_group(algo, [4, 7], config, [tmp_path / "group" / f"seed_{s}" for s in (4, 7)])
+    run_trial(algo, 7, config, tmp_path / "alone")
+    _same_trial(tmp_path / "group" / "seed_7", tmp_path / "alone")

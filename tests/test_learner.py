@@ -202,3 +202,50 @@ def test_bad_learner_configs_are_refused(overrides, error):
         LearnerConfig(**overrides)
     with pytest.raises(ValueError, match="unknown LearnerConfig keys: lr"):
         LearnerConfig.from_dict({"lr": 1e-3})
+
+
+def test_gradient_clipping_can_be_turned_off_and_still_reports_the_norms():
+    from algorithms.learner import clip_grad_norm_per_member
+
+    p = torch.nn.Parameter(torch.zeros(2, 3, 1))
+    p.grad = torch.tensor([[[3.0], [4.0], [0.0]], [[0.1], [0.0], [0.0]]])
+    norm, clipped = clip_grad_norm_per_member([p], 0.0)
+    assert torch.allclose(norm, torch.tensor([5.0, 0.1])) and not clipped.any() and p.grad[0, 1, 0] == 4.0
+    norm, clipped = clip_grad_norm_per_member([p], 1.0)
+    assert clipped.tolist() == [True, False] and torch.allclose(p.grad[0].norm(), torch.tensor(1.0), atol=1e-5)
+    with pytest.raises(ValueError, match="grad_clip_norm"):
+        LearnerConfig(grad_clip_norm=-1.0)
+
+
+@pytest.mark.parametrize("algo_id", ["ddpg_single", "maddpg"])
+def test_a_small_actor_output_init_rescales_only_the_actors_last_layer(algo_id):
+    default = make_learner(algo_id, _dims(algo_id), SMALL, seed=3)
+    small = make_learner(algo_id, _dims(algo_id), SMALL.replace(actor_output_init=3e-3), seed=3)
+    last = small.actor.layers[-1]
+    assert last.weight.abs().max() <= 3e-3 and last.bias.abs().max() <= 3e-3 and last.weight.abs().max() > 1e-3
+    torch.testing.assert_close(last.weight / 3e-3, default.actor.layers[-1].weight * 16**0.5, rtol=1e-6, atol=0)
+    for a, b in zip(small.critic.parameters(), default.critic.parameters()):  # the generator's stream is untouched
+        assert torch.equal(a, b)
+    assert torch.equal(small.actor_target.layers[-1].weight, last.weight)
+
+
+@pytest.mark.parametrize("algo_id", ["ddpg_single", "maddpg", "cd_maddpg"])
+def test_the_pre_tanh_penalty_pulls_saturated_actions_back(algo_id):
+    def pre_tanh_after_steps(action_l2):
+        learner = make_learner(algo_id, _dims(algo_id), SMALL.replace(action_l2=action_l2, actor_lr=1e-2), seed=0)
+        with torch.no_grad():  # saturate the actors: huge output weights
+            learner.actor.layers[-1].weight.mul_(50.0)
+        _fill(learner, 200)
+        obs = torch.randn(learner.dims.n_agents, 64, learner.dims.obs_dim, generator=torch.Generator().manual_seed(1))
+        return learner.actor(obs, pre_activation=True)[1].pow(2).mean().item()
+
+    assert pre_tanh_after_steps(1.0) < 0.5 * pre_tanh_after_steps(0.0)
+
+
+def test_knobs_added_later_leave_old_configs_and_their_hashes_as_they_were():
+    from harness.store import config_hash
+
+    assert "action_l2" not in LearnerConfig().to_dict() and "actor_output_init" not in LearnerConfig().to_dict()
+    assert LearnerConfig(action_l2=0.1).to_dict()["action_l2"] == 0.1
+    assert LearnerConfig.from_dict(LearnerConfig().to_dict()) == LearnerConfig()
+    assert config_hash({"learner": LearnerConfig().to_dict()}) != config_hash({"learner": LearnerConfig(action_l2=0.1).to_dict()})
