@@ -10,7 +10,11 @@ import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
-ADDED_LATER = {"actor_output_init": 0.0, "action_l2": 0.0}  # field -> its default (see LearnerConfig.to_dict)
+ADDED_LATER = {
+    "actor_output_init": 0.0,
+    "action_l2": 0.0,
+    "forward_normalization": "running",
+}  # field -> its default (see LearnerConfig.to_dict)
 
 
 @dataclass(frozen=True)
@@ -53,6 +57,9 @@ class LearnerConfig:
     forward_hidden_sizes: tuple[int, ...] = (64, 64)
     forward_lr: float = 1e-3
     """The curiosity forward model: f(s, a) -> s' - s, trained on every sampled batch."""
+    forward_normalization: Literal["running", "none"] = "running"
+    """Its inputs and targets standardized by running statistics of every stored transition (ICM's advice), or raw:
+    the residual that becomes a priority is then measured in the state's own units."""
     actor_output_init: float = 0.0
     """Bound b of a small uniform init U(-b, b) of each actor's last layer (DDPG paper: 3e-3); 0 keeps PyTorch's
     default, U(-1/sqrt(fan_in), 1/sqrt(fan_in))."""
@@ -96,6 +103,7 @@ class LearnerConfig:
             need(getattr(self, name) >= 0, name, "must be >= 0")
         need(self.noise_sigma_start >= 0 and self.noise_sigma_end >= 0, "noise_sigma_start", "noise must be >= 0")
         need(self.actor_others in ("replay", "current"), "actor_others", "must be 'replay' or 'current'")
+        need(self.forward_normalization in ("running", "none"), "forward_normalization", "must be 'running' or 'none'")
         need(self.per_alpha >= 0, "per_alpha", "must be >= 0")
         need(0 <= self.per_beta_start <= 1, "per_beta_start", "must be in [0, 1]")
         need(self.device == "cpu" or self.device.startswith("cuda"), "device", "must be 'cpu' or 'cuda[:N]'")

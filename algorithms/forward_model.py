@@ -49,10 +49,17 @@ class ForwardDynamicsModel(nn.Module):
     """MLP f(standardized s, a) -> standardized (s' - s); ``residuals`` scores transitions by its error."""
 
     def __init__(
-        self, state_dim: int, action_dim: int, hidden_sizes: Sequence[int], generator: torch.Generator | None = None
+        self,
+        state_dim: int,
+        action_dim: int,
+        hidden_sizes: Sequence[int],
+        generator: torch.Generator | None = None,
+        normalize: bool = True,
     ) -> None:
+        """``normalize``: standardize states and state changes with running statistics (else they are used raw)."""
         super().__init__()
         self.net = StackedMLP(1, state_dim + action_dim, hidden_sizes, state_dim, generator=generator)
+        self.normalize = normalize
         self.state_stats = RunningMeanStd(state_dim)
         self.delta_stats = RunningMeanStd(state_dim)
 
@@ -68,11 +75,15 @@ class ForwardDynamicsModel(nn.Module):
 
     def standardized_input(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """The model's input ``[B, S + A]``: the standardized state and the action."""
+        if not self.normalize:
+            return torch.cat([state, action], dim=-1)
         s_mean, s_std = self._stats(self.state_stats, state)
         return torch.cat([(state - s_mean) / s_std, action], dim=-1)
 
     def standardized_target(self, state: torch.Tensor, next_state: torch.Tensor) -> torch.Tensor:
         """What the model predicts ``[B, S]``: the standardized state change."""
+        if not self.normalize:
+            return next_state - state
         d_mean, d_std = self._stats(self.delta_stats, state)
         return (next_state - state - d_mean) / d_std
 

@@ -91,7 +91,11 @@ class OffPolicyLearner:
         self.forward_model: ForwardDynamicsModel | None = None
         if priority == "curiosity":
             self.forward_model = ForwardDynamicsModel(
-                dims.state_dim, n * dims.act_dim, config.forward_hidden_sizes, generator
+                dims.state_dim,
+                n * dims.act_dim,
+                config.forward_hidden_sizes,
+                generator,
+                config.forward_normalization == "running",
             ).to(self.device)
             self.forward_opt = torch.optim.Adam(self.forward_model.parameters(), lr=config.forward_lr)
         buffer_args = (config.buffer_size, n, dims.obs_dim, dims.state_dim, dims.act_dim)

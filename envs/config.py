@@ -14,6 +14,9 @@ ControlMode = Literal["kinematic", "dynamic"]
 TargetSampling = Literal["reachable", "box"]
 
 
+ADDED_LATER = {"collision_reward_value": 0.0}  # field -> its default (see EnvConfig.to_dict)
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """Task, robot and reward settings. Lengths in metres, angles in degrees unless the name says rad."""
@@ -64,6 +67,9 @@ class EnvConfig:
     """Reward of the terminal, successful step (its shaping terms are zero: a success pays no step penalty)."""
     collision_penalty: float = 10.0
     """Extra penalty on a collision, on top of forfeiting the worst possible return of a whole episode."""
+    collision_reward_value: float = 0.0
+    """The terminal reward of a collision as a value of its own (< 0), instead of the one derived above; 0 keeps the
+    derived one. A run checks that a crash still never pays for its learner's discount (harness.config)."""
 
     sim_timestep_s: float = 1.0 / 240.0
     """Physics step in dynamic mode."""
@@ -82,7 +88,10 @@ class EnvConfig:
 
     @property
     def collision_reward(self) -> float:
-        """Terminal reward of a collision: less than any return obtainable by carrying on, so crashing never pays."""
+        """Terminal reward of a collision: less than any return obtainable by carrying on, so crashing never pays
+        (``collision_reward_value`` when set)."""
+        if self.collision_reward_value != 0:
+            return self.collision_reward_value
         return -(self.collision_penalty + self.max_episode_steps * self.max_step_penalty)
 
     @property
@@ -137,6 +146,7 @@ class EnvConfig:
             "collision_penalty",
         ):
             need(getattr(self, name) >= 0, name, "must be >= 0 (signs are built into the reward)")
+        need(self.collision_reward_value <= 0, "collision_reward_value", "must be < 0 (0: the derived collision reward)")
         need(self.reward_horizontal_scale_m > 0, "reward_horizontal_scale_m", "must be > 0")
         need(self.reward_height_scale_m > 0, "reward_height_scale_m", "must be > 0")
         need(self.sim_timestep_s > 0, "sim_timestep_s", "must be > 0")
@@ -148,8 +158,10 @@ class EnvConfig:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready dict of every field."""
-        return dataclasses.asdict(self)
+        """Plain JSON-ready dict of every field, except those added after results were first stored while they hold
+        their default (:data:`ADDED_LATER`): a stored config, and its hash, stays what it was."""
+        values = dataclasses.asdict(self)
+        return {k: v for k, v in values.items() if not (k in ADDED_LATER and v == ADDED_LATER[k])}
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> EnvConfig:

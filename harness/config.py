@@ -139,7 +139,20 @@ def load_run_config(profile: str, overrides: list[str] | tuple[str, ...] = ()) -
     except (TypeError, ValueError) as error:
         raise ValueError(f"profile {profile!r}: {error}") from error
     _check_device(config.learner.device)
+    _check_crash_never_pays(config)
     return config
+
+
+def _check_crash_never_pays(config: RunConfig) -> None:
+    """A collision reward must be below the worst discounted return of carrying on (every remaining step at the
+    largest step penalty, for the learner's gamma): otherwise crashing pays, and the reward knob changed the task."""
+    env, gamma = config.env, config.learner.gamma
+    worst = -env.max_step_penalty * (1 - gamma**env.max_episode_steps) / (1 - gamma)
+    if env.collision_reward > worst:
+        raise ValueError(
+            f"env.collision_reward_value={env.collision_reward_value}: a crash would pay; with gamma={gamma} carrying on "
+            f"costs at most {worst:.2f}, so the collision reward must be at most that"
+        )
 
 
 def named_run(config: RunConfig, overrides: list[str] | tuple[str, ...] = (), name: str | None = None) -> RunConfig:

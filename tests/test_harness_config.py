@@ -2,6 +2,7 @@
 
 import dataclasses
 
+import numpy as np
 import pytest
 
 from harness.__main__ import parse_algos, parse_seeds
@@ -112,3 +113,29 @@ def test_every_committed_profile_states_every_env_and_learner_value_it_ran_with(
         for section, kind in (("env", EnvConfig), ("learner", LearnerConfig)):
             missing = {f.name for f in dataclasses.fields(kind)} - set(written[section])
             assert not missing, f"configs/{name}.toml leaves [{section}] {sorted(missing)} to the defaults"
+
+
+def test_the_collision_reward_is_a_knob_of_its_own_and_a_crash_never_pays():
+    import pytest
+
+    from envs import EnvConfig
+    from envs.task import step_reward
+    from harness.store import config_hash
+
+    default = load_run_config("paper")
+    assert default.env.collision_reward == -110.0 and "collision_reward_value" not in default.env.to_dict()
+    tuned = load_run_config("paper", ["env.collision_reward_value=-30.0"])
+    assert tuned.env.collision_reward == -30.0 and config_hash(tuned.to_dict()) != config_hash(default.to_dict())
+    # only the learning signal moves: the success rule and the step rewards of a non-crash are the same
+    assert tuned.env.success_horizontal_m == default.env.success_horizontal_m
+    from envs.task import Metrics
+
+    m = Metrics(np.array(0.1), np.array(0.05), np.array(5.0))
+    no, yes = np.array(False), np.array(True)
+    assert step_reward(m, no, no, tuned.env) == step_reward(m, no, no, default.env)
+    assert step_reward(m, no, yes, tuned.env) == -30.0
+    # with gamma 0.95 wandering for 100 steps costs at most -19.9: -15 would make a crash pay
+    with pytest.raises(ValueError, match="a crash would pay"):
+        load_run_config("paper", ["env.collision_reward_value=-15.0"])
+    with pytest.raises(ValueError, match="collision_reward_value"):
+        EnvConfig(collision_reward_value=5.0)

@@ -249,3 +249,19 @@ def test_knobs_added_later_leave_old_configs_and_their_hashes_as_they_were():
     assert LearnerConfig(action_l2=0.1).to_dict()["action_l2"] == 0.1
     assert LearnerConfig.from_dict(LearnerConfig().to_dict()) == LearnerConfig()
     assert config_hash({"learner": LearnerConfig().to_dict()}) != config_hash({"learner": LearnerConfig(action_l2=0.1).to_dict()})
+
+
+def test_the_forward_model_can_score_raw_state_changes():
+    normalized = ForwardDynamicsModel(3, 2, (8,), torch.Generator().manual_seed(0))
+    raw = ForwardDynamicsModel(3, 2, (8,), torch.Generator().manual_seed(0), normalize=False)
+    states = np.random.default_rng(0).normal(5.0, 2.0, size=(50, 3))
+    for model in (normalized, raw):
+        model.observe(states, states + 1.0)
+    s, a = torch.tensor(states[:4], dtype=torch.float32), torch.zeros(4, 2)
+    assert torch.equal(raw.standardized_input(s, a)[:, :3], s)
+    torch.testing.assert_close(raw.standardized_target(s, s + 1.0), torch.ones(4, 3))
+    assert not torch.equal(normalized.standardized_input(s, a), raw.standardized_input(s, a))
+    learner = make_learner("cd_maddpg", MULTI, SMALL.replace(forward_normalization="none"), seed=0)
+    assert learner.forward_model.normalize is False and len(_fill(learner, 100)) > 0
+    with pytest.raises(ValueError, match="forward_normalization"):
+        LearnerConfig(forward_normalization="batch")
