@@ -301,7 +301,7 @@ def _main(argv: list[str] | None) -> int:
             print(f"error: {error}", file=sys.stderr)
             return 2
         check_same_config(args.root, config.profile, config.to_dict())
-        seeds = args.seeds if args.seeds is not None else list(range(config.train.seeds))
+        seeds = args.seeds if args.seeds is not None else config.train.seed_range
         trials = plan(config, args.algos, seeds, args.root)
         if config.profile != Path(args.profile).stem:
             print(f"stored as {config.profile!r}: {args.root / config.profile}", file=sys.stderr)

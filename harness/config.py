@@ -31,7 +31,9 @@ class TrainConfig:
     episodes: int = 1000
     """Training episodes per trial."""
     seeds: int = 5
-    """Seeds a sweep runs when none are given: 0 .. seeds - 1."""
+    """Seeds a sweep runs when none are given: first_seed .. first_seed + seeds - 1."""
+    first_seed: int = 0
+    """The first of them (a tuning profile keeps its seeds apart from every seed of the profiles it is judged on)."""
     eval_every: int = 100
     """Episodes between evaluations of the deterministic policy (also evaluated before training)."""
     eval_episodes: int = 50
@@ -49,8 +51,20 @@ class TrainConfig:
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, int):
                 raise TypeError(f"TrainConfig.{f.name}={value!r}: expected int")
-            if value < (0 if f.name == "eval_seed" else 1):
-                raise ValueError(f"TrainConfig.{f.name}={value!r}: must be >= {0 if f.name == 'eval_seed' else 1}")
+            low = 0 if f.name in ("eval_seed", "first_seed") else 1
+            if value < low:
+                raise ValueError(f"TrainConfig.{f.name}={value!r}: must be >= {low}")
+
+    @property
+    def seed_range(self) -> list[int]:
+        """The seeds a sweep of this profile runs when none are given."""
+        return list(range(self.first_seed, self.first_seed + self.seeds))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every field, except ``first_seed`` while it is 0 (it came after trials were first stored: their configs,
+        and hashes, stay as they were)."""
+        values = dataclasses.asdict(self)
+        return {k: v for k, v in values.items() if not (k == "first_seed" and v == 0)}
 
 
 @dataclass(frozen=True)
@@ -65,7 +79,7 @@ class RunConfig:
     def to_dict(self) -> dict[str, Any]:
         return {
             "profile": self.profile,
-            "train": dataclasses.asdict(self.train),
+            "train": self.train.to_dict(),
             "env": self.env.to_dict(),
             "learner": self.learner.to_dict(),
         }

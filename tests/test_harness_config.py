@@ -139,3 +139,26 @@ def test_the_collision_reward_is_a_knob_of_its_own_and_a_crash_never_pays():
         load_run_config("paper", ["env.collision_reward_value=-15.0"])
     with pytest.raises(ValueError, match="collision_reward_value"):
         EnvConfig(collision_reward_value=5.0)
+
+
+def test_the_tuning_profile_is_the_papers_task_on_seeds_and_targets_of_its_own():
+    from envs import UR5SuctionEnv
+    from harness.analysis import paper as paper_numbers
+    from harness.run.rollout import evaluation_targets
+    from harness.store import config_hash
+
+    tune, paper = load_run_config("tune"), load_run_config("paper")
+    env = tune.to_dict()["env"]
+    assert {
+        key: (list(env[key]) if isinstance(env[key], tuple) else env[key]) for key in paper_numbers.TASK
+    } == paper_numbers.TASK
+    assert tune.env == paper.env and tune.learner == paper.learner and tune.train.episodes == 3000
+    assert not set(tune.train.seed_range) & set(paper.train.seed_range) and tune.train.seed_range == [1000, 1001, 1002]
+    environment = UR5SuctionEnv(tune.env)
+    try:
+        ours = evaluation_targets(environment, tune.train.eval_episodes, tune.train.eval_seed)
+        theirs = evaluation_targets(environment, paper.train.eval_episodes, paper.train.eval_seed)
+    finally:
+        environment.close()
+    assert np.min(np.linalg.norm(ours[:, None] - theirs[None], axis=-1)) > 0  # no evaluation target in common
+    assert "first_seed" not in paper.to_dict()["train"] and config_hash(tune.to_dict()) != config_hash(paper.to_dict())
