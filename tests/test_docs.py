@@ -84,19 +84,23 @@ def test_sweep_status_counts_the_complete_trials_and_the_compute_left(tmp_path):
         ("ddpg", 1, 1.0, "running", 1),
         ("ddpg_single", 0, 9000.0, "complete", 1),  # once an algorithm has stacked trials, only they are timed
         ("ddpg_single", 1, 3600.0, "complete", 3),  # a group of 3 that took an hour: 20 min a trial
+        ("maddpg", 0, 1800.0, "complete", 2),  # a group of 2 costs its slower seed's hour: 30 min a trial
+        ("maddpg", 1, 3600.0, "complete", 2),
     ):
         folder = tmp_path / "smoke" / algo / f"seed_{seed}"
         meta = {"algo": algo, "seed": seed, "status": status, "wall_time_s": wall, "profile": "smoke", "config": {}}
-        write_json(folder / "meta.json", meta | ({"stack": stack} if stack > 1 else {}))
+        grouped = {"stack": stack, "stack_seeds": [0, 1] if algo == "maddpg" else [1, 2, 3]} if stack > 1 else {}
+        write_json(folder / "meta.json", meta | grouped)
         if status == "complete":
             write_manifest(folder)
     text = sweep_status_section(tmp_path, "smoke", seeds=3)
     assert "| CD-MADDPG | 2 | 0, 1 | 20 | 1 |" in text  # median of 10 and 30 min
     assert "| DDPG | 1 | 0 | 120 | 2 |" in text  # the unfinished trial is neither counted nor timed
     assert "| random | 0 | - | - | 3 |" in text
-    assert "| DDPG-Single | 2 | 0, 1 | 20 | 1 |" in text and "only those are timed: DDPG-Single (K = 3)." in text
-    # 1 x 20 min + 2 x 120 min + 1 x 20 min = 4.67 h; MADDPG and random have nothing to time
-    assert "Left: 10 trials, at the median costs above about 4.7 h of one core, 2.3 h with `--jobs 2` (not counting" in text
+    assert "| DDPG-Single | 2 | 0, 1 | 20 | 1 |" in text and "DDPG-Single (K = 3), MADDPG (K = 2)." in text
+    assert "| MADDPG | 2 | 0, 1 | 30 | 1 |" in text
+    # 1 x 20 min + 2 x 120 min + 1 x 20 min + 1 x 30 min = 5.17 h; random has nothing to time
+    assert "Left: 8 trials, at the median costs above about 5.2 h of one core, 2.6 h with `--jobs 2` (not counting random" in text
     assert "Left: 15 trials (none complete yet to time)." in sweep_status_section(tmp_path / "empty", "smoke", seeds=3)
 
 

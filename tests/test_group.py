@@ -39,7 +39,7 @@ def test_a_seed_trained_in_a_group_of_three_equals_it_trained_alone(algo, tmp_pa
     assert run_trial(algo, 7, config, tmp_path / "alone") == "complete"
     _same_trial(tmp_path / "group" / "seed_7", tmp_path / "alone")
     group_meta, alone_meta = read_json(tmp_path / "group" / "seed_7" / "meta.json"), read_json(tmp_path / "alone" / "meta.json")
-    assert (group_meta["stack"], alone_meta["stack"]) == (3, 1)
+    assert (group_meta["stack"], alone_meta["stack"]) == (3, 1) and group_meta["stack_seeds"] == [4, 7, 9]
     # --stack is a way of running: the same config, the same hash, the same rows
     hashes = {verify_trial(folder)["manifest"]["config_hash"] for folder in (tmp_path / "group" / "seed_7", tmp_path / "alone")}
     assert len(hashes) == 1

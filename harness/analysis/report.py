@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from ..cast import RANDOM, label
-from ..store import load_meta, profile_config
+from ..store import load_meta, profile_config, read_json
 from . import paper
 from .bench import summarize as summarize_bench
 from .claims import claims_markdown
@@ -308,7 +308,9 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
         meta = load_meta(runs_dir, profile)
     except FileNotFoundError:
         meta = pd.DataFrame(columns=["algo", "seed", "wall_time_s"])
-    meta = meta.assign(stack=meta["stack"].fillna(1) if "stack" in meta else 1)
+    meta = meta.assign(stack=meta["stack"].fillna(1) if "stack" in meta else 1).assign(
+        cost_s=lambda m: _trial_cost(runs_dir, profile, m)
+    )
     lines = [
         f"| algorithm | complete seeds (of {seeds}) | which | median cost per trial (core-min) | trials left |",
         "|---|---|---|---|---|",
@@ -322,7 +324,7 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
         timed = rows[grouped] if grouped.any() else rows  # stacked trials, once there are any
         if grouped.any():
             stacked.append(f"{label(algo)} (K = {int(timed['stack'].max())})")
-        median = float((timed["wall_time_s"] / timed["stack"]).median()) if len(rows) else float("nan")
+        median = float(timed["cost_s"].median()) if len(rows) else float("nan")
         left = max(0, seeds - len(have))
         left_trials += left
         if left and np.isnan(median):
@@ -342,11 +344,27 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
         lines += ["", f"Left: {left_trials} trials (none complete yet to time)."]
     lines += [
         "",
-        "A trial's cost is its wall time, or for seeds trained together (`--stack K`) the group's wall time shared by "
-        "its K seeds; where an algorithm has stacked trials only those are timed"
+        "A trial's cost is its wall time, or for seeds trained together (`--stack K`) the group's wall time (its last "
+        "seed's) shared by its K seeds; where an algorithm has stacked trials only those are timed"
         + (f": {', '.join(stacked)}." if stacked else " (none yet: every cost above is of a trial trained alone)."),
     ]
     return "\n".join(lines) + "\n"
+
+
+def _trial_cost(runs_dir: Path, profile: str, meta: pd.DataFrame) -> pd.Series:
+    """Core seconds per trial: its wall time alone; in a group of K seeds, the group's (its slowest seed's) wall time
+    over K. A group is known by its seeds (``stack_seeds``) or, for groups recorded before that, by algorithm and K."""
+    groups = []
+    for _, row in meta.iterrows():
+        seeds = None
+        if row["stack"] > 1:
+            seeds = (read_json(Path(runs_dir) / profile / row["algo"] / f"seed_{row['seed']}" / "meta.json") or {}).get(
+                "stack_seeds"
+            )
+        groups.append((row["algo"], tuple(seeds) if seeds else int(row["stack"])) if row["stack"] > 1 else None)
+    key = pd.Series(groups, index=meta.index, dtype=object)
+    slowest = meta["wall_time_s"].groupby(key.map(str)).transform("max")
+    return (slowest / meta["stack"]).where(key.notna(), meta["wall_time_s"])
 
 
 RUNTIME_PROFILES = ["smoke", "quick", "quick_dense", "quick_maddpg_schedule", "paper"]

@@ -176,6 +176,7 @@ def _update(members: list[Member]) -> list[dict[str, float]]:
 def _train(members: list[Member], algo: str, config: RunConfig, report: Report | None) -> None:
     """The lockstep loop over the group's unfinished seeds, until every one has written its trial folder."""
     train = config.train
+    group = tuple(m.seed for m in members)
     offsets = {m.seed: m.progress.wall_time_s for m in members}
     clock_start = last_report = time.perf_counter()
     starts = {m.seed: m.episodes_done for m in members}
@@ -222,7 +223,7 @@ def _train(members: list[Member], algo: str, config: RunConfig, report: Report |
             if report is not None:
                 report(member.seed, done)
             if done == train.episodes:
-                write_results(member.run_dir, algo, member.seed, config, agent, progress, wall, len(members))
+                write_results(member.run_dir, algo, member.seed, config, agent, progress, wall, group)
                 finished.append(member)
             else:
                 member.episode = Episode(member.env, {"seed": episode_seed(member.seed, done)})

@@ -114,10 +114,17 @@ def write_live_rows(run_dir: Path, algo: str, seed: int, config: RunConfig, prog
 
 
 def write_results(
-    run_dir: Path, algo: str, seed: int, config: RunConfig, agent: Any, progress: Progress, wall_time: float, stack: int = 1
+    run_dir: Path,
+    algo: str,
+    seed: int,
+    config: RunConfig,
+    agent: Any,
+    progress: Progress,
+    wall_time: float,
+    group: tuple[int, ...] | None = None,
 ) -> None:
-    """A finished trial's folder: its tables, final policy, meta.json (``stack``: how many seeds trained in its
-    process) and, last, its manifest; then its checkpoint and progress files go."""
+    """A finished trial's folder: its tables, final policy, meta.json (``group``: the seeds trained in its process,
+    recorded as ``stack`` and ``stack_seeds``) and, last, its manifest; then its checkpoint and progress files go."""
     stored_as = entrant_id(algo)
     tables = {
         "episodes": (progress.episodes, EPISODE_COLUMNS),
@@ -143,7 +150,8 @@ def write_results(
             "host": platform.node(),
             "cpu": provenance.cpu_model(),
             "torch_threads": torch.get_num_threads(),
-            "stack": stack,
+            "stack": len(group) if group else 1,
+            "stack_seeds": list(group or (seed,)),
             "started_at": progress.started_at,
             "finished_at": provenance.now(),
             "wall_time_s": wall_time,
