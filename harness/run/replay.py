@@ -7,12 +7,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 import torch
 
 from envs import UR5SuctionEnv
 
+from ..analysis.finals import median_seed, per_seed_final
+from ..cast import REFERENCES, label
 from ..config import RunConfig
-from ..store import verify_trial
+from ..store import completed_trials, load_tables, trial_dir, verify_trial
 from .agents import build_agent
 from .rollout import evaluation_targets, run_episode
 
@@ -86,12 +89,6 @@ def write_animations(root: Path, profile: str, figures_dir: Path, tables_dir: Pa
     """For each learner of ``profile``: its median-success trial (final evaluation; :func:`median_seed`) replayed on
     the profile's first :data:`ANIMATION_TARGETS` evaluation targets into ``<figures_dir>/animations/<profile>_<algo>.gif``,
     and ``<tables_dir>/<profile>_animations.csv`` naming the seed chosen and each episode's outcome."""
-    import pandas as pd
-
-    from ..analysis.finals import median_seed, per_seed_final
-    from ..cast import REFERENCES, label
-    from ..store import completed_trials, load_tables, trial_dir
-
     finals = per_seed_final(load_tables(root, profile, "episodes"), load_tables(root, profile, "evals"))
     algos = sorted({algo for algo, _, _ in completed_trials(root, profile)} - set(REFERENCES))
     rows, paths = [], []
