@@ -327,9 +327,11 @@ def gradient_step(learners: list[OffPolicyLearner]) -> list[dict[str, float]]:
     ]
     each = [learner._tensors(batch) for learner, batch in zip(learners, batches)]
     member_fields = ("obs", "next_obs", "action")  # [n, batch, dim] per seed -> [K * n, batch, dim]
-    t = {name: _stack([e[name] for e in each]) if name in member_fields else None for name in each[0]}
-    for name in ("state", "next_state", "reward", "terminated", "weights"):  # per seed -> [K, batch, ...] (K = 1: as is)
-        t[name] = each[0][name] if k == 1 else torch.stack([e[name] for e in each])
+    # the other fields per seed -> [K, batch, ...] (K = 1: as they are)
+    t = {
+        name: _stack([e[name] for e in each]) if name in member_fields or k == 1 else torch.stack([e[name] for e in each])
+        for name in each[0]
+    }
     per_member = (lambda x: x) if k == 1 else wiring.per_member
 
     actors, critics = [lr.actor for lr in learners], [lr.critic for lr in learners]

@@ -328,11 +328,12 @@ def profile_config(root: Path, profile: str) -> dict[str, Any]:
 
 
 def load_meta(root: Path, profile: str) -> pd.DataFrame:
-    """One row per complete trial: algo, seed and the scalar fields of its meta.json (times, steps, host)."""
+    """One row per complete trial: algo, seed and the scalar fields of its meta.json (times, steps, host), lists as
+    tuples (a stacked trial's group, ``stack_seeds``); the nested config and versions are left out."""
     rows = []
     for _, _, folder in completed_trials(root, profile):
         meta = read_json(folder / "meta.json")
-        rows.append({k: v for k, v in meta.items() if not isinstance(v, (dict, list))})
+        rows.append({k: tuple(v) if isinstance(v, list) else v for k, v in meta.items() if not isinstance(v, dict)})
     if not rows:
         raise FileNotFoundError(f"no complete trials of profile {profile!r} under {root}")
     return pd.DataFrame(rows)

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from ..cast import RANDOM, label
-from ..store import load_meta, profile_config, read_json
+from ..store import load_meta, profile_config
 from . import paper
 from .bench import summarize as summarize_bench
 from .claims import claims_markdown
@@ -308,9 +308,7 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
         meta = load_meta(runs_dir, profile)
     except FileNotFoundError:
         meta = pd.DataFrame(columns=["algo", "seed", "wall_time_s"])
-    meta = meta.assign(stack=meta["stack"].fillna(1) if "stack" in meta else 1).assign(
-        cost_s=lambda m: _trial_cost(runs_dir, profile, m)
-    )
+    meta = meta.assign(stack=meta["stack"].fillna(1) if "stack" in meta else 1).assign(cost_s=_trial_cost)
     lines = [
         f"| algorithm | complete seeds (of {seeds}) | which | median cost per trial (core-min) | trials left |",
         "|---|---|---|---|---|",
@@ -351,19 +349,16 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
     return "\n".join(lines) + "\n"
 
 
-def _trial_cost(runs_dir: Path, profile: str, meta: pd.DataFrame) -> pd.Series:
+def _trial_cost(meta: pd.DataFrame) -> pd.Series:
     """Core seconds per trial: its wall time alone; in a group of K seeds, the group's (its slowest seed's) wall time
     over K. A group is known by its seeds (``stack_seeds``) or, for groups recorded before that, by algorithm and K."""
-    groups = []
-    for _, row in meta.iterrows():
-        seeds = None
-        if row["stack"] > 1:
-            seeds = (read_json(Path(runs_dir) / profile / row["algo"] / f"seed_{row['seed']}" / "meta.json") or {}).get(
-                "stack_seeds"
-            )
-        groups.append((row["algo"], tuple(seeds) if seeds else int(row["stack"])) if row["stack"] > 1 else None)
-    key = pd.Series(groups, index=meta.index, dtype=object)
-    slowest = meta["wall_time_s"].groupby(key.map(str)).transform("max")
+    seeds = meta["stack_seeds"] if "stack_seeds" in meta else pd.Series(None, index=meta.index, dtype=object)
+    key = [
+        f"{algo} {group if isinstance(group, tuple) else stack}" if stack > 1 else None
+        for algo, stack, group in zip(meta["algo"], meta["stack"], seeds)
+    ]
+    key = pd.Series(key, index=meta.index, dtype=object)
+    slowest = meta["wall_time_s"].groupby(key).transform("max")
     return (slowest / meta["stack"]).where(key.notna(), meta["wall_time_s"])
 
 

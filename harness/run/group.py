@@ -40,7 +40,7 @@ from .trial import PROGRESS_EVERY_S, Progress, progress_summary, resume, save_ch
 Report = Callable[[int, int], None]
 
 
-@dataclass
+@dataclass(eq=False)  # a member is itself: compared by identity, never field by field
 class Member:
     """One seed of a group: its env, agent, fixed evaluation targets, progress and the episode it is in."""
 
@@ -148,22 +148,23 @@ def _evaluate(member: Member, episode: int, eval_seed: int) -> None:
     progress.diagnostics.close_interval(episode, agent.env_steps, agent.updates)
 
 
-def _act(members: list[Member]) -> list[np.ndarray]:
-    """Each seed's exploring action for its current observation, its learners' actors run as one stack."""
+def _act(members: list[Member], stacked: bool) -> list[np.ndarray]:
+    """Each seed's exploring action for its current observation; ``stacked`` (all are this project's learners):
+    their actors run as one stack."""
     n = members[0].env.action_space.shape[0]
     views = [m.view(m.episode.obs) for m in members]
-    if all(isinstance(m.agent, OffPolicyLearner) for m in members):
+    if stacked:
         actions = act_together([m.agent for m in members], views, explore=True)
     else:  # references and outside learners act one by one
         actions = [m.agent.act(view, True) for m, view in zip(members, views)]
     return [np.asarray(a).reshape(n) for a in actions]
 
 
-def _update(members: list[Member]) -> list[dict[str, float]]:
-    """Each seed's update after its env step: one stacked gradient step of all learners when due (their env steps
-    are equal, so they are due together), or each agent's own ``update`` for anything else."""
+def _update(members: list[Member], stacked: bool) -> list[dict[str, float]]:
+    """Each seed's update after its env step: with ``stacked``, one stacked gradient step of all learners when due
+    (their env steps are equal, so they are due together); else each agent's own ``update``."""
     agents = [m.agent for m in members]
-    if not all(isinstance(a, OffPolicyLearner) for a in agents):
+    if not stacked:
         return [a.update() for a in agents]
     if not agents[0].update_due():
         return [{} for _ in agents]
@@ -177,6 +178,7 @@ def _train(members: list[Member], algo: str, config: RunConfig, report: Report |
     """The lockstep loop over the group's unfinished seeds, until every one has written its trial folder."""
     train = config.train
     group = tuple(m.seed for m in members)
+    stacked = all(isinstance(m.agent, OffPolicyLearner) for m in members)  # once: what acts does not change
     offsets = {m.seed: m.progress.wall_time_s for m in members}
     clock_start = last_report = time.perf_counter()
     starts = {m.seed: m.episodes_done for m in members}
@@ -189,14 +191,14 @@ def _train(members: list[Member], algo: str, config: RunConfig, report: Report |
     every = train.checkpoint_every  # the group checkpoints each time its slowest seed completes another `every` episodes
     next_checkpoint = (min(m.episodes_done for m in running) // every + 1) * every if running else 0
     while running:
-        actions = _act(running)
+        actions = _act(running, stacked)
         for member, action in zip(running, actions):
             obs = member.episode.obs
             next_obs, reward, terminated, _, _ = member.episode.step(action, member.progress.times)
             stored = action.reshape(-1, 1) if member.multi_agent else action
             member.agent.store(Transition(member.view(obs), obs, stored, reward, member.view(next_obs), next_obs, terminated))
         start = time.perf_counter()
-        diagnostics = _update(running)
+        diagnostics = _update(running, stacked)
         share = (time.perf_counter() - start) / len(running)  # a stacked update's time, shared by its seeds
         for member, values in zip(running, diagnostics):
             member.progress.times.update_s += share
