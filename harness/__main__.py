@@ -112,6 +112,11 @@ def _outputs(args: argparse.Namespace) -> None:
         args.out = (FIGURES_DIR if default else args.root / "figures") if figures else args.tables
 
 
+def _root_arg(parser: argparse.ArgumentParser) -> None:
+    """``--root``: the results store a command reads or writes."""
+    parser.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+
+
 class _CommandParser(argparse.ArgumentParser):
     """A subcommand's parser: ``--help`` shows every option's default."""
 
@@ -153,7 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="store the trials under this name instead of the profile's (default with --set: <profile>-<config hash>)",
     )
-    run.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+    _root_arg(run)
     run.add_argument("--dry-run", action="store_true", help="print the plan and the resolved config, run nothing")
     run.add_argument("--no-progress", action="store_true", help="no progress bar (one line per finished trial still)")
 
@@ -163,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     ):
         sub = commands.add_parser(name, help=help_text)
         _profile_arg(sub)
-        sub.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+        _root_arg(sub)
         sub.add_argument(
             "--out", type=Path, default=None, help="default: results/tables or figures/, or <root>/tables or <root>/figures"
         )
@@ -178,13 +183,13 @@ def build_parser() -> argparse.ArgumentParser:
         "tolerance", help="roll out the final policies: results/tables/<profile>_tolerance.csv (success vs thresholds)"
     )
     _profile_arg(tolerance)
-    tolerance.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+    _root_arg(tolerance)
     tolerance.add_argument("--out", type=Path, default=None, help="default: results/tables, or <root>/tables")
 
     sensitivity = commands.add_parser(
         "sensitivity", help="results/tables/sensitivity.csv and .md: the headline under the quick profile's variants"
     )
-    sensitivity.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+    _root_arg(sensitivity)
     sensitivity.add_argument("--out", type=Path, default=None, help="default: results/tables, or <root>/tables")
 
     report = commands.add_parser("report", help="rewrite the generated sections of README.md and paper_repro.md from the tables")
@@ -196,7 +201,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     check = commands.add_parser("check", help="fail when a final success rate falls below the committed baseline")
     _profile_arg(check)
-    check.add_argument("--root", type=Path, default=RUNS_DIR)
+    _root_arg(check)
     check.add_argument("--baseline", type=Path, default=None, help="default: results/baselines/<profile>.json")
     check.add_argument("--write-baseline", action="store_true", help="regenerate the baseline from the current results")
 
@@ -211,14 +216,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     verify = commands.add_parser("verify", help="check a profile's trials against their manifests and the profile's own config")
     _profile_arg(verify, files=True)
-    verify.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+    _root_arg(verify)
     verify.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE")
     verify.add_argument("--name", type=_profile_name, default=None, help="the name the trials are stored under (as for run)")
 
     migrate = commands.add_parser(
         "migrate", help="write manifest.json for complete trials that have none (one-off, store format 1)"
     )
-    migrate.add_argument("--root", type=Path, default=RUNS_DIR)
+    _root_arg(migrate)
 
     replay = commands.add_parser(
         "replay", help="render a stored policy's episodes on its profile's first evaluation targets (GIF or MP4)"
@@ -238,23 +243,23 @@ def build_parser() -> argparse.ArgumentParser:
         "animations", help="figures/animations/<profile>_<algo>.gif: each learner's median seed on the first targets"
     )
     _profile_arg(animations)
-    animations.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+    _root_arg(animations)
     animations.add_argument("--out", type=Path, default=None, help="default: figures/, or <root>/figures")
 
     export = commands.add_parser(
         "export", help="one long table per kind of row, per-seed finals and rliable score arrays of a profile"
     )
     _profile_arg(export)
-    export.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+    _root_arg(export)
     export.add_argument("--out", type=Path, default=None, help="default: build/export/<profile>")
 
     watch = commands.add_parser("watch", help="the trials of a profile in progress: episodes, recent success and distance, ETA")
     _profile_arg(watch, files=True)
-    watch.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+    _root_arg(watch)
     watch.add_argument("--every", type=float, default=0.0, help="refresh every this many seconds until Ctrl-C (0: once)")
 
     listing = commands.add_parser("list", help="profiles, algorithms and complete trials")
-    listing.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
+    _root_arg(listing)
     return parser
 
 
