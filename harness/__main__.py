@@ -1,8 +1,8 @@
 """Command line over both wings:
-``python -m harness {run, replay, tolerance, scenes, guard, verify, migrate, aggregate, figures, sensitivity, report,
-check, export, watch, list}``.
+``python -m harness {run, tune, replay, tolerance, scenes, guard, verify, migrate, aggregate, figures, sensitivity,
+report, check, export, watch, list}``.
 
-Running (builds envs and learners): run, replay, tolerance, scenes, guard. Analysing (reads files only, needs neither
+Running (builds envs and learners): run, tune, replay, tolerance, scenes, guard. Analysing (reads files only, needs neither
 torch nor pybullet): aggregate, figures, sensitivity, report, check, export, watch.
 
     python -m harness run --profile quick --algos all --seeds 0-4 --jobs 2
@@ -14,6 +14,7 @@ torch nor pybullet): aggregate, figures, sensitivity, report, check, export, wat
     python -m harness report --profile quick
     python -m harness replay results/runs/paper/ddpg_single/seed_0 --out ddpg_single.gif
     python -m harness export --profile paper ; python -m harness watch --profile paper --every 30
+    python -m harness tune --algos ddpg_single,maddpg
     python -m harness list
 """
 
@@ -258,9 +259,53 @@ def build_parser() -> argparse.ArgumentParser:
     _root_arg(watch)
     watch.add_argument("--every", type=float, default=0.0, help="refresh every this many seconds until Ctrl-C (0: once)")
 
+    tune = commands.add_parser(
+        "tune", help="run or resume the pre-registered tuning study (harness/protocol.py) of one or more learners"
+    )
+    tune.add_argument("--algos", type=_tuned_algos, required=True, help="comma-separated, of: " + ", ".join(PAPER_ALGORITHMS))
+    tune.add_argument("--trials", type=int, default=None, help="stop at this many finished trials (default: the protocol's)")
+    tune.add_argument("--root", type=Path, default=None, help="study files (default: results/tuning)")
+    tune.add_argument("--runs", type=Path, default=None, help="the trials' training folders (default: build/tuning)")
+    tune.add_argument("--no-progress", action="store_true", help="no progress bar (logs stay short)")
+
     listing = commands.add_parser("list", help="profiles, algorithms and complete trials")
     _root_arg(listing)
     return parser
+
+
+def _tuned_algos(text: str) -> list[str]:
+    algos = [a.strip() for a in text.split(",") if a.strip()]
+    unknown = [a for a in algos if a not in PAPER_ALGORITHMS]
+    if unknown or not algos:
+        raise argparse.ArgumentTypeError(
+            f"the tuning study covers {', '.join(PAPER_ALGORITHMS)}; not {', '.join(unknown) or text!r}"
+        )
+    return algos
+
+
+def _tune(args: argparse.Namespace) -> int:
+    """Runs each named study to its trial count, one trial at a time; a kill loses at most a checkpoint interval."""
+    from tqdm import tqdm
+
+    from . import protocol
+    from .config import load_run_config
+    from .run import tune
+
+    trials = protocol.TRIALS if args.trials is None else args.trials
+    if trials < 1:
+        print("--trials must be >= 1", file=sys.stderr)
+        return 2
+    train = load_run_config(protocol.PROFILE).train
+    episodes = train.episodes * len(train.seed_range)  # a trial's training episodes, all its seeds together
+    for algo in args.algos:
+        with tqdm(total=episodes, desc=f"tune {algo}", disable=args.no_progress, unit="ep") as bar:
+
+            def say(line: str) -> None:  # a trial finished: its line, and the bar starts again for the next
+                tqdm.write(line)
+                bar.reset()
+
+            tune.run_study(algo, trials, args.root or tune.TUNING_ROOT, args.runs or tune.RUNS_ROOT, say, lambda: bar.update(1))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -339,6 +384,9 @@ def _main(argv: list[str] | None) -> int:
             f"{counts['busy']} being trained by another process, {counts['failed']} failed"
         )
         return 0 if report.ok else 1
+
+    if args.command == "tune":
+        return _tune(args)
 
     if args.command == "aggregate":
         from .analysis.tables import write_tables

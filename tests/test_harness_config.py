@@ -141,24 +141,37 @@ def test_the_collision_reward_is_a_knob_of_its_own_and_a_crash_never_pays():
         EnvConfig(collision_reward_value=5.0)
 
 
-def test_the_tuning_profile_is_the_papers_task_on_seeds_and_targets_of_its_own():
+def test_the_tuning_profiles_are_the_papers_task_on_seeds_and_targets_of_their_own():
     from envs import UR5SuctionEnv
     from harness.analysis import paper as paper_numbers
     from harness.run.rollout import evaluation_targets
     from harness.store import config_hash
 
-    tune, paper = load_run_config("tune"), load_run_config("paper")
-    env = tune.to_dict()["env"]
-    assert {
-        key: (list(env[key]) if isinstance(env[key], tuple) else env[key]) for key in paper_numbers.TASK
-    } == paper_numbers.TASK
-    assert tune.env == paper.env and tune.learner == paper.learner and tune.train.episodes == 3000
-    assert not set(tune.train.seed_range) & set(paper.train.seed_range) and tune.train.seed_range == [1000, 1001, 1002]
+    tune, test, paper = load_run_config("tune"), load_run_config("tune_test"), load_run_config("paper")
+    for config in (tune, test):
+        env = config.to_dict()["env"]
+        assert {
+            key: (list(env[key]) if isinstance(env[key], tuple) else env[key]) for key in paper_numbers.TASK
+        } == paper_numbers.TASK
+        assert config.env == paper.env and config.train.episodes == 3000
+    # the paper's learner settings, its schedules as the same fractions of the (nominal) budget
+    paper_steps, tune_steps = 20_000 * 100, 3000 * 100
+    assert (
+        tune.learner
+        == test.learner
+        == paper.learner.replace(
+            noise_decay_steps=paper.learner.noise_decay_steps * tune_steps // paper_steps,
+            per_beta_steps=paper.learner.per_beta_steps * tune_steps // paper_steps,
+        )
+    )
+    assert tune.train.seed_range == [1000, 1001, 1002] and test.train.seed_range == [2000, 2001, 2002, 2003, 2004]
+    seeds = [set(c.train.seed_range) for c in (tune, test, paper)]
+    assert not (seeds[0] & seeds[1] or seeds[0] & seeds[2] or seeds[1] & seeds[2])
     environment = UR5SuctionEnv(tune.env)
     try:
-        ours = evaluation_targets(environment, tune.train.eval_episodes, tune.train.eval_seed)
-        theirs = evaluation_targets(environment, paper.train.eval_episodes, paper.train.eval_seed)
+        targets = [evaluation_targets(environment, c.train.eval_episodes, c.train.eval_seed) for c in (tune, test, paper)]
     finally:
         environment.close()
-    assert np.min(np.linalg.norm(ours[:, None] - theirs[None], axis=-1)) > 0  # no evaluation target in common
+    for i, j in ((0, 1), (0, 2), (1, 2)):  # no evaluation target in common
+        assert np.min(np.linalg.norm(targets[i][:, None] - targets[j][None], axis=-1)) > 0
     assert "first_seed" not in paper.to_dict()["train"] and config_hash(tune.to_dict()) != config_hash(paper.to_dict())

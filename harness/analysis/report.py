@@ -16,7 +16,7 @@ import pandas as pd
 
 from ..cast import RANDOM, label
 from ..store import load_meta, profile_config
-from . import paper
+from . import paper, tuning
 from .bench import summarize as summarize_bench
 from .claims import claims_markdown
 from .stats import format_ci
@@ -385,6 +385,8 @@ def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], s
         "paper_estimate": lambda: paper_estimate_section(tables_dir),
         "bench": lambda: bench_section(tables_dir.parent / "bench"),
         "paper_status": lambda: sweep_status_section(tables_dir.parent / "runs", "paper"),
+        "tuning_preregistration": tuning.preregistration_section,
+        "tuning_estimate": lambda: tuning.estimate_section(tables_dir.parent / "runs"),
     }
 
 

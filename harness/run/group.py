@@ -38,6 +38,8 @@ from .trial import PROGRESS_EVERY_S, Progress, progress_summary, resume, save_ch
 
 # progress(seed, episodes done) after each of a seed's training episodes
 Report = Callable[[int, int], None]
+# on_evaluation(seed, every evaluation of that seed so far) after each of its evaluations; it may raise to stop the group
+OnEvaluation = Callable[[int, list[dict[str, Any]]], None]
 
 
 @dataclass(eq=False)  # a member is itself: compared by identity, never field by field
@@ -82,11 +84,17 @@ def run_trial(algo: str, seed: int, config: RunConfig, run_dir: Path, progress: 
 
 
 def run_group(
-    algo: str, seeds: list[int], config: RunConfig, run_dirs: list[Path], report: Report | None = None
+    algo: str,
+    seeds: list[int],
+    config: RunConfig,
+    run_dirs: list[Path],
+    report: Report | None = None,
+    on_evaluation: OnEvaluation | None = None,
 ) -> dict[int, str]:
     """Trains the seeds of one algorithm as a group (see the module's text), each into its folder; returns each
-    seed's status: 'complete', 'skipped' (already complete: only the others train) or 'busy' (another process is
-    training it). A complete trial of another configuration in a folder is refused."""
+        seed's status: 'complete', 'skipped' (already complete: only the others train) or 'busy' (another process is
+        training it). A complete trial of another configuration in a folder is refused. ``on_evaluation`` sees each
+    evaluation as it is made (a tuning study prunes from it)."""
     statuses: dict[int, str] = {}
     with contextlib.ExitStack() as locks:
         todo = []
@@ -102,12 +110,19 @@ def run_group(
             else:
                 todo.append((seed, Path(run_dir)))
         if todo:
-            train_group(algo, [s for s, _ in todo], config, [d for _, d in todo], report)
+            train_group(algo, [s for s, _ in todo], config, [d for _, d in todo], report, on_evaluation)
         statuses.update({seed: "complete" for seed, _ in todo})
     return {seed: statuses[seed] for seed in seeds}
 
 
-def train_group(algo: str, seeds: list[int], config: RunConfig, run_dirs: list[Path], report: Report | None = None) -> None:
+def train_group(
+    algo: str,
+    seeds: list[int],
+    config: RunConfig,
+    run_dirs: list[Path],
+    report: Report | None = None,
+    on_evaluation: OnEvaluation | None = None,
+) -> None:
     """Trains the seeds (each into its folder, each resumed from its checkpoint if it has one) to completion. Seeds
     whose checkpoints are at different env steps (a kill between two of a group's checkpoint writes) cannot share
     updates: they train as separate groups, one after the other."""
@@ -122,7 +137,7 @@ def train_group(algo: str, seeds: list[int], config: RunConfig, run_dirs: list[P
         for member in members:
             by_steps.setdefault(member.agent.env_steps, []).append(member)
         for group in by_steps.values():
-            _train(group, algo, config, report)
+            _train(group, algo, config, report, on_evaluation)
     finally:
         for member in members:
             member.env.close()
@@ -139,13 +154,15 @@ def _member(env: UR5SuctionEnv, algo: str, seed: int, config: RunConfig, run_dir
     return member
 
 
-def _evaluate(member: Member, episode: int, eval_seed: int) -> None:
+def _evaluate(member: Member, episode: int, eval_seed: int, on_evaluation: OnEvaluation | None) -> None:
     agent, progress = member.agent, member.progress
     per_target = evaluate_per_target(member.env, agent, member.multi_agent, member.targets, eval_seed)
     progress.evals.append({"episode": episode, "env_steps": agent.env_steps, **summarize_evaluation(per_target)})
     if progress.eval_targets is not None:
         progress.eval_targets += [{"episode": episode, "env_steps": agent.env_steps, **row} for row in per_target]
     progress.diagnostics.close_interval(episode, agent.env_steps, agent.updates)
+    if on_evaluation is not None:
+        on_evaluation(member.seed, list(progress.evals))
 
 
 def _act(members: list[Member], stacked: bool) -> list[np.ndarray]:
@@ -174,7 +191,9 @@ def _update(members: list[Member], stacked: bool) -> list[dict[str, float]]:
     return diagnostics
 
 
-def _train(members: list[Member], algo: str, config: RunConfig, report: Report | None) -> None:
+def _train(
+    members: list[Member], algo: str, config: RunConfig, report: Report | None, on_evaluation: OnEvaluation | None
+) -> None:
     """The lockstep loop over the group's unfinished seeds, until every one has written its trial folder."""
     train = config.train
     group = tuple(m.seed for m in members)
@@ -184,7 +203,7 @@ def _train(members: list[Member], algo: str, config: RunConfig, report: Report |
     starts = {m.seed: m.episodes_done for m in members}
     for member in members:
         if member.episodes_done == 0 and not member.progress.evals:
-            _evaluate(member, 0, train.eval_seed)
+            _evaluate(member, 0, train.eval_seed, on_evaluation)
         if member.episode is None:
             member.episode = Episode(member.env, {"seed": episode_seed(member.seed, member.episodes_done)})
     running = [m for m in members if m.episodes_done < train.episodes]
@@ -221,7 +240,7 @@ def _train(members: list[Member], algo: str, config: RunConfig, report: Report |
             )
             done = member.episodes_done
             if done % train.eval_every == 0 or done == train.episodes:
-                _evaluate(member, done, train.eval_seed)
+                _evaluate(member, done, train.eval_seed, on_evaluation)
             if report is not None:
                 report(member.seed, done)
             if done == train.episodes:

@@ -1,0 +1,198 @@
+"""The tuning study's runner: one Optuna study per algorithm, run one trial at a time from :mod:`harness.protocol`.
+
+A trial trains the tuning seeds of one configuration as a stacked group (``build/tuning/...``: checkpoints, local),
+reports its score at every evaluation that all seeds have made, and stops when the pre-registered pruner says so
+(state PRUNED) or when a learner diverges (state FAIL: non-finite losses or parameters).
+What is committed, per algorithm under ``results/tuning/<algo>/``: Optuna's journal (text; the study resumes from
+it) and one CSV of evaluations per finished trial. A study killed mid-trial resumes that trial from its seeds'
+checkpoints; TPE is reseeded per trial, so the resumed study is the one an uninterrupted run would have given.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import optuna
+import pandas as pd
+from optuna.distributions import BaseDistribution, CategoricalDistribution, FloatDistribution
+from optuna.storages import JournalStorage
+from optuna.storages.journal import JournalFileBackend
+from optuna.trial import FrozenTrial, TrialState
+
+from algorithms.learner import DivergenceError
+
+from .. import protocol
+from ..analysis.tuning import EVAL_COLUMNS, TUNING_ROOT, intermediate_scores
+from ..config import RunConfig, load_run_config, named_run
+from ..store import is_complete, trial_dir, verify_trial
+from .group import run_group
+
+RUNS_ROOT = Path(__file__).resolve().parents[2] / "build" / "tuning"
+# progress(line) for each finished trial, and tick(episodes done by the seeds) during one
+Say = Callable[[str], None]
+
+
+class Pruned(Exception):
+    """Raised from an evaluation to stop a trial that the pruner stopped."""
+
+
+def distributions(algo: str) -> dict[str, BaseDistribution]:
+    """The Optuna distributions of one algorithm's knobs."""
+    out: dict[str, BaseDistribution] = {}
+    for knob in protocol.space(algo):
+        if knob.kind == "choice":
+            out[knob.name] = CategoricalDistribution(knob.choices)
+        else:
+            out[knob.name] = FloatDistribution(knob.low, knob.high, log=knob.kind == "log")
+    return out
+
+
+def todays_params(algo: str, config: RunConfig) -> dict[str, Any]:
+    """Today's configuration (the tuning profile itself) as knob values: the study's trial 0."""
+    learner, env, train = config.learner, config.env, config.train
+    steps = protocol.nominal_steps(train.episodes, env.max_episode_steps)
+    worst = protocol.worst_carry_on_return(env.max_step_penalty, learner.gamma, env.max_episode_steps)
+    derived = {
+        "noise_decay_fraction": learner.noise_decay_steps / steps,
+        "per_beta_fraction": learner.per_beta_steps / steps,
+        "collision_scale": env.collision_reward / worst,
+    }
+    params = {k.name: derived[k.name] if k.name in derived else getattr(learner, k.name) for k in protocol.space(algo)}
+    outside = [f"{k.name}={params[k.name]!r} ({k.describe()})" for k in protocol.space(algo) if not k.contains(params[k.name])]
+    if outside:
+        raise ValueError(f"profile {config.profile!r}: today's values lie outside the search space: {'; '.join(outside)}")
+    return params
+
+
+def trial_config(algo: str, number: int, params: dict[str, Any], profile: str = protocol.PROFILE) -> RunConfig:
+    """The run config of one trial: the tuning profile with the knob values, stored as ``<profile>-<algo>-<NNN>``."""
+    base = load_run_config(profile)
+    overrides = protocol.knob_overrides(params, base.train.episodes, base.env.max_episode_steps, base.env.max_step_penalty)
+    return named_run(load_run_config(profile, overrides), name=f"{base.profile}-{algo}-{number:03d}")
+
+
+def journal_path(root: Path, algo: str) -> Path:
+    return Path(root) / algo / "journal.log"
+
+
+def open_study(algo: str, root: Path = TUNING_ROOT) -> optuna.Study:
+    """The algorithm's study, created on first use, with the pre-registered pruner."""
+    path = journal_path(root, algo)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    storage = JournalStorage(JournalFileBackend(str(path)))
+    pruner = optuna.pruners.MedianPruner(
+        n_startup_trials=protocol.PRUNER_STARTUP_TRIALS, n_warmup_steps=protocol.PRUNER_WARMUP_EPISODES
+    )
+    return optuna.create_study(
+        study_name=f"{protocol.PROFILE}-{algo}", storage=storage, direction="maximize", pruner=pruner, load_if_exists=True
+    )
+
+
+def _next_trial(study: optuna.Study, algo: str, profile: str) -> optuna.Trial:
+    """The trial to run: an unfinished one (a killed run), else a new one (trial 0: today's configuration)."""
+    running = [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.RUNNING]
+    if running:
+        return optuna.Trial(study, running[0]._trial_id)
+    number = len(study.get_trials(deepcopy=False))
+    if number == 0:
+        study.enqueue_trial(todays_params(algo, load_run_config(profile)), user_attrs={"origin": "today"})
+    study.sampler = optuna.samplers.TPESampler(seed=protocol.SAMPLER_SEED + number, n_startup_trials=protocol.STARTUP_TRIALS)
+    return study.ask(distributions(algo))
+
+
+def _rows(number: int, seed: int, evals: list[dict[str, Any]]) -> pd.DataFrame:
+    """One seed's evaluations as the committed CSV's rows: trial and seed first, the store's own key columns dropped."""
+    frame = pd.DataFrame(evals).drop(columns=["profile", "algo", "seed"], errors="ignore")
+    frame.insert(0, "seed", seed)
+    frame.insert(0, "trial", number)
+    return frame[EVAL_COLUMNS + [c for c in frame.columns if c not in EVAL_COLUMNS]]
+
+
+def _finished_evals(run_dir: Path) -> list[dict[str, Any]]:
+    """A complete seed's evaluations, read after checking its folder against its manifest."""
+    verify_trial(run_dir)
+    return pd.read_parquet(run_dir / "evals.parquet").to_dict("records")
+
+
+def run_trial(
+    study: optuna.Study, trial: optuna.Trial, algo: str, root: Path, runs: Path, tick: Callable[[], None], profile: str
+) -> FrozenTrial:
+    """Trains one trial's tuning seeds as one group, reporting and pruning at each evaluation; writes its CSV of
+    evaluations, then tells the study. Returns the finished trial."""
+    frozen = study._storage.get_trial(trial._trial_id)
+    config = trial_config(algo, trial.number, frozen.params, profile)
+    seeds = config.train.seed_range
+    dirs = [trial_dir(runs, config.profile, algo, seed) for seed in seeds]
+    evals: dict[int, list[dict[str, Any]]] = {}
+    for seed, run_dir in zip(seeds, dirs):  # seeds a killed run finished: their evaluations are in their folders
+        if is_complete(run_dir):
+            evals[seed] = _finished_evals(run_dir)
+    reported = set(frozen.intermediate_values)
+
+    def on_evaluation(seed: int, seen: list[dict[str, Any]]) -> None:
+        evals[seed] = seen
+        if len(evals) < len(seeds):
+            return
+        scores = intermediate_scores(pd.concat([_rows(trial.number, s, e) for s, e in evals.items()]))
+        for episode, value in scores.items():
+            if int(episode) not in reported:
+                trial.report(float(value), int(episode))
+                reported.add(int(episode))
+                if trial.should_prune():
+                    raise Pruned
+
+    started = time.perf_counter()
+    state = TrialState.COMPLETE
+    try:
+        run_group(algo, seeds, config, dirs, lambda seed, done: tick(), on_evaluation)
+    except (Pruned, DivergenceError) as stop:
+        state = TrialState.PRUNED if isinstance(stop, Pruned) else TrialState.FAIL
+        if isinstance(stop, DivergenceError):
+            trial.set_user_attr("failure", f"diverged: {stop}")
+        for run_dir in dirs:
+            (run_dir / "checkpoint.pt").unlink(missing_ok=True)
+    if state == TrialState.COMPLETE:
+        evals = {seed: _finished_evals(run_dir) for seed, run_dir in zip(seeds, dirs)}
+    rows = pd.concat([_rows(trial.number, s, evals[s]) for s in seeds], ignore_index=True)
+    out = Path(root) / algo / f"trial_{trial.number:03d}.csv"
+    rows.to_csv(out, index=False)
+    spent = frozen.user_attrs.get("core_seconds", 0.0) + time.perf_counter() - started
+    trial.set_user_attr("core_seconds", round(spent, 1))
+    trial.set_user_attr("env_steps", int(rows.groupby("seed")["env_steps"].max().sum()))
+    if state == TrialState.COMPLETE:
+        study.tell(trial, float(intermediate_scores(rows).iloc[-1]))
+    else:
+        study.tell(trial, state=state)
+    return study._storage.get_trial(trial._trial_id)
+
+
+def run_study(
+    algo: str,
+    trials: int = protocol.TRIALS,
+    root: Path = TUNING_ROOT,
+    runs: Path = RUNS_ROOT,
+    say: Say = print,
+    tick: Callable[[], None] = lambda: None,
+    profile: str = protocol.PROFILE,
+) -> optuna.Study:
+    """Runs (or resumes) one algorithm's study until it holds ``trials`` finished trials (``profile``: the
+    protocol's; tests give a small one)."""
+    optuna.logging.set_verbosity(logging.WARNING)
+    study = open_study(algo, root)
+    while True:
+        finished = [t for t in study.get_trials(deepcopy=False) if t.state.is_finished()]
+        if len(finished) >= trials:
+            return study
+        trial = _next_trial(study, algo, profile)
+        done = run_trial(study, trial, algo, Path(root), Path(runs), tick, profile)
+        best = study.best_trial if any(t.state == TrialState.COMPLETE for t in study.trials) else None
+        value = "-" if done.value is None else f"{done.value:.3f}"
+        say(
+            f"{algo} trial {done.number + 1}/{trials}: {done.state.name.lower()}, score {value} "
+            f"({done.user_attrs['core_seconds'] / 60:.1f} min)"
+            + (f"; best {best.value:.3f} (trial {best.number})" if best else "")
+        )

@@ -1,0 +1,183 @@
+"""The tuning study: its protocol matches its profiles, today's configuration is trial 0, a crash never pays, the
+study resumes after a kill to the uninterrupted result, pruning stops a trial, and committed studies follow the
+pre-registration."""
+
+import dataclasses
+from pathlib import Path
+
+import optuna
+import pandas as pd
+import pytest
+
+from harness import protocol
+from harness.__main__ import main
+from harness.analysis.tuning import TUNING_ROOT, intermediate_scores, load_evaluations
+from harness.config import load_run_config
+from harness.run import tune
+
+TINY = """
+extends = "tune"
+[train]
+episodes = 6
+eval_every = 2
+eval_episodes = 3
+checkpoint_every = 3
+[env]
+max_episode_steps = 20
+[learner]
+warmup_steps = 40
+batch_size = 16
+noise_decay_steps = 30
+per_beta_steps = 60
+"""
+
+
+@pytest.fixture
+def tiny(tmp_path) -> str:
+    """A tuning profile small enough to run a few trials in seconds (the `tune` profile, shrunk)."""
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY)
+    return str(path)
+
+
+def _study(algo: str, trials: int, root: Path, profile: str, tick=lambda: None) -> list[tuple]:
+    study = tune.run_study(algo, trials, root / "study", root / "runs", say=lambda _: None, tick=tick, profile=profile)
+    return [(t.number, t.state, t.params, t.value, t.intermediate_values) for t in study.trials]
+
+
+def test_the_protocol_states_the_tuning_profiles_budget_seeds_and_targets():
+    tune_config, test_config = load_run_config(protocol.PROFILE), load_run_config(protocol.TEST_PROFILE)
+    train = tune_config.train
+    assert (train.episodes, tuple(train.seed_range), train.eval_every, train.eval_episodes) == (
+        protocol.EPISODES,
+        protocol.SEEDS,
+        protocol.EVAL_EVERY,
+        protocol.EVAL_TARGETS,
+    )
+    assert tuple(test_config.train.seed_range) == protocol.TEST_SEEDS
+    assert test_config.train.eval_episodes == protocol.TEST_TARGETS and test_config.train.episodes == protocol.EPISODES
+    assert protocol.TRIALS >= 20 and set(protocol.ALGORITHMS) == {"ddpg", "ddpg_single", "maddpg", "cd_maddpg"}
+
+
+@pytest.mark.parametrize("algo", protocol.ALGORITHMS)
+def test_todays_configuration_lies_in_the_space_and_trial_zero_trains_exactly_it(algo):
+    today = load_run_config(protocol.PROFILE)
+    params = tune.todays_params(algo, today)
+    assert {k.name for k in protocol.space(algo)} == set(params)
+    assert all(knob.contains(params[knob.name]) for knob in protocol.space(algo))
+    trial_zero = tune.trial_config(algo, 0, params)
+    assert trial_zero.profile == f"tune-{algo}-000" and trial_zero.learner == today.learner
+    assert trial_zero.env.collision_reward == today.env.collision_reward  # -110, now stated as a value of its own
+    assert dataclasses.replace(trial_zero.env, collision_reward_value=0.0) == today.env
+    assert trial_zero.train == today.train
+
+
+def test_the_space_differs_between_learners_only_by_the_knobs_they_have():
+    names = {algo: {k.name for k in protocol.space(algo)} for algo in protocol.ALGORITHMS}
+    assert names["ddpg"] == names["ddpg_single"]
+    assert names["maddpg"] - names["ddpg"] == {"actor_others"}
+    assert names["cd_maddpg"] - names["maddpg"] == {"per_alpha", "per_beta_start", "per_beta_fraction", "forward_normalization"}
+    with pytest.raises(ValueError, match="tuning study covers"):
+        protocol.space("maddpg_td_per")
+
+
+@pytest.mark.parametrize("gamma", next(k for k in protocol.SPACE if k.name == "gamma").choices)
+@pytest.mark.parametrize("scale", [1.0, 1.0001, 3.7, 6.0])
+def test_no_collision_scale_lets_a_crash_pay_and_fractions_follow_the_budget(gamma, scale):
+    params = {"gamma": gamma, "collision_scale": scale, "noise_decay_fraction": 0.1, "per_beta_fraction": 1.0}
+    config = tune.trial_config("cd_maddpg", 7, params)  # load_run_config refuses a collision reward that pays
+    env = config.env
+    worst = protocol.worst_carry_on_return(env.max_step_penalty, gamma, env.max_episode_steps)
+    assert env.collision_reward <= worst and env.collision_reward == pytest.approx(scale * worst, abs=0.01)
+    assert config.learner.noise_decay_steps == 30_000 and config.learner.per_beta_steps == 300_000
+
+
+def test_a_study_killed_mid_trial_resumes_to_the_uninterrupted_study(tiny, tmp_path):
+    whole = _study("ddpg_single", 3, tmp_path / "whole", tiny)
+    ticks = 0
+
+    def kill_in_trial_one() -> None:  # trial 0 is 3 x 6 episodes; die halfway through trial 1
+        nonlocal ticks
+        ticks += 1
+        if ticks == 18 + 10:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        _study("ddpg_single", 3, tmp_path / "killed", tiny, tick=kill_in_trial_one)
+    killed = tune.open_study("ddpg_single", tmp_path / "killed" / "study")
+    assert [t.state for t in killed.trials] == [optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.RUNNING]
+    assert list((tmp_path / "killed" / "runs").rglob("checkpoint.pt"))  # trial 1 resumes from its seeds' checkpoints
+    assert _study("ddpg_single", 3, tmp_path / "killed", tiny) == whole
+    for name in ("trial_000.csv", "trial_001.csv", "trial_002.csv"):
+        a = pd.read_csv(tmp_path / "whole" / "study" / "ddpg_single" / name)
+        b = pd.read_csv(tmp_path / "killed" / "study" / "ddpg_single" / name)
+        pd.testing.assert_frame_equal(a, b)
+    # each journal score is the score of the committed evaluations, recomputed by the analysis side
+    evals = load_evaluations(tmp_path / "whole" / "study", "ddpg_single")
+    for number, state, params, value, intermediate in whole:
+        scores = intermediate_scores(evals[evals.trial == number])
+        assert dict(zip(scores.index.astype(int), scores)) == pytest.approx(intermediate) and value == scores.iloc[-1]
+    assert whole[0][2] == tune.todays_params("ddpg_single", load_run_config(tiny))
+
+
+def test_a_pruned_trial_stops_at_its_evaluation_keeps_its_rows_and_frees_its_checkpoints(tiny, tmp_path, monkeypatch):
+    def should_prune(trial: optuna.Trial) -> bool:
+        return trial.number == 1 and max(trial.study._storage.get_trial(trial._trial_id).intermediate_values) >= 2
+
+    monkeypatch.setattr(optuna.Trial, "should_prune", should_prune)
+    trials = _study("maddpg", 2, tmp_path, tiny)
+    assert [t[1] for t in trials] == [optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED]
+    assert sorted(trials[1][4]) == [0, 2] and trials[1][3] == trials[1][4][2]
+    rows = pd.read_csv(tmp_path / "study" / "maddpg" / "trial_001.csv")
+    assert sorted(rows.episode.unique()) == [0, 2] and sorted(rows.seed.unique()) == list(protocol.SEEDS)
+    assert not list((tmp_path / "runs" / "tiny-maddpg-001").rglob("checkpoint.pt"))
+
+
+def test_a_trial_that_diverges_fails_counts_and_the_study_goes_on(tiny, tmp_path, monkeypatch):
+    from algorithms.learner import DivergenceError
+    from harness.run import group
+
+    steps = 0
+    real = group.gradient_step
+
+    def diverge_in_trial_zero(learners):
+        nonlocal steps
+        steps += 1
+        if steps == 3:
+            raise DivergenceError("update 3: critic_loss = nan")
+        return real(learners)
+
+    monkeypatch.setattr(group, "gradient_step", diverge_in_trial_zero)
+    trials = _study("ddpg", 2, tmp_path, tiny)
+    assert [t[1] for t in trials] == [optuna.trial.TrialState.FAIL, optuna.trial.TrialState.COMPLETE]
+    failed = tune.open_study("ddpg", tmp_path / "study").trials[0]
+    assert failed.user_attrs["failure"].startswith("diverged: update 3") and failed.value is None
+    assert (tmp_path / "study" / "ddpg" / "trial_000.csv").exists()
+    assert not list((tmp_path / "runs" / "tiny-ddpg-000").rglob("checkpoint.pt"))
+
+
+def test_the_tune_command_refuses_what_the_protocol_does_not_cover(capsys):
+    with pytest.raises(SystemExit):
+        main(["tune", "--algos", "maddpg_td_per"])
+    assert "tuning study covers" in capsys.readouterr().err
+    assert main(["tune", "--algos", "ddpg", "--trials", "0"]) == 2
+
+
+@pytest.mark.parametrize("algo", protocol.ALGORITHMS)
+def test_the_committed_study_follows_the_preregistration(algo):
+    """Every committed trial: knob values inside the space, trial 0 today's configuration, no more trials than
+    pre-registered, and every score in the journal equal to the score of its committed evaluations."""
+    path = tune.journal_path(TUNING_ROOT, algo)
+    if not path.exists():
+        pytest.skip(f"no committed tuning study of {algo} yet")
+    trials = [t for t in tune.open_study(algo).trials if t.state.is_finished()]
+    assert 1 <= len(trials) <= protocol.TRIALS
+    assert trials[0].params == pytest.approx(tune.todays_params(algo, load_run_config(protocol.PROFILE)))
+    space = {k.name: k for k in protocol.space(algo)}
+    evals = load_evaluations(TUNING_ROOT, algo)
+    for trial in trials:
+        assert set(trial.params) == set(space) and all(space[k].contains(v) for k, v in trial.params.items())
+        scores = intermediate_scores(evals[evals.trial == trial.number])
+        assert dict(zip(scores.index.astype(int), scores)) == pytest.approx(trial.intermediate_values)
+        if trial.state != optuna.trial.TrialState.FAIL:
+            assert trial.value == pytest.approx(scores.iloc[-1])
