@@ -14,7 +14,7 @@ CHECK_ROOT := build/check
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: help install lint test test-all bench reproduce tables studies figures animations check baseline clean
+.PHONY: help install lint test test-all bench reproduce tables studies tune tuning figures animations check baseline clean
 
 help:  ## this list
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:[^#]*## /\t/' | expand -t 12
@@ -69,6 +69,14 @@ studies: $(STAMP)  ## ablations on quick, the schedule and sensitivity variants 
 	$(PY) -m harness aggregate --profile quick
 	$(PY) -m harness sensitivity
 	$(PY) -m harness report --profile quick
+
+TUNE_ALGOS ?= ddpg_single,ddpg,maddpg,cd_maddpg
+tune: $(STAMP)  ## TUNE_ALGOS=a,b: run or resume the pre-registered tuning study (harness/protocol.py), one trial at a time
+	$(PY) -m harness tune --algos $(TUNE_ALGOS)
+	$(PY) -m harness tuning
+
+tuning: $(STAMP)  ## the tuning study as data (results/tables/tuning_*.csv, figures/tuning_search) and its section in paper_repro.md
+	$(PY) -m harness tuning
 
 figures: $(STAMP)  ## figures/<PROFILE>_fig5..9 and the tolerance figure (from files), and the scene figures 3-4 (rendered), PNG and PDF
 	$(PY) -m harness figures --profile $(PROFILE)

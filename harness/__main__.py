@@ -1,9 +1,9 @@
 """Command line over both wings:
 ``python -m harness {run, tune, replay, tolerance, scenes, guard, verify, migrate, aggregate, figures, sensitivity,
-report, check, export, watch, list}``.
+report, check, export, watch, tuning, list}``.
 
 Running (builds envs and learners): run, tune, replay, tolerance, scenes, guard. Analysing (reads files only, needs neither
-torch nor pybullet): aggregate, figures, sensitivity, report, check, export, watch.
+torch nor pybullet): aggregate, figures, sensitivity, report, check, export, watch, tuning.
 
     python -m harness run --profile quick --algos all --seeds 0-4 --jobs 2
     python -m harness run --profile smoke --set train.episodes=20 --dry-run
@@ -268,6 +268,13 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--runs", type=Path, default=None, help="the trials' training folders (default: build/tuning)")
     tune.add_argument("--no-progress", action="store_true", help="no progress bar (logs stay short)")
 
+    tuning = commands.add_parser(
+        "tuning", help="the tuning study as data: results/tables/tuning_*.csv, figures/tuning_search and its doc section"
+    )
+    tuning.add_argument("--root", type=Path, default=None, help="study files (default: results/tuning)")
+    tuning.add_argument("--tables", type=Path, default=TABLES_DIR, help="where the tables go (default: results/tables)")
+    tuning.add_argument("--out", type=Path, default=FIGURES_DIR, help="where the figure goes (default: figures/)")
+
     listing = commands.add_parser("list", help="profiles, algorithms and complete trials")
     _root_arg(listing)
     return parser
@@ -387,6 +394,21 @@ def _main(argv: list[str] | None) -> int:
 
     if args.command == "tune":
         return _tune(args)
+
+    if args.command == "tuning":
+        from .analysis.report import DOCUMENTS, replace_section
+        from .analysis.tuning import TUNING_ROOT, results_section, write_tuning
+
+        for path in write_tuning(args.root or TUNING_ROOT, args.tables, args.out):
+            print(path)
+        if args.tables.resolve() == TABLES_DIR.resolve():  # the committed tables: fill the committed docs' section
+            section = results_section(args.tables)
+            for doc in DOCUMENTS:
+                text = doc.read_text()
+                if "<!-- BEGIN generated:tuning_results -->" in text:
+                    doc.write_text(replace_section(text, "tuning_results", section))
+                    print(f"updated {doc}")
+        return 0
 
     if args.command == "aggregate":
         from .analysis.tables import write_tables

@@ -156,6 +156,33 @@ def test_a_trial_that_diverges_fails_counts_and_the_study_goes_on(tiny, tmp_path
     assert not list((tmp_path / "runs" / "tiny-ddpg-000").rglob("checkpoint.pt"))
 
 
+def test_the_search_as_data_selects_by_the_preregistered_rule(tiny, tmp_path):
+    from harness.analysis import tuning as analysis
+
+    trials = _study("ddpg_single", 3, tmp_path, tiny)
+    tables = tmp_path / "tables"
+    tables.mkdir()
+    analysis.write_tuning(tmp_path / "study", tables, tmp_path / "figures")
+    table = pd.read_csv(tables / "tuning_trials.csv")
+    assert list(table.trial) == [0, 1, 2] and list(table.score) == pytest.approx([t[3] for t in trials])
+    best = max(range(3), key=lambda i: (trials[i][3], -i))
+    chosen = pd.read_csv(tables / "tuning_selected.csv").set_index("knob")
+    assert set(chosen.trial) == {best} and float(chosen.loc["actor_lr", "selected"]) == pytest.approx(trials[best][2]["actor_lr"])
+    assert float(chosen.loc["actor_lr", "today"]) == load_run_config(tiny).learner.actor_lr
+    section = analysis.results_section(tables)
+    assert "| DDPG-Single | 3 of 20 (3 / 0 / 0) |" in section and f"({best}) |" in section
+    assert (tmp_path / "figures" / "tuning_search.png").exists()
+
+
+def test_the_committed_tuning_tables_are_those_of_the_committed_studies(tmp_path):
+    from harness.analysis import tuning as analysis
+    from harness.store import TABLES_DIR
+
+    analysis.write_tuning(TUNING_ROOT, tmp_path, tmp_path / "figures")
+    for name in ("tuning_trials.csv", "tuning_selected.csv", "tuning_importance.csv"):
+        assert (tmp_path / name).read_text() == (TABLES_DIR / name).read_text(), f"{name}: run python -m harness tuning"
+
+
 def test_the_tune_command_refuses_what_the_protocol_does_not_cover(capsys):
     with pytest.raises(SystemExit):
         main(["tune", "--algos", "maddpg_td_per"])

@@ -387,6 +387,7 @@ def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], s
         "paper_status": lambda: sweep_status_section(tables_dir.parent / "runs", "paper"),
         "tuning_preregistration": tuning.preregistration_section,
         "tuning_estimate": lambda: tuning.estimate_section(tables_dir.parent / "runs"),
+        "tuning_results": lambda: tuning.results_section(tables_dir),
     }
 
 

@@ -9,10 +9,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import optuna
 import pandas as pd
+from optuna.storages import JournalStorage
+from optuna.storages.journal import JournalFileBackend
+from optuna.trial import TrialState
 
 from .. import protocol
-from ..cast import label
+from ..cast import colour, label
 from ..store import load_meta, profile_config
 
 TUNING_ROOT = Path(__file__).resolve().parents[2] / "results" / "tuning"
@@ -131,3 +135,174 @@ def estimate_section(runs_root: Path, measured: str = "paper") -> str:
         )
     lines.append(f"| all four | | | | | **{totals[0]:.0f}** | {totals[1]:.0f} |")
     return "\n".join(lines) + "\n"
+
+
+def load_study(root: Path, algo: str) -> optuna.Study | None:
+    """One algorithm's committed study, read from its journal (None when it has none yet)."""
+    path = Path(root) / algo / "journal.log"
+    if not path.exists():
+        return None
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = JournalStorage(JournalFileBackend(str(path)))
+    return optuna.load_study(study_name=f"{protocol.PROFILE}-{algo}", storage=storage)
+
+
+def trials_table(root: Path) -> pd.DataFrame:
+    """One row per finished trial of every committed study: its state, score, how far it trained, its cost and its
+    knob values (the trial's number is its order in the study)."""
+    rows = []
+    for algo in protocol.ALGORITHMS:
+        study = load_study(root, algo)
+        for trial in [] if study is None else study.get_trials(deepcopy=False):
+            if not trial.state.is_finished():
+                continue
+            rows.append(
+                {
+                    "algo": algo,
+                    "trial": trial.number,
+                    "state": trial.state.name.lower(),
+                    "score": trial.value,
+                    "last_episode": max(trial.intermediate_values, default=0),
+                    "core_hours": trial.user_attrs.get("core_seconds", 0.0) / 3600,
+                    "env_steps": trial.user_attrs.get("env_steps", 0),
+                    **{f"knob_{name}": value for name, value in trial.params.items()},
+                }
+            )
+    return pd.DataFrame(rows, columns=TRIAL_COLUMNS if not rows else None)
+
+
+TRIAL_COLUMNS = ["algo", "trial", "state", "score", "last_episode", "core_hours", "env_steps"]
+
+
+def selected_trial(trials: pd.DataFrame, algo: str) -> pd.Series | None:
+    """The pre-registered selection: the complete trial with the highest final score, ties to the lower number."""
+    complete = trials[(trials["algo"] == algo) & (trials["state"] == "complete")]
+    if complete.empty:
+        return None
+    return complete.sort_values(["score", "trial"], ascending=[False, True]).iloc[0]
+
+
+def selected_table(trials: pd.DataFrame) -> pd.DataFrame:
+    """Per algorithm and knob: today's value (trial 0) and the selected trial's."""
+    rows = []
+    for algo in protocol.ALGORITHMS:
+        chosen = selected_trial(trials, algo)
+        today = trials[(trials["algo"] == algo) & (trials["trial"] == 0)]
+        if chosen is None or today.empty:
+            continue
+        for knob in protocol.space(algo):
+            column = f"knob_{knob.name}"
+            rows.append(
+                {
+                    "algo": algo,
+                    "knob": knob.name,
+                    "today": today.iloc[0][column],
+                    "selected": chosen[column],
+                    "trial": chosen.trial,
+                }
+            )
+    return pd.DataFrame(rows, columns=["algo", "knob", "today", "selected", "trial"])
+
+
+def importance_table(root: Path, minimum_complete: int = protocol.STARTUP_TRIALS) -> pd.DataFrame:
+    """Which knobs mattered: Optuna's PED-ANOVA importance of each knob for the final score, per algorithm with at
+    least ``minimum_complete`` complete trials (fewer say nothing)."""
+    rows = []
+    for algo in protocol.ALGORITHMS:
+        study = load_study(root, algo)
+        if study is None or len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))) < minimum_complete:
+            continue
+        evaluator = optuna.importance.PedAnovaImportanceEvaluator()
+        for knob, value in optuna.importance.get_param_importances(study, evaluator=evaluator).items():
+            rows.append({"algo": algo, "knob": knob, "importance": value})
+    return pd.DataFrame(rows, columns=["algo", "knob", "importance"])
+
+
+def _value(value: object) -> str:
+    """A knob value as a table shows it: numbers to 3 significant digits, words as they are."""
+    try:
+        return f"{float(value):.3g}"
+    except ValueError:
+        return str(value)
+
+
+def results_section(tables_dir: Path) -> str:
+    """How far each study is, what it cost, and (once it has complete trials) what it selected against today."""
+    trials = pd.read_csv(tables_dir / "tuning_trials.csv")
+    if trials.empty:
+        return "No tuning trial has finished yet.\n"
+    lines = [
+        "| learner | trials (complete / pruned / failed) | core-hours | today's score (trial 0) | best score (trial) |",
+        "|---|---|---|---|---|",
+    ]
+    for algo in protocol.ALGORITHMS:
+        rows = trials[trials["algo"] == algo]
+        if rows.empty:
+            lines.append(f"| {label(algo)} | 0 of {protocol.TRIALS} | 0 | - | - |")
+            continue
+        counts = rows["state"].value_counts()
+        today = rows[rows["trial"] == 0]["score"]
+        chosen = selected_trial(trials, algo)
+        lines.append(
+            f"| {label(algo)} | {len(rows)} of {protocol.TRIALS} ({counts.get('complete', 0)} / {counts.get('pruned', 0)} / "
+            f"{counts.get('fail', 0)}) | {rows['core_hours'].sum():.1f} | "
+            + (f"{today.iloc[0]:.3f}" if len(today) and pd.notna(today.iloc[0]) else "-")
+            + " | "
+            + ("-" if chosen is None else f"{chosen['score']:.3f} ({int(chosen['trial'])})")
+            + " |"
+        )
+    selected = pd.read_csv(tables_dir / "tuning_selected.csv")
+    if not selected.empty:
+        algos = [a for a in protocol.ALGORITHMS if a in set(selected["algo"])]
+        lines += [
+            "",
+            "Selected so far (today's value -> the selected trial's; a study with fewer than "
+            f"{protocol.TRIALS} trials is provisional):",
+            "",
+            "| knob | " + " | ".join(label(a) for a in algos) + " |",
+            "|---|" + "---|" * len(algos),
+        ]
+        for knob in protocol.SPACE:
+            cells = []
+            for algo in algos:
+                row = selected[(selected["algo"] == algo) & (selected["knob"] == knob.name)]
+                cells.append("" if row.empty else f"{_value(row.iloc[0]['today'])} -> {_value(row.iloc[0]['selected'])}")
+            lines.append(f"| `{knob.name}` | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def search_figure(trials: pd.DataFrame):
+    """Per algorithm: every finished trial's score (pruned ones at their last score), the best so far, and today's."""
+    from .figures import plt
+
+    fig, axes = plt.subplots(1, len(protocol.ALGORITHMS), figsize=(3.2 * len(protocol.ALGORITHMS), 3.0), sharey=True)
+    for ax, algo in zip(axes, protocol.ALGORITHMS):
+        rows = trials[trials["algo"] == algo].sort_values("trial")
+        for state, style in (
+            ("complete", {"color": colour(algo)}),
+            ("pruned", {"facecolors": "none", "edgecolors": colour(algo)}),
+            ("fail", {"marker": "x", "color": "black"}),
+        ):
+            part = rows[rows["state"] == state]
+            ax.scatter(part["trial"], part["score"].fillna(0.0), label=state, **style)
+        complete = rows["score"].where(rows["state"] == "complete")
+        ax.step(rows["trial"], complete.cummax(), where="post", color=colour(algo), label="best so far")
+        ax.set_title(label(algo))
+        ax.set_xlim(-0.5, protocol.TRIALS - 0.5)
+        ax.set_xlabel("trial")
+    axes[0].set_ylabel("score (pre-registered)")
+    axes[-1].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    return fig
+
+
+def write_tuning(root: Path, tables_dir: Path, figures_dir: Path) -> list[Path]:
+    """The search as data: tuning_trials.csv, tuning_selected.csv, tuning_importance.csv and the search figure."""
+    from .figures import save_figure
+
+    trials = trials_table(root)
+    paths = [tables_dir / "tuning_trials.csv", tables_dir / "tuning_selected.csv", tables_dir / "tuning_importance.csv"]
+    for path, frame in zip(paths, (trials, selected_table(trials), importance_table(root))):
+        frame.to_csv(path, index=False)
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    return paths + save_figure(search_figure(trials), figures_dir, "tuning_search")
