@@ -25,7 +25,7 @@ import signal
 import sys
 from pathlib import Path
 
-from .cast import ABLATIONS, ENTRANTS, PAPER_ALGORITHMS, REFERENCE_DESCRIPTIONS
+from .cast import ABLATIONS, DESCRIPTIONS, ENTRANTS, PAPER_ALGORITHMS, PEER_ENTRY_POINTS, PEERS
 from .profiles import available_profiles, check_name
 from .store import RESULTS_DIR, RUNS_DIR, TABLES_DIR
 
@@ -53,12 +53,15 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def parse_algos(text: str) -> list[str]:
-    """Comma list of registered ids and the references scripted_ik, random; 'all' is the paper's four, 'ablations'
-    the ablations."""
-    groups = {"all": list(PAPER_ALGORITHMS), "ablations": list(ABLATIONS)}
+    """Comma list of registered ids, the references scripted_ik, random, and the peers sb3_ddpg, sb3_td3 (built from
+    their entry points); 'all' is the paper's four, 'ablations' the ablations, 'peers' the peers."""
+    groups = {"all": list(PAPER_ALGORITHMS), "ablations": list(ABLATIONS), "peers": list(PEERS)}
     algos: list[str] = []
     for token in text.split(","):
         for algo in groups.get(token, [token]):
+            if algo in PEER_ENTRY_POINTS:
+                algos.append(_outside_learner(PEER_ENTRY_POINTS[algo], peer=True))
+                continue
             if ":" in algo:  # an outside learner, package.module:factory
                 algos.append(_outside_learner(algo))
                 continue
@@ -70,17 +73,18 @@ def parse_algos(text: str) -> list[str]:
     return algos
 
 
-def _outside_learner(entry_point: str) -> str:
+def _outside_learner(entry_point: str, peer: bool = False) -> str:
     """An outside learner's entry point, once it imports and its name (the factory's) can name a store folder that no
-    registered entrant uses."""
+    registered entrant uses (``peer``: one of the cast's peers, named there)."""
     from .run.agents import entrant_id, load_factory
 
     try:
         load_factory(entry_point)
         name = check_name(entrant_id(entry_point))
     except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error)) from None
-    if name in ENTRANTS:
+        hint = " (the peers need the optional extra: pip install -e .[peers])" if peer else ""
+        raise argparse.ArgumentTypeError(f"{error}{hint}") from None
+    if name in ENTRANTS and not peer:
         raise argparse.ArgumentTypeError(f"{entry_point!r}: its name {name!r} is a registered entrant's; rename the factory")
     return entry_point
 
@@ -337,7 +341,7 @@ def _main(argv: list[str] | None) -> int:
 
         print("profiles:", ", ".join(available_profiles()))
         for entrant in ENTRANTS.values():
-            description = ALGORITHMS[entrant.id].description if entrant.id in ALGORITHMS else REFERENCE_DESCRIPTIONS[entrant.id]
+            description = ALGORITHMS[entrant.id].description if entrant.id in ALGORITHMS else DESCRIPTIONS[entrant.id]
             print(f"  {entrant.id:20s} {entrant.label:22s} {description}")
         for profile in available_profiles():
             trials = completed_trials(args.root, profile)

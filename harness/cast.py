@@ -19,7 +19,8 @@ class Entrant:
     colour: str
     """Okabe-Ito palette (readable in colour-blind vision too)."""
     role: str
-    """'paper' (the paper's four learners), 'ablation' or 'reference' (fixed policies: the ceiling and the floor)."""
+    """'paper' (the paper's four learners), 'ablation', 'peer' (off-the-shelf learners: peers/) or 'reference'
+    (fixed policies: the ceiling and the floor)."""
 
 
 SCRIPTED, RANDOM = "scripted_ik", "random"
@@ -32,17 +33,25 @@ ENTRANTS: dict[str, Entrant] = {
         Entrant("cd_maddpg", "CD-MADDPG", "#D55E00", "paper"),
         Entrant("maddpg_td_per", "MADDPG + TD-PER", "#CC79A7", "ablation"),
         Entrant("ddpg_single_cd_per", "DDPG-Single + CD-PER", "#0072B2", "ablation"),
+        Entrant("sb3_ddpg", "SB3 DDPG", "#8C564B", "peer"),
+        Entrant("sb3_td3", "SB3 TD3", "#BCBD22", "peer"),
         Entrant(SCRIPTED, "scripted IK", "#000000", "reference"),
         Entrant(RANDOM, "random", "#999999", "reference"),
     )
 }
 PAPER_ALGORITHMS = tuple(e.id for e in ENTRANTS.values() if e.role == "paper")
 ABLATIONS = tuple(e.id for e in ENTRANTS.values() if e.role == "ablation")
+PEERS = tuple(e.id for e in ENTRANTS.values() if e.role == "peer")
 REFERENCES = tuple(e.id for e in ENTRANTS.values() if e.role == "reference")
-REFERENCE_DESCRIPTIONS = {
+PEER_ENTRY_POINTS = {"sb3_ddpg": "peers.sb3:sb3_ddpg", "sb3_td3": "peers.sb3:sb3_td3"}
+"""How the harness builds each peer: as an outside learner (``harness.run.agents.load_factory``)."""
+DESCRIPTIONS = {
     SCRIPTED: "damped-least-squares reference controller (the ceiling)",
     RANDOM: "uniform random actions (the floor)",
+    "sb3_ddpg": "stable-baselines3 DDPG, its defaults but our width and update schedule (pip install -e .[peers])",
+    "sb3_td3": "stable-baselines3 TD3, its defaults but our width and update schedule (pip install -e .[peers])",
 }
+"""What each entrant outside the learner registry is (the registry describes its own)."""
 UNKNOWN_COLOUR = "#555555"
 
 

@@ -7,7 +7,7 @@ import textwrap
 from pathlib import Path
 
 from algorithms import ALGORITHMS, PAPER_ALGORITHMS
-from harness.cast import ENTRANTS, REFERENCES, colour, label
+from harness.cast import DESCRIPTIONS, ENTRANTS, PEER_ENTRY_POINTS, PEERS, REFERENCES, colour, label
 
 ROOT = Path(__file__).resolve().parents[1]
 HARNESS = ROOT / "harness"
@@ -100,8 +100,10 @@ def test_tables_claims_figures_report_and_check_run_with_torch_and_pybullet_unim
 
 
 def test_every_learner_and_reference_is_named_once_in_the_cast():
-    learners = {a for a, e in ENTRANTS.items() if e.role != "reference"}
+    learners = {a for a, e in ENTRANTS.items() if e.role not in ("reference", "peer")}
     assert learners == set(ALGORITHMS) and set(REFERENCES) == {"scripted_ik", "random"}
+    assert set(PEERS) == set(PEER_ENTRY_POINTS) == {"sb3_ddpg", "sb3_td3"}
+    assert set(DESCRIPTIONS) == set(REFERENCES) | set(PEERS)
     assert tuple(a for a, e in ENTRANTS.items() if e.role == "paper") == PAPER_ALGORITHMS
     assert len({e.label for e in ENTRANTS.values()}) == len({e.colour for e in ENTRANTS.values()}) == len(ENTRANTS)
     assert label("my_sac") == "my_sac" and colour("my_sac") not in {e.colour for e in ENTRANTS.values()}
