@@ -272,6 +272,17 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--runs", type=Path, default=None, help="the trials' training folders (default: build/tuning)")
     tune.add_argument("--no-progress", action="store_true", help="no progress bar (logs stay short)")
 
+    heldout = commands.add_parser(
+        "heldout", help="the tuning study's held-out check: today's and the selected config of each learner on the test seeds"
+    )
+    heldout.add_argument("--algos", type=_tuned_algos, required=True, help="comma-separated, of: " + ", ".join(PAPER_ALGORITHMS))
+    heldout.add_argument("--which", choices=["today", "selected", "both"], default="both")
+    heldout.add_argument("--peers", action="store_true", help="with ddpg_single's selected config: SB3 DDPG and TD3 on 3 seeds")
+    heldout.add_argument("--jobs", type=int, default=2)
+    heldout.add_argument("--stack", type=int, default=5, help="seeds per process (the peers always train alone)")
+    heldout.add_argument("--no-progress", action="store_true")
+    _root_arg(heldout)
+
     tuning = commands.add_parser(
         "tuning", help="the tuning study as data: results/tables/tuning_*.csv, figures/tuning_search and its doc section"
     )
@@ -317,6 +328,38 @@ def _tune(args: argparse.Namespace) -> int:
 
             tune.run_study(algo, trials, args.root or tune.TUNING_ROOT, args.runs or tune.RUNS_ROOT, say, lambda: bar.update(1))
     return 0
+
+
+def _heldout(args: argparse.Namespace) -> int:
+    """Trains the held-out check's runs (pre-registered in paper_repro.md): for each learner today's config and, once
+    its study is complete, the selected one, on the test seeds; with ``--peers``, SB3 DDPG and TD3 beside the
+    selected DDPG-Single."""
+    from . import protocol
+    from .config import load_run_config
+    from .run.sweep import plan, run_sweep
+    from .run.tune import heldout_config
+
+    runs = []
+    for algo in args.algos:
+        try:
+            if args.which in ("today", "both"):
+                runs.append((load_run_config(protocol.TEST_PROFILE), [algo], list(protocol.TEST_SEEDS), args.stack))
+            if args.which in ("selected", "both"):
+                runs.append((heldout_config(algo), [algo], list(protocol.TEST_SEEDS), args.stack))
+            if args.peers and algo == "ddpg_single":
+                peers = parse_algos("peers")
+                runs.append((heldout_config(algo), peers, list(protocol.TEST_SEEDS[:3]), 1))
+        except (ValueError, argparse.ArgumentTypeError) as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+    ok = True
+    for config, algos, seeds, stack in runs:
+        print(f"{config.profile}: {', '.join(algos)} seeds {seeds[0]}-{seeds[-1]}", flush=True)
+        report = run_sweep(
+            config, plan(config, algos, seeds, args.root), args.jobs, show_progress=not args.no_progress, stack=stack
+        )
+        ok = ok and report.ok
+    return 0 if ok else 1
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -399,18 +442,24 @@ def _main(argv: list[str] | None) -> int:
     if args.command == "tune":
         return _tune(args)
 
+    if args.command == "heldout":
+        return _heldout(args)
+
     if args.command == "tuning":
         from .analysis.report import DOCUMENTS, replace_section
-        from .analysis.tuning import TUNING_ROOT, results_section, write_tuning
+        from .analysis.tuning import TUNING_ROOT, heldout_section, results_section, write_tuning
 
         for path in write_tuning(args.root or TUNING_ROOT, args.tables, args.out):
             print(path)
-        if args.tables.resolve() == TABLES_DIR.resolve():  # the committed tables: fill the committed docs' section
-            section = results_section(args.tables)
+        if args.tables.resolve() == TABLES_DIR.resolve():  # the committed tables: fill the committed docs' sections
+            sections = {"tuning_results": results_section(args.tables), "tuning_heldout": heldout_section(args.tables)}
             for doc in DOCUMENTS:
-                text = doc.read_text()
-                if "<!-- BEGIN generated:tuning_results -->" in text:
-                    doc.write_text(replace_section(text, "tuning_results", section))
+                text = original = doc.read_text()
+                for name, section in sections.items():
+                    if f"<!-- BEGIN generated:{name} -->" in text:
+                        text = replace_section(text, name, section)
+                if text != original:
+                    doc.write_text(text)
                     print(f"updated {doc}")
         return 0
 

@@ -179,8 +179,36 @@ def test_the_committed_tuning_tables_are_those_of_the_committed_studies(tmp_path
     from harness.store import TABLES_DIR
 
     analysis.write_tuning(TUNING_ROOT, tmp_path, tmp_path / "figures")
-    for name in ("tuning_trials.csv", "tuning_selected.csv", "tuning_importance.csv"):
+    for name in ("tuning_trials.csv", "tuning_selected.csv", "tuning_importance.csv", "tuning_heldout.csv"):
         assert (tmp_path / name).read_text() == (TABLES_DIR / name).read_text(), f"{name}: run python -m harness tuning"
+
+
+def test_the_heldout_check_waits_for_the_whole_search_then_trains_the_selected_config_beside_todays(tiny, tmp_path, monkeypatch):
+    from harness.analysis import tuning as analysis
+    from harness.run.group import run_group
+
+    trials = _study("ddpg_single", 2, tmp_path, tiny)
+    with pytest.raises(ValueError, match="has 2 of 20 trials"):
+        tune.heldout_config("ddpg_single", tmp_path / "study")
+    monkeypatch.setattr(protocol, "TRIALS", 2)
+    test_profile = tmp_path / "tune_test.toml"  # the test profile, shrunk as the tiny tuning profile is
+    test_profile.write_text(TINY.replace("[train]", "[train]\nfirst_seed = 2000\nseeds = 2\neval_seed = 27182"))
+    chosen = tune.heldout_config("ddpg_single", tmp_path / "study", profile=str(test_profile))
+    best = max(range(2), key=lambda i: (trials[i][3], -i))
+    assert chosen.profile == f"tune_test-ddpg_single-{best:03d}"
+    assert chosen.learner.actor_lr == trials[best][2]["actor_lr"] and chosen.train.seed_range == [2000, 2001]
+    today = load_run_config(str(test_profile))
+    for config in (today, chosen):
+        folders = [tmp_path / "runs" / config.profile / "ddpg_single" / f"seed_{s}" for s in (2000, 2001)]
+        run_group("ddpg_single", [2000, 2001], config, folders)
+    table = analysis.heldout_table(tmp_path / "runs")
+    assert set(table.config) == {"today", "selected"} and set(table.n) == {2} and set(table.entrant) == {"ddpg_single"}
+    tables = tmp_path / "tables"
+    tables.mkdir()
+    table.to_csv(tables / "tuning_heldout.csv", index=False)
+    section = analysis.heldout_section(tables)
+    assert f"| DDPG-Single | selected (`tune_test-ddpg_single-{best:03d}`) | 2 |" in section
+    assert "| DDPG-Single | today (`tune_test`) | 2 |" in section
 
 
 def test_the_tune_command_refuses_what_the_protocol_does_not_cover(capsys):

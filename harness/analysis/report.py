@@ -388,6 +388,7 @@ def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], s
         "tuning_preregistration": tuning.preregistration_section,
         "tuning_estimate": lambda: tuning.estimate_section(tables_dir.parent / "runs"),
         "tuning_results": lambda: tuning.results_section(tables_dir),
+        "tuning_heldout": lambda: tuning.heldout_section(tables_dir),
     }
 
 

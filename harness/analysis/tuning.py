@@ -16,8 +16,10 @@ from optuna.storages.journal import JournalFileBackend
 from optuna.trial import TrialState
 
 from .. import protocol
-from ..cast import colour, label
-from ..store import load_meta, profile_config
+from ..cast import PEERS, colour, label
+from ..store import RUNS_DIR, load_meta, load_tables, profile_config
+from .finals import per_seed_final, seed_values
+from .stats import format_ci, summarize
 
 TUNING_ROOT = Path(__file__).resolve().parents[2] / "results" / "tuning"
 EVAL_COLUMNS = ["trial", "seed", "episode", "env_steps", "success_rate", "min_horizontal_distance_m"]
@@ -296,13 +298,70 @@ def search_figure(trials: pd.DataFrame):
     return fig
 
 
-def write_tuning(root: Path, tables_dir: Path, figures_dir: Path) -> list[Path]:
-    """The search as data: tuning_trials.csv, tuning_selected.csv, tuning_importance.csv and the search figure."""
+def write_tuning(root: Path, tables_dir: Path, figures_dir: Path, runs_root: Path = RUNS_DIR) -> list[Path]:
+    """The search as data: tuning_trials.csv, tuning_selected.csv, tuning_importance.csv, the held-out check's
+    tuning_heldout.csv (from the held-out runs in ``runs_root``) and the search figure."""
     from .figures import save_figure
 
     trials = trials_table(root)
-    paths = [tables_dir / "tuning_trials.csv", tables_dir / "tuning_selected.csv", tables_dir / "tuning_importance.csv"]
-    for path, frame in zip(paths, (trials, selected_table(trials), importance_table(root))):
+    names = ("tuning_trials", "tuning_selected", "tuning_importance", "tuning_heldout")
+    frames = (trials, selected_table(trials), importance_table(root), heldout_table(runs_root))
+    paths = [tables_dir / f"{name}.csv" for name in names]
+    for path, frame in zip(paths, frames):
         frame.to_csv(path, index=False)
     figures_dir.mkdir(parents=True, exist_ok=True)
     return paths + save_figure(search_figure(trials), figures_dir, "tuning_search")
+
+
+def heldout_runs(runs_root: Path, algo: str) -> dict[str, str]:
+    """The held-out check's runs of one algorithm: 'today' (the test profile itself) and 'selected'
+    (``tune_test-<algo>-<NNN>``), whichever exist."""
+    runs = {"today": protocol.TEST_PROFILE} if (Path(runs_root) / protocol.TEST_PROFILE / algo).is_dir() else {}
+    chosen = sorted(p.name for p in Path(runs_root).glob(f"{protocol.TEST_PROFILE}-{algo}-[0-9][0-9][0-9]"))
+    if chosen:
+        runs["selected"] = chosen[-1]
+    return runs
+
+
+def heldout_table(runs_root: Path) -> pd.DataFrame:
+    """Per algorithm and configuration (today's, the selected one; the peers beside the selected DDPG-Single): final
+    evaluation success and minimum horizontal distance on the test seeds, with 95% bootstrap intervals over seeds."""
+    rows = []
+    for algo in protocol.ALGORITHMS:
+        for which, run in heldout_runs(runs_root, algo).items():
+            entrants = [algo] + (list(PEERS) if algo == "ddpg_single" and which == "selected" else [])
+            episodes, evals = load_tables(runs_root, run, "episodes"), load_tables(runs_root, run, "evals")
+            finals = per_seed_final(episodes, evals)
+            for entrant in entrants:
+                for metric in ("success", "min_horizontal_distance_m"):
+                    values = seed_values(finals, entrant, "final_eval", metric)
+                    if values.size:
+                        summary = summarize(values)
+                        rows.append({"algo": algo, "config": which, "run": run, "entrant": entrant, "metric": metric, **summary})
+    return pd.DataFrame(rows, columns=HELDOUT_COLUMNS if not rows else None)
+
+
+HELDOUT_COLUMNS = ["algo", "config", "run", "entrant", "metric", "n", "mean", "std", "iqm", "ci_low", "ci_high"]
+
+
+def heldout_section(tables_dir: Path) -> str:
+    """The held-out table: what tuning bought each learner on seeds and targets selection never saw, and the peers."""
+    table = pd.read_csv(tables_dir / "tuning_heldout.csv")
+    if table.empty:
+        return "No held-out trial yet: it runs once each study has all its trials (`python -m harness heldout`).\n"
+    lines = [
+        f"Profile `{protocol.TEST_PROFILE}`: final evaluation on {protocol.TEST_TARGETS} targets, mean over the test seeds "
+        "[95% bootstrap interval].",
+        "",
+        "| learner | configuration (run) | seeds | success | min horizontal distance (cm) |",
+        "|---|---|---|---|---|",
+    ]
+    for (algo, which, entrant), rows in table.groupby(["algo", "config", "entrant"], sort=False):
+        by = rows.set_index("metric")
+        success, distance = by.loc["success"], by.loc["min_horizontal_distance_m"]
+        lines.append(
+            f"| {label(entrant)} | {which} (`{success['run']}`) | {int(success['n'])} | "
+            f"{format_ci(success['mean'], success['ci_low'], success['ci_high'], 100, '.0f', '%')} | "
+            f"{format_ci(distance['mean'], distance['ci_low'], distance['ci_high'], 100, '.1f')} |"
+        )
+    return "\n".join(lines) + "\n"

@@ -26,7 +26,7 @@ from optuna.trial import FrozenTrial, TrialState
 from algorithms.learner import DivergenceError
 
 from .. import protocol
-from ..analysis.tuning import EVAL_COLUMNS, TUNING_ROOT, intermediate_scores
+from ..analysis.tuning import EVAL_COLUMNS, TUNING_ROOT, intermediate_scores, selected_trial, trials_table
 from ..config import RunConfig, load_run_config, named_run
 from ..store import is_complete, trial_dir, verify_trial
 from .group import run_group
@@ -196,3 +196,23 @@ def run_study(
             f"({done.user_attrs['core_seconds'] / 60:.1f} min)"
             + (f"; best {best.value:.3f} (trial {best.number})" if best else "")
         )
+
+
+def heldout_config(algo: str, root: Path = TUNING_ROOT, profile: str = protocol.TEST_PROFILE) -> RunConfig:
+    """The held-out check's config of the selected trial: the test profile with its knob values, stored as
+    ``tune_test-<algo>-<NNN>``. Refused until the study has all its trials (selection is over the whole search)."""
+    study = open_study(algo, root)
+    finished = [t for t in study.get_trials(deepcopy=False) if t.state.is_finished()]
+    if len(finished) < protocol.TRIALS:
+        raise ValueError(
+            f"the {algo} study has {len(finished)} of {protocol.TRIALS} trials: the held-out check waits for the whole "
+            f"search (python -m harness tune --algos {algo})"
+        )
+    chosen = selected_trial(trials_table(root), algo)
+    if chosen is None:
+        raise ValueError(f"the {algo} study has no complete trial to select")
+    number = int(chosen["trial"])
+    base = load_run_config(profile)
+    params = study.trials[number].params
+    overrides = protocol.knob_overrides(params, base.train.episodes, base.env.max_episode_steps, base.env.max_step_penalty)
+    return named_run(load_run_config(profile, overrides), name=f"{base.profile}-{algo}-{number:03d}")
