@@ -77,6 +77,8 @@ def test_claims_on_a_synthetic_store(tmp_path):
     assert table.filter(like="initial descent", axis=0)["verdict"].item() == "reproduced"
     assert table.loc["CD-MADDPG has the best success rate of the four (figure 5)", "verdict"] == "reproduced"
     assert table.filter(like="peaks near 13,000", axis=0)["verdict"].item() == "not testable"  # 400 episodes
+    assert table.loc["CD-MADDPG converged minimum distance", "detectable"].endswith(" cm")  # every judged row says it
+    assert "| detectable |" in claims_markdown(table.reset_index(), "unit")
 
 
 def test_too_few_seeds_are_not_judged(tmp_path):

@@ -236,3 +236,19 @@ def test_results_of_an_outside_learner_appear_under_its_own_name(tmp_path):
     final = (tmp_path / "tables" / "unit_final.md").read_text()
     assert "my_sac" in final and any(p.name == "unit_claims.md" for p in paths)
     assert write_figures(root, "unit", tmp_path / "figures")
+
+
+def test_the_detectable_difference_follows_the_normal_approximation_and_shrinks_with_seeds():
+    from scipy import stats as scipy_stats
+
+    from harness.analysis.stats import detectable_difference
+
+    z = scipy_stats.norm.ppf(0.975) + scipy_stats.norm.ppf(0.8)  # about 2.80
+    values = np.array([0.0, 1.0, 0.0, 1.0])
+    assert detectable_difference(values) == pytest.approx(z * values.std(ddof=1) / 2)
+    more = np.tile(values, 4)  # four times the seeds, about the same spread: less than half the detectable difference
+    assert detectable_difference(more) == pytest.approx(z * more.std(ddof=1) / 4)
+    assert detectable_difference(more) < detectable_difference(values) / 2
+    other = np.array([0.5, 0.7, 0.6])
+    assert detectable_difference(values, other) == pytest.approx(z * np.sqrt(values.var(ddof=1) / 4 + other.var(ddof=1) / 3))
+    assert np.isnan(detectable_difference(np.array([1.0]))) and detectable_difference(np.zeros(5)) == 0.0

@@ -26,7 +26,7 @@ from ..cast import RANDOM, label
 from ..store import load_tables, profile_config
 from . import paper
 from .finals import per_seed_final, seed_values, smoothing_window
-from .stats import difference_ci, format_ci, smooth, summarize
+from .stats import DETECT_ALPHA, DETECT_POWER, detectable_difference, difference_ci, format_ci, smooth, summarize
 from .thresholds import task_description, task_differences
 
 PAPER_ORDER = paper.DESCENT_ORDER
@@ -100,6 +100,12 @@ def late_trend(episodes: pd.DataFrame, algo: str, column: str) -> np.ndarray:
     return values[:, -k:].mean(axis=1) - values[:, -2 * k : -k].mean(axis=1)
 
 
+def _detectable(*groups: np.ndarray, scale: float, unit: str) -> str:
+    """The smallest difference these seeds can detect (:func:`stats.detectable_difference`), in the claim's units."""
+    value = detectable_difference(*groups)
+    return "-" if not np.isfinite(value) else f"{value * scale:.3g}{unit}"
+
+
 def claims_table(root: Path, profile: str) -> pd.DataFrame:
     """One row per claim: the paper's statement and value, ours with interval and n, the verdict, a note and the task."""
     env = profile_config(root, profile)["env"]
@@ -110,13 +116,23 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
     present = set(episodes["algo"])
     rows: list[dict] = []
 
-    def add(claim: str, claimed: str, ours: str, n: str, result: str, note: str) -> None:
+    def add(claim: str, claimed: str, ours: str, n: str, result: str, note: str, detectable: str = "-") -> None:
         counts = [int(v) for v in n.split("/") if v.strip().isdigit()]
         if counts and min(counts) < MIN_SEEDS and result != "not testable":
             result, note = "not testable", f"fewer than {MIN_SEEDS} seeds: too few to judge by; {note}"
         if differences and result != "not testable":
             result = NOT_THE_PAPERS_TASK
-        rows.append({"claim": claim, "paper": claimed, "ours": ours, "n_seeds": n, "verdict": result, "note": note})
+        rows.append(
+            {
+                "claim": claim,
+                "paper": claimed,
+                "ours": ours,
+                "n_seeds": n,
+                "detectable": detectable,
+                "verdict": result,
+                "note": note,
+            }
+        )
 
     def available(claims: tuple[tuple[str, str], ...], *algos: str) -> bool:
         """True when every algorithm has trials; otherwise each claim gets a "not testable" row naming what is missing."""
@@ -135,6 +151,7 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
             str(success["n"]),
             verdict(success["ci_low"], success["ci_high"], paper.SUCCESS_RATE, True),
             "final evaluation of the deterministic policy on the fixed targets",
+            _detectable(seed_values(finals, "cd_maddpg", "final_eval", "success"), scale=100, unit=" points"),
         )
         distance = summarize(seed_values(finals, "cd_maddpg", "train_last_10pct", "min_horizontal_distance_m"))
         add(
@@ -144,6 +161,7 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
             str(distance["n"]),
             verdict(distance["ci_low"], distance["ci_high"], paper.MIN_DISTANCE_M, False),
             "mean over the last 10% of training episodes",
+            _detectable(seed_values(finals, "cd_maddpg", "train_last_10pct", "min_horizontal_distance_m"), scale=100, unit=" cm"),
         )
 
     # The paper's "+19%" success could be points or relative; its "+44%" distance accuracy can only be relative.
@@ -175,6 +193,7 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
                 )
             else:
                 what = "final evaluation success" if metric == "success" else "converged minimum distance (last 10% of training)"
+                scale = 100 / abs(b.mean()) if relative else 100  # a relative change: in % of DDPG-Single's mean
                 add(
                     claim,
                     f"+{claimed:.0%}",
@@ -182,6 +201,7 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
                     f"{a.size} / {b.size}",
                     verdict(d["ci_low"], d["ci_high"], claimed, True),
                     what,
+                    _detectable(a, b, scale=scale, unit="%" if relative else " points"),
                 )
 
     if available(((CLAIM_DESCENT, ORDER_TEXT),), *PAPER_ORDER):
@@ -197,6 +217,11 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
             ordering_verdict({k: (v["ci_low"], v["ci_high"]) for k, v in pairs.items()}),
             f"drop of the smoothed minimum distance over the first {DESCENT_FRACTION:.0%} of training; verdict from the "
             "six pairwise intervals",
+            _detectable(
+                *max(itertools.combinations([drops[a] for a in PAPER_ORDER], 2), key=lambda p: detectable_difference(*p)),
+                scale=100,
+                unit=" cm (least detectable pair)",
+            ),
         )
 
     if available(((CLAIM_DDPG_FAILS, "no better than random"),), "ddpg", RANDOM):
@@ -210,6 +235,7 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
             f"{ddpg.size} / {rand.size}",
             verdict(d["ci_low"], d["ci_high"], 0.0, True),
             "converged minimum distance against the uniform random policy run as a trial",
+            _detectable(ddpg, rand, scale=100, unit=" cm"),
         )
 
     if available(((CLAIM_BEST, "best"),), *PAPER_ORDER):
@@ -227,6 +253,12 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
             "final evaluation success, CD-MADDPG minus each other algorithm"
             if anyone
             else "no algorithm succeeds at this budget",
+            _detectable(
+                success["cd_maddpg"],
+                max((success[o] for o in others), key=lambda v: detectable_difference(success["cd_maddpg"], v)),
+                scale=100,
+                unit=" points (least detectable pair)",
+            ),
         )
 
     convergence = (("return", "reward"), ("final_angle_deg", "angular error"), ("final_height_m", "height"))
@@ -262,6 +294,7 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
                 str(trend["n"]),
                 "within CI" if trend["ci_low"] <= 0 <= trend["ci_high"] else "not reproduced",
                 "converged = no change between the last two tenths of training: the claim is the value 0, so at best within CI",
+                _detectable(late_trend(episodes, "cd_maddpg", column), scale=scale, unit=unit),
             )
     return pd.DataFrame(rows).assign(task=task_description(env), task_differences="; ".join(differences))
 
@@ -269,15 +302,19 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
 def claims_markdown(table: pd.DataFrame, profile: str) -> str:
     task, differences = (table["task"].iloc[0], table["task_differences"].iloc[0]) if len(table) else ("-", "")
     lines = [
-        f"Profile `{profile}`. Task: {task}. Intervals: 95% bootstrap over seeds; n = seeds (ours / baseline where two).",
+        f"Profile `{profile}`. Task: {task}. Intervals: 95% bootstrap over seeds; n = seeds (ours / baseline where two); "
+        f"detectable = the smallest true difference these seeds find with {DETECT_POWER:.0%} power at "
+        f"alpha = {DETECT_ALPHA} (two-sided, normal approximation from the seeds' own spread; against the paper's value "
+        "for one learner, between the two for a comparison).",
         "",
     ]
     if differences:
         lines += [f"**Not the paper's task**, so no claim is judged on it: {differences}.", ""]
     lines += [
-        "| claim | paper | ours | n | verdict | note |",
-        "|---|---|---|---|---|---|",
+        "| claim | paper | ours | n | detectable | verdict | note |",
+        "|---|---|---|---|---|---|---|",
     ]
     for _, r in table.iterrows():
-        lines.append(f"| {r['claim']} | {r['paper']} | {r['ours']} | {r['n_seeds']} | **{r['verdict']}** | {r['note']} |")
+        cells = (r["claim"], r["paper"], r["ours"], r["n_seeds"], r["detectable"], f"**{r['verdict']}**", r["note"])
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     return "\n".join(lines) + "\n"

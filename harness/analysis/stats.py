@@ -87,6 +87,20 @@ def difference_ci(
     return {"estimate": point, "ci_low": float(low), "ci_high": float(high)}
 
 
+DETECT_ALPHA, DETECT_POWER = 0.05, 0.8
+
+
+def detectable_difference(*groups: np.ndarray, alpha: float = DETECT_ALPHA, power: float = DETECT_POWER) -> float:
+    """The smallest true difference in means that a two-sided test at level ``alpha`` finds with probability
+    ``power``, from the groups' own spread over seeds (normal approximation): one group against a fixed value, or
+    two groups against each other. NaN when a group has fewer than two seeds."""
+    groups = tuple(np.asarray(g, np.float64) for g in groups)
+    if any(g.size < 2 for g in groups):
+        return float("nan")
+    z = scipy_stats.norm.ppf(1 - alpha / 2) + scipy_stats.norm.ppf(power)
+    return float(z * np.sqrt(sum(g.var(ddof=1) / g.size for g in groups)))
+
+
 def tail_mean(values: np.ndarray, fraction: float = 0.1) -> float:
     """Mean of the last ``fraction`` of a per-episode series (at least one element)."""
     values = np.asarray(values, np.float64)
