@@ -51,14 +51,14 @@ def is_success(metrics: Metrics, config: EnvConfig) -> np.ndarray:
 def meets_thresholds(
     metrics: Metrics, horizontal_m: float, height_min_m: float, height_max_m: float, angle_deg: float
 ) -> np.ndarray:
-    """The success rule at any thresholds (the tolerance study varies them); NaN metrics never meet it."""
-    with np.errstate(invalid="ignore"):
-        return (
-            (metrics.horizontal_distance_m <= horizontal_m)
-            & (metrics.height_m >= height_min_m)
-            & (metrics.height_m <= height_max_m)
-            & (metrics.angle_deg <= angle_deg)
-        )
+    """The success rule at any thresholds (the tolerance study varies them); NaN metrics never meet it (a comparison
+    with NaN is False, and numpy warns of none)."""
+    return (
+        (metrics.horizontal_distance_m <= horizontal_m)
+        & (metrics.height_m >= height_min_m)
+        & (metrics.height_m <= height_max_m)
+        & (metrics.angle_deg <= angle_deg)
+    )
 
 
 def shaping_reward(metrics: Metrics, config: EnvConfig) -> np.ndarray:
@@ -79,6 +79,10 @@ def step_reward(metrics: Metrics, success: np.ndarray, collision: np.ndarray, co
     Ending an episode never pays: a collision costs more than the worst possible rest of an episode, and a
     success (shaping terms at most 0) earns a non-negative bonus.
     """
+    if isinstance(success, bool) and isinstance(collision, bool):  # one env's step: the same choice, no array calls
+        if collision:
+            return np.float64(config.collision_reward)
+        return np.float64(config.success_bonus) if success else shaping_reward(metrics, config)
     reward = np.where(success, config.success_bonus, shaping_reward(metrics, config))
     return np.where(collision, config.collision_reward, reward)
 

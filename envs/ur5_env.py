@@ -74,6 +74,7 @@ class UR5SuctionEnv(gym.Env):
         self.observation_space = spaces.Box(-OBS_BOUNDS, OBS_BOUNDS, dtype=np.float32)
         self.q = self.home_q.copy()
         self.target = np.zeros(3)
+        self._target_top = self.target + (0.0, 0.0, cfg.target_height_m)
         self.steps = 0
 
     def _collides_at(self, q: np.ndarray) -> bool:
@@ -106,6 +107,7 @@ class UR5SuctionEnv(gym.Env):
         else:
             xy = self.region.sample(self.np_random)
         self.target = np.array([xy[0], xy[1], 0.0])
+        self._target_top = self.target + (0.0, 0.0, self.config.target_height_m)  # what observations show, once
         self.sim.set_base_position("target", (xy[0], xy[1], self.config.target_height_m / 2))
         if "home_q" in options:
             q = self._check_vector(options["home_q"], "options['home_q']")
@@ -132,9 +134,9 @@ class UR5SuctionEnv(gym.Env):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         self._check_open()
-        kind = np.asarray(action).dtype
-        if kind.kind not in "fiu" or kind == np.float16:
-            raise ValueError(f"action must be real numbers (float32, float64 or integers), got dtype {kind}")
+        action = np.asarray(action)
+        if action.dtype.kind not in "fiu" or action.dtype == np.float16:
+            raise ValueError(f"action must be real numbers (float32, float64 or integers), got dtype {action.dtype}")
         a = np.minimum(np.maximum(self._check_vector(action, "action"), -1.0), 1.0)
         q_command = self.robot.clip_to_limits(self.q + a * self.config.max_joint_step_rad)
         if self.config.control_mode == "kinematic":
@@ -155,7 +157,7 @@ class UR5SuctionEnv(gym.Env):
 
     def _observe(self) -> tuple[np.ndarray, dict[str, Any], Metrics]:
         tip, axis = self.robot.tip_pose()
-        target_top = self.target + (0.0, 0.0, self.config.target_height_m)
+        target_top = self._target_top
         obs = np.concatenate([self.q / np.pi, tip, axis, target_top, target_top - tip]).astype(np.float32)
         np.minimum(np.maximum(obs, -OBS_BOUNDS, out=obs), OBS_BOUNDS, out=obs)
         m = compute_metrics(tip, axis, self.target, self.config.target_height_m)
