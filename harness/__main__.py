@@ -446,21 +446,14 @@ def _main(argv: list[str] | None) -> int:
         return _heldout(args)
 
     if args.command == "tuning":
-        from .analysis.report import DOCUMENTS, replace_section
-        from .analysis.tuning import TUNING_ROOT, heldout_section, results_section, write_tuning
+        from .analysis.report import update_documents
+        from .analysis.tuning import TUNING_ROOT, write_tuning
 
         for path in write_tuning(args.root or TUNING_ROOT, args.tables, args.out):
             print(path)
-        if args.tables.resolve() == TABLES_DIR.resolve():  # the committed tables: fill the committed docs' sections
-            sections = {"tuning_results": results_section(args.tables), "tuning_heldout": heldout_section(args.tables)}
-            for doc in DOCUMENTS:
-                text = original = doc.read_text()
-                for name, section in sections.items():
-                    if f"<!-- BEGIN generated:{name} -->" in text:
-                        text = replace_section(text, name, section)
-                if text != original:
-                    doc.write_text(text)
-                    print(f"updated {doc}")
+        if args.tables.resolve() == TABLES_DIR.resolve():  # the committed tables: refresh the committed docs' sections
+            for path in update_documents(TABLES_DIR, "paper"):
+                print(f"updated {path}")
         return 0
 
     if args.command == "aggregate":

@@ -96,10 +96,13 @@ def verdict_section(tables_dir: Path, profile: str) -> str:
         single = pick.loc[("ddpg_single", "success")]
         rate = format_ci(single["mean"], single["ci_low"], single["ci_high"], 100, ".0f", "%")
         lines.append(f"DDPG-Single's final success rate: {rate}.")
+    trials = tables_dir / "tuning_trials.csv"
+    done = len(pd.read_csv(trials)) if trials.exists() else 0
     lines.append(
         "Every learner setting the paper leaves out is ours (paper_repro.md, assumptions), and some may handicap the "
         "multi-agent learners: until each learner is tuned under one equal budget, these verdicts speak of our settings "
-        "as much as of the paper."
+        f'as much as of the paper. That tuning study is pre-registered (paper_repro.md, "How each method is tuned"): '
+        f"{done} of its {tuning.protocol.TRIALS * len(tuning.protocol.ALGORITHMS)} trials have run."
     )
     return " ".join(lines) + "\n"
 
