@@ -10,7 +10,7 @@ from harness_helpers import tables_equal_but_wall_time, tiny_config
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from harness.cast import ENTRANTS
+from harness.cast import ENTRANTS, PEERS
 from harness.run.checkpoint import CheckpointError, load_checkpoint_file, save_checkpoint_file
 from harness.run.group import run_trial
 
@@ -99,10 +99,10 @@ def test_checkpoints_round_trip_numpy_arrays_numbers_and_tensors(tmp_path):
     assert torch.equal(back["t"], torch.ones(2)) and back["big"] == 2**100
 
 
-@pytest.mark.parametrize("algo", list(ENTRANTS))
+@pytest.mark.parametrize("algo", [a for a in ENTRANTS if a not in PEERS])
 def test_every_entrant_resumes_bit_identically(tmp_path, algo):
     """A trial stopped after a checkpoint and resumed equals the uninterrupted one (the random floor once did not:
-    its generator was not checkpointed)."""
+    its generator was not checkpointed). The optional peers have theirs in tests/test_peers.py."""
     import harness.run.trial as trial
 
     config = tiny_config("train.episodes=8", "train.checkpoint_every=4", "env.max_episode_steps=20")

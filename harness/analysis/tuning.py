@@ -139,9 +139,14 @@ def estimate_section(runs_root: Path, measured: str = "paper") -> str:
     return "\n".join(lines) + "\n"
 
 
+def journal_path(root: Path, algo: str) -> Path:
+    """Where one algorithm's Optuna journal lives."""
+    return Path(root) / algo / "journal.log"
+
+
 def load_study(root: Path, algo: str) -> optuna.Study | None:
     """One algorithm's committed study, read from its journal (None when it has none yet)."""
-    path = Path(root) / algo / "journal.log"
+    path = journal_path(root, algo)
     if not path.exists():
         return None
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -270,6 +275,12 @@ def results_section(tables_dir: Path) -> str:
                 row = selected[(selected["algo"] == algo) & (selected["knob"] == knob.name)]
                 cells.append("" if row.empty else f"{_value(row.iloc[0]['today'])} -> {_value(row.iloc[0]['selected'])}")
             lines.append(f"| `{knob.name}` | " + " | ".join(cells) + " |")
+    importance = pd.read_csv(tables_dir / "tuning_importance.csv")
+    if not importance.empty:
+        lines += ["", "What mattered (PED-ANOVA importance for the final score, the three largest):", ""]
+        for algo, rows in importance.groupby("algo", sort=False):
+            top = rows.sort_values("importance", ascending=False).head(3)
+            lines.append(f"- {label(algo)}: " + ", ".join(f"`{r.knob}` {r.importance:.2f}" for r in top.itertuples()))
     return "\n".join(lines) + "\n"
 
 

@@ -92,8 +92,8 @@ def run_group(
     on_evaluation: OnEvaluation | None = None,
 ) -> dict[int, str]:
     """Trains the seeds of one algorithm as a group (see the module's text), each into its folder; returns each
-        seed's status: 'complete', 'skipped' (already complete: only the others train) or 'busy' (another process is
-        training it). A complete trial of another configuration in a folder is refused. ``on_evaluation`` sees each
+    seed's status: 'complete', 'skipped' (already complete: only the others train) or 'busy' (another process is
+    training it). A complete trial of another configuration in a folder is refused. ``on_evaluation`` sees each
     evaluation as it is made (a tuning study prunes from it)."""
     statuses: dict[int, str] = {}
     with contextlib.ExitStack() as locks:

@@ -26,14 +26,13 @@ from optuna.trial import FrozenTrial, TrialState
 from algorithms.learner import DivergenceError
 
 from .. import protocol
-from ..analysis.tuning import EVAL_COLUMNS, TUNING_ROOT, intermediate_scores, selected_trial, trials_table
+from ..analysis.tuning import EVAL_COLUMNS, TUNING_ROOT, intermediate_scores, journal_path, selected_trial, trials_table
 from ..config import RunConfig, load_run_config, named_run
 from ..store import is_complete, trial_dir, verify_trial
 from .group import run_group
 
 RUNS_ROOT = Path(__file__).resolve().parents[2] / "build" / "tuning"
-# progress(line) for each finished trial, and tick(episodes done by the seeds) during one
-Say = Callable[[str], None]
+Say = Callable[[str], None]  # one line per finished trial
 
 
 class Pruned(Exception):
@@ -73,10 +72,6 @@ def trial_config(algo: str, number: int, params: dict[str, Any], profile: str = 
     base = load_run_config(profile)
     overrides = protocol.knob_overrides(params, base.train.episodes, base.env.max_episode_steps, base.env.max_step_penalty)
     return named_run(load_run_config(profile, overrides), name=f"{base.profile}-{algo}-{number:03d}")
-
-
-def journal_path(root: Path, algo: str) -> Path:
-    return Path(root) / algo / "journal.log"
 
 
 def open_study(algo: str, root: Path = TUNING_ROOT) -> optuna.Study:
