@@ -104,7 +104,10 @@ def test_a_study_killed_mid_trial_resumes_to_the_uninterrupted_study(tiny, tmp_p
 
     with pytest.raises(KeyboardInterrupt):
         _study("ddpg_single", 3, tmp_path / "killed", tiny, tick=kill_in_trial_one)
+    journal = tune.journal_path(tmp_path / "killed" / "study", "ddpg_single")
+    size = journal.stat().st_size
     killed = tune.open_study("ddpg_single", tmp_path / "killed" / "study")
+    assert journal.stat().st_size == size  # opening an existing study writes nothing
     assert [t.state for t in killed.trials] == [optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.RUNNING]
     assert list((tmp_path / "killed" / "runs").rglob("checkpoint.pt"))  # trial 1 resumes from its seeds' checkpoints
     assert _study("ddpg_single", 3, tmp_path / "killed", tiny) == whole
@@ -225,7 +228,11 @@ def test_the_committed_study_follows_the_preregistration(algo):
     path = tune.journal_path(TUNING_ROOT, algo)
     if not path.exists():
         pytest.skip(f"no committed tuning study of {algo} yet")
-    trials = [t for t in tune.open_study(algo).trials if t.state.is_finished()]
+    from harness.analysis.tuning import load_study
+
+    before = path.read_bytes()
+    trials = [t for t in load_study(TUNING_ROOT, algo).trials if t.state.is_finished()]
+    assert path.read_bytes()[: len(before)] == before  # reading a study writes nothing (a running study may append)
     assert 1 <= len(trials) <= protocol.TRIALS
     assert trials[0].params == pytest.approx(tune.todays_params(algo, load_run_config(protocol.PROFILE)))
     space = {k.name: k for k in protocol.space(algo)}

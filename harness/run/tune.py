@@ -75,16 +75,18 @@ def trial_config(algo: str, number: int, params: dict[str, Any], profile: str = 
 
 
 def open_study(algo: str, root: Path = TUNING_ROOT) -> optuna.Study:
-    """The algorithm's study, created on first use, with the pre-registered pruner."""
+    """The algorithm's study, created on first use, with the pre-registered pruner. An existing study is loaded
+    without a write (Optuna's ``create_study(load_if_exists=True)`` would append a line to the journal each time)."""
     path = journal_path(root, algo)
     path.parent.mkdir(parents=True, exist_ok=True)
     storage = JournalStorage(JournalFileBackend(str(path)))
     pruner = optuna.pruners.MedianPruner(
         n_startup_trials=protocol.PRUNER_STARTUP_TRIALS, n_warmup_steps=protocol.PRUNER_WARMUP_EPISODES
     )
-    return optuna.create_study(
-        study_name=f"{protocol.PROFILE}-{algo}", storage=storage, direction="maximize", pruner=pruner, load_if_exists=True
-    )
+    name = f"{protocol.PROFILE}-{algo}"
+    if any(study.study_name == name for study in storage.get_all_studies()):
+        return optuna.load_study(study_name=name, storage=storage, pruner=pruner)
+    return optuna.create_study(study_name=name, storage=storage, direction="maximize", pruner=pruner)
 
 
 def _next_trial(study: optuna.Study, algo: str, profile: str) -> optuna.Trial:
