@@ -5,7 +5,9 @@ reports its score at every evaluation that all seeds have made, and stops when t
 (state PRUNED) or when a learner diverges (state FAIL: non-finite losses or parameters).
 What is committed, per algorithm under ``results/tuning/<algo>/``: Optuna's journal (text; the study resumes from
 it) and one CSV of evaluations per finished trial. A study killed mid-trial resumes that trial from its seeds'
-checkpoints; TPE is reseeded per trial, so the resumed study is the one an uninterrupted run would have given.
+checkpoints; TPE is reseeded per trial, so the resumed study is the one an uninterrupted run would have given (one
+window is not covered: a kill between a score's report and its pruning check, microseconds apart, or between a
+pruned trial's last report and its being told, lets the resumed trial run on to its next evaluation).
 """
 
 from __future__ import annotations
