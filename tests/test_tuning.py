@@ -231,14 +231,16 @@ def test_the_committed_study_follows_the_preregistration(algo):
     from harness.analysis.tuning import load_study
 
     before = path.read_bytes()
-    trials = [t for t in load_study(TUNING_ROOT, algo).trials if t.state.is_finished()]
+    everything = load_study(TUNING_ROOT, algo).trials  # a study in progress was committed with its trial running
     assert path.read_bytes()[: len(before)] == before  # reading a study writes nothing (a running study may append)
-    assert 1 <= len(trials) <= protocol.TRIALS
-    assert trials[0].params == pytest.approx(tune.todays_params(algo, load_run_config(protocol.PROFILE)))
+    assert 1 <= len(everything) and sum(t.state.is_finished() for t in everything) <= protocol.TRIALS
+    assert everything[0].params == pytest.approx(tune.todays_params(algo, load_run_config(protocol.PROFILE)))
     space = {k.name: k for k in protocol.space(algo)}
     evals = load_evaluations(TUNING_ROOT, algo)
-    for trial in trials:
+    for trial in everything:
         assert set(trial.params) == set(space) and all(space[k].contains(v) for k, v in trial.params.items())
+        if not trial.state.is_finished():
+            continue
         scores = intermediate_scores(evals[evals.trial == trial.number])
         assert dict(zip(scores.index.astype(int), scores)) == pytest.approx(trial.intermediate_values)
         if trial.state != optuna.trial.TrialState.FAIL:
