@@ -285,7 +285,7 @@ def results_section(tables_dir: Path) -> str:
 
 
 def search_figure(trials: pd.DataFrame):
-    """Per algorithm: every finished trial's score (pruned ones at their last score), the best so far, and today's."""
+    """Per algorithm: every finished trial's score (pruned ones at their last score; today's is trial 0) and the best so far."""
     from .figures import plt
 
     fig, axes = plt.subplots(1, len(protocol.ALGORITHMS), figsize=(3.2 * len(protocol.ALGORITHMS), 3.0), sharey=True)
