@@ -122,11 +122,19 @@ def _root_arg(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--root", type=Path, default=RUNS_DIR, help="results store root")
 
 
+class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Appends an option's default to its help, unless it has none (None) or the help already says what it is."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        return text if action.default is None or "default" in text else super()._get_help_string(action)
+
+
 class _CommandParser(argparse.ArgumentParser):
     """A subcommand's parser: ``--help`` shows every option's default."""
 
     def __init__(self, *args, **kwargs) -> None:
-        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        kwargs.setdefault("formatter_class", _DefaultsFormatter)
         super().__init__(*args, **kwargs)
 
 

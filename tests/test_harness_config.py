@@ -1,11 +1,12 @@
 """Profiles and overrides: typed, frozen, and refusing unknown keys and wrong types by name."""
 
+import argparse
 import dataclasses
 
 import numpy as np
 import pytest
 
-from harness.__main__ import parse_algos, parse_seeds
+from harness.__main__ import build_parser, parse_algos, parse_seeds
 from harness.config import available_profiles, load_run_config, parse_override
 
 
@@ -175,3 +176,14 @@ def test_the_tuning_profiles_are_the_papers_task_on_seeds_and_targets_of_their_o
     for i, j in ((0, 1), (0, 2), (1, 2)):  # no evaluation target in common
         assert np.min(np.linalg.norm(targets[i][:, None] - targets[j][None], axis=-1)) > 0
     assert "first_seed" not in paper.to_dict()["train"] and config_hash(tune.to_dict()) != config_hash(paper.to_dict())
+
+
+def test_every_commands_help_states_each_default_once_and_never_as_none():
+    """``--help`` of each subcommand: no option reads "(default: None)", and one whose help says its default gets no second."""
+    commands = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for name, parser in commands.choices.items():
+        text = " ".join(parser.format_help().split())
+        assert "(default: None)" not in text, name
+        for action in parser._actions:
+            if action.help and "default" in action.help:
+                assert " ".join(action.help.split()) + " (default:" not in text, (name, action.dest)
