@@ -179,38 +179,95 @@ TARGETS = [
     ),
     ("kinematic env step in a batch of 5 (us per env)", lambda m: m["test_env_step_in_a_batch_of_5"] / 5 * 1e6, 40, False),
 ]
-# Seed stacking (issue 13), from the whole benchmark entries: (description, value, target, at least).
+
+
+def _step_time(median: dict, algo: str, k: int) -> float:
+    return median[f"{STACKED_STEP}[{algo}-{k}]"]
+
+
+def _share_of_peak(by_name: dict, median: dict, algo: str, k: int) -> float:
+    """A stacked gradient step's FLOP rate over the matmul peak of the same run."""
+    peak = by_name["test_matmul_peak"]["extra_info"]["flops"] / median["test_matmul_peak"]
+    return by_name[f"{STACKED_STEP}[{algo}-{k}]"]["extra_info"]["flops"] / _step_time(median, algo, k) / peak
+
+
+def _update_cause(by_name: dict, median: dict, algo: str) -> str:
+    """Why stacking buys what it buys: what a gradient step of 3 seeds costs against one seed's (3 = nothing in the
+    step is shared), and the share of the group's time its updates take."""
+    cost = _step_time(median, algo, 3) / _step_time(median, algo, 1)
+    share = by_name[f"{STACKED_TRIAL}[{algo}-3]"]["extra_info"].get("update_share")
+    text = f"a 3-seed update costs {cost:.2f}x a 1-seed one (3x: nothing shared)"
+    return text + (f"; updates take {share:.0%} of the group's time" if share else "")
+
+
+def _peak_cause(by_name: dict, median: dict, algo: str) -> str:
+    """Why the share of peak stays low: a 3-seed step against three 1-seed steps, and the 1-seed step's own share."""
+    over_three = _step_time(median, algo, 3) / (3 * _step_time(median, algo, 1))
+    return (
+        f"a 3-seed step costs {over_three:.2f}x three 1-seed steps; "
+        f"one seed's step reaches {_share_of_peak(by_name, median, algo, 1):.0%} of the peak"
+    )
+
+
+def _env_cause(by_name: dict, median: dict) -> str:
+    """How much of a kinematic step is PyBullet's and how much the task's own numpy and Python."""
+    calls, step = median["test_env_step_simulator_calls"], median["test_env_step[kinematic]"]
+    return f"its PyBullet calls alone take {calls * 1e6:.1f} us of the {step * 1e6:.1f} us step"
+
+
+# Seed stacking (issue 13), from the whole benchmark entries: (description, value, target, at least, cause).
 STACKING_TARGETS = [
     *(
-        (f"{algo}: throughput of K = 3 over K = 1", lambda b, m, a=algo: stacked_throughput_ratio(b, m, a, 3), target, True)
+        (
+            f"{algo}: throughput of K = 3 over K = 1",
+            lambda b, m, a=algo: stacked_throughput_ratio(b, m, a, 3),
+            target,
+            True,
+            lambda b, m, a=algo: _update_cause(b, m, a),
+        )
         for algo, target in (("ddpg", 2.0), ("ddpg_single", 3.0), ("maddpg", 2.0), ("cd_maddpg", 2.0))
     ),
     *(
         (
             f"{algo}: stacked update at K = 3, share of the matmul peak",
-            lambda b, m, a=algo: (
-                b[f"{STACKED_STEP}[{a}-3]"]["extra_info"]["flops"]
-                / m[f"{STACKED_STEP}[{a}-3]"]
-                / (b["test_matmul_peak"]["extra_info"]["flops"] / m["test_matmul_peak"])
-            ),
+            lambda b, m, a=algo: _share_of_peak(b, m, a, 3),
             0.5,
             True,
+            lambda b, m, a=algo: _peak_cause(b, m, a),
         )
         for algo in LEARNERS
     ),
 ]
+# The env targets' cause: the simulator's share of a step (test_env_step_simulator_calls).
+ENV_TARGETS = ("kinematic env steps/s", "kinematic env step in a batch of 5 (us per env)")
 
 
 def _targets(by_name: dict, median: dict) -> list[str]:
-    lines = ["", "## Targets", "", "| target | measured | wanted | met |", "|---|---|---|---|"]
-    targets = [(w, lambda b, m, v=v: v(m), t, a) for w, v, t, a in TARGETS] + STACKING_TARGETS
-    for what, value, target, at_least in targets:
+    """The targets table: each target's value measured in this run, whether it is met, and for a miss its measured
+    cause from the same run (where the bench measures one)."""
+    lines = [
+        "",
+        "## Targets",
+        "",
+        "| target | measured | wanted | met | measured cause of a miss (same run) |",
+        "|---|---|---|---|---|",
+    ]
+    env_cause = lambda b, m: _env_cause(b, m)  # noqa: E731
+    targets = [(w, lambda b, m, v=v: v(m), t, a, env_cause if w in ENV_TARGETS else None) for w, v, t, a in TARGETS]
+    for what, value, target, at_least, cause in targets + STACKING_TARGETS:
         try:
             measured = value(by_name, median)
         except KeyError:
             continue
         met = measured >= target if at_least else measured <= target
-        lines.append(f"| {what} | {measured:.3g} | {'>=' if at_least else '<='} {target:g} | {'yes' if met else 'no'} |")
+        why = ""
+        if not met and cause is not None:
+            try:
+                why = cause(by_name, median)
+            except KeyError:
+                why = ""
+        sign = ">=" if at_least else "<="
+        lines.append(f"| {what} | {measured:.3g} | {sign} {target:g} | {'yes' if met else 'no'} | {why} |")
     return lines
 
 

@@ -40,6 +40,23 @@ def test_env_step(benchmark, mode):
     benchmark(step)
 
 
+def test_env_step_simulator_calls(benchmark):
+    """Only the PyBullet calls a kinematic step makes (set the joints, update contacts, the tip's pose, the contact
+    query): the floor under the step, so that the bench says how much of a step is the task's own numpy and Python."""
+    env = UR5SuctionEnv()
+    env.reset(seed=0)
+    q = env.q.copy()
+
+    def simulator_calls():
+        env.robot.set_joint_positions(q)
+        env.sim.update_contacts()
+        env.robot.tip_pose()
+        env.robot.in_collision("ground")
+
+    benchmark.group = "env step"
+    benchmark(simulator_calls)
+
+
 @pytest.mark.parametrize("batch", [1, 64, 1024])
 def test_forward_kinematics(benchmark, batch):
     q = np.random.default_rng(0).uniform(-3, 3, size=(batch, 6))
@@ -230,7 +247,7 @@ STACKED_TRIAL = [
 ]
 
 
-def _group_env_steps(tmp_path, algo: str, k: int) -> int:
+def _group_metas(tmp_path, algo: str, k: int) -> list[dict]:
     from harness.config import load_run_config
     from harness.run.group import run_group
     from harness.store import read_json
@@ -239,16 +256,22 @@ def _group_env_steps(tmp_path, algo: str, k: int) -> int:
     for folder in folders:
         shutil.rmtree(folder, ignore_errors=True)
     run_group(algo, list(range(k)), load_run_config("paper", STACKED_TRIAL), folders)
-    return sum(read_json(folder / "meta.json")["env_steps"] for folder in folders)
+    return [read_json(folder / "meta.json") for folder in folders]
 
 
 @pytest.mark.parametrize("k", STACKS)
 @pytest.mark.parametrize("algo", list(LEARNERS))
 def test_stacked_trial(benchmark, tmp_path, algo, k):
-    """Env steps per second of all K seeds of a short group, updates, evaluation and bookkeeping included."""
+    """Env steps per second of all K seeds of a short group, updates, evaluation and bookkeeping included; and the
+    share of the group's wall time its gradient steps took (each seed's meta carries its share of each update)."""
     benchmark.group = f"stacked group at the paper schedule: {algo}"
-    steps = benchmark.pedantic(_group_env_steps, args=(tmp_path, algo, k), rounds=1)
-    benchmark.extra_info.update(env_steps=steps, stack=k, algo=algo)
+    metas = benchmark.pedantic(_group_metas, args=(tmp_path, algo, k), rounds=1)
+    benchmark.extra_info.update(
+        env_steps=sum(m["env_steps"] for m in metas),
+        update_share=sum(m["update_time_s"] for m in metas) / max(m["wall_time_s"] for m in metas),
+        stack=k,
+        algo=algo,
+    )
 
 
 def test_env_step_in_a_batch_of_5(benchmark):
