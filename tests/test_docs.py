@@ -101,7 +101,19 @@ def test_sweep_status_counts_the_complete_trials_and_the_compute_left(tmp_path):
     assert "| MADDPG | 2 | 0, 1 | 30 | 1 |" in text
     # 1 x 20 min + 2 x 120 min + 1 x 20 min + 1 x 30 min = 5.17 h; random has nothing to time
     assert "Left: 8 trials, at the median costs above about 5.2 h of one core, 2.6 h with `--jobs 2` (not counting random" in text
-    assert "Left: 15 trials (none complete yet to time)." in sweep_status_section(tmp_path / "empty", "smoke", seeds=3)
+    assert "The whole sweep" not in text  # random has no trial to time yet
+    empty = sweep_status_section(tmp_path / "empty", "smoke", seeds=3)
+    assert "Left: 15 trials (none complete yet to time)." in empty and "The whole sweep" not in empty
+    folder = tmp_path / "smoke" / "random" / "seed_0"
+    write_json(
+        folder / "meta.json",
+        {"algo": "random", "seed": 0, "status": "complete", "wall_time_s": 60.0, "profile": "smoke", "config": {}},
+    )
+    write_manifest(folder)
+    # 3 x (20 + 120 + 20 + 30 + 1) min = 9.55 h
+    assert "The whole sweep (3 seeds of each) at these costs: 9.6 h of one core, 4.8 h with `--jobs 2`." in (
+        sweep_status_section(tmp_path, "smoke", seeds=3)
+    )
 
 
 def test_committed_env_report_matches_todays_code(tmp_path):

@@ -303,8 +303,8 @@ def tolerance_section(tables_dir: Path, profile: str) -> str:
 
 def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None, jobs: int = 2) -> str:
     """Complete trials of a profile per algorithm (those in ``runs_dir``), against the ``seeds`` it asks for (by
-    default the number its trials recorded), and the compute left at the median wall time of each algorithm's
-    complete trials."""
+    default the number its trials recorded), the compute left at the median wall time of each algorithm's complete
+    trials, and what a whole sweep costs at those medians (once every algorithm has one)."""
     if seeds is None:
         seeds = int(profile_config(runs_dir, profile)["train"]["seeds"])
     try:
@@ -317,7 +317,7 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
         "|---|---|---|---|---|",
     ]
     algos = (*PAPER_ORDER, RANDOM)  # the random policy: the floor the claim "DDPG fails to learn" is judged against
-    left_trials, left_s, unknown, stacked = 0, 0.0, [], []
+    left_trials, left_s, whole_s, unknown, stacked = 0, 0.0, 0.0, [], []
     for algo in algos:
         rows = meta[meta.algo == algo]
         have = sorted(int(s) for s in rows.seed)
@@ -332,6 +332,7 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
             unknown.append(label(algo))
         elif left:
             left_s += left * median
+        whole_s += seeds * median  # NaN while an algorithm has nothing to time
         wall = f"{median / 60:.0f}" if not np.isnan(median) else "-"
         lines.append(f"| {label(algo)} | {len(have)} | {', '.join(map(str, have)) or '-'} | {wall} | {left} |")
     if left_trials and len(unknown) < len(algos):
@@ -343,6 +344,12 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
         ]
     elif left_trials:
         lines += ["", f"Left: {left_trials} trials (none complete yet to time)."]
+    if not np.isnan(whole_s):
+        lines += [
+            "",
+            f"The whole sweep ({seeds} seeds of each) at these costs: {whole_s / 3600:.1f} h of one core, "
+            f"{whole_s / 3600 / jobs:.1f} h with `--jobs {jobs}`.",
+        ]
     lines += [
         "",
         "A trial's cost is its wall time, or for seeds trained together (`--stack K`) the group's wall time (its last "
