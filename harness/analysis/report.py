@@ -268,12 +268,13 @@ def paper_estimate_section(
 
 
 def bench_section(bench_dir: Path) -> str:
-    """The newest committed benchmark run's summary (targets, ratios and end-to-end shares), from its JSON."""
+    """The newest committed benchmark run's summary (targets, ratios and end-to-end shares), from its JSON, its
+    headings one level down (the section sits under a heading of paper_repro.md's own)."""
     runs = sorted(bench_dir.glob("*.json"))
     if not runs:
         raise FileNotFoundError(f"no benchmark results under {bench_dir}; run make bench")
-    summary = summarize_bench(runs[-1])
-    return f"From `results/bench/{runs[-1].name}` (`make bench`):\n\n" + summary.split("\n", 2)[2]
+    summary = summarize_bench(runs[-1]).split("\n", 2)[2].replace("\n## ", "\n### ")
+    return f"From `results/bench/{runs[-1].name}` (`make bench`):\n\n" + summary
 
 
 def tolerance_section(tables_dir: Path, profile: str) -> str:
