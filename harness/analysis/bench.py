@@ -182,6 +182,7 @@ TARGETS = [
 
 
 def _step_time(median: dict, algo: str, k: int) -> float:
+    """The median time of one stacked gradient step of K seeds."""
     return median[f"{STACKED_STEP}[{algo}-{k}]"]
 
 
@@ -252,8 +253,7 @@ def _targets(by_name: dict, median: dict) -> list[str]:
         "| target | measured | wanted | met | measured cause of a miss (same run) |",
         "|---|---|---|---|---|",
     ]
-    env_cause = lambda b, m: _env_cause(b, m)  # noqa: E731
-    targets = [(w, lambda b, m, v=v: v(m), t, a, env_cause if w in ENV_TARGETS else None) for w, v, t, a in TARGETS]
+    targets = [(w, lambda b, m, v=v: v(m), t, a, _env_cause if w in ENV_TARGETS else None) for w, v, t, a in TARGETS]
     for what, value, target, at_least, cause in targets + STACKING_TARGETS:
         try:
             measured = value(by_name, median)
@@ -264,8 +264,8 @@ def _targets(by_name: dict, median: dict) -> list[str]:
         if not met and cause is not None:
             try:
                 why = cause(by_name, median)
-            except KeyError:
-                why = ""
+            except KeyError:  # a run without the benchmark the cause is measured by
+                pass
         sign = ">=" if at_least else "<="
         lines.append(f"| {what} | {measured:.3g} | {sign} {target:g} | {'yes' if met else 'no'} | {why} |")
     return lines
