@@ -3,6 +3,7 @@ study resumes after a kill to the uninterrupted result, pruning stops a trial, a
 pre-registration."""
 
 import dataclasses
+import shutil
 from pathlib import Path
 
 import optuna
@@ -201,6 +202,11 @@ def test_the_heldout_check_waits_for_the_whole_search_then_trains_the_selected_c
     assert chosen.profile == f"tune_test-ddpg_single-{best:03d}"
     assert chosen.learner.actor_lr == trials[best][2]["actor_lr"] and chosen.train.seed_range == [2000, 2001]
     today = load_run_config(str(test_profile))
+    training = tmp_path / "runs" / today.profile / "ddpg_single" / "seed_2000"  # a held-out run still training
+    training.mkdir(parents=True)
+    (training / "progress.json").write_text("{}")
+    assert analysis.heldout_table(tmp_path / "runs").empty  # is not yet part of the check (nor an error)
+    shutil.rmtree(training)
     for config in (today, chosen):
         folders = [tmp_path / "runs" / config.profile / "ddpg_single" / f"seed_{s}" for s in (2000, 2001)]
         run_group("ddpg_single", [2000, 2001], config, folders)

@@ -17,7 +17,7 @@ from optuna.trial import TrialState
 
 from .. import protocol
 from ..cast import PEERS, colour, label
-from ..store import RUNS_DIR, load_meta, load_tables, profile_config
+from ..store import RUNS_DIR, is_complete, load_meta, load_tables, profile_config
 from .finals import per_seed_final, seed_values
 from .stats import format_ci, summarize
 
@@ -326,9 +326,12 @@ def write_tuning(root: Path, tables_dir: Path, figures_dir: Path, runs_root: Pat
 
 def heldout_runs(runs_root: Path, algo: str) -> dict[str, str]:
     """The held-out check's runs of one algorithm: 'today' (the test profile itself) and 'selected'
-    (``tune_test-<algo>-<NNN>``), whichever exist."""
-    runs = {"today": protocol.TEST_PROFILE} if (Path(runs_root) / protocol.TEST_PROFILE / algo).is_dir() else {}
-    chosen = sorted(p.name for p in Path(runs_root).glob(f"{protocol.TEST_PROFILE}-{algo}-[0-9][0-9][0-9]"))
+    (``tune_test-<algo>-<NNN>``), whichever has a complete trial of the algorithm (one still training is not yet
+    part of the check)."""
+    root = Path(runs_root)
+    finished = lambda run: any(is_complete(d) for d in (root / run / algo).glob("seed_*"))  # noqa: E731
+    runs = {"today": protocol.TEST_PROFILE} if finished(protocol.TEST_PROFILE) else {}
+    chosen = sorted(p.name for p in root.glob(f"{protocol.TEST_PROFILE}-{algo}-[0-9][0-9][0-9]") if finished(p.name))
     if chosen:
         runs["selected"] = chosen[-1]
     return runs
