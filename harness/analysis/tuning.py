@@ -329,7 +329,10 @@ def heldout_runs(runs_root: Path, algo: str) -> dict[str, str]:
     (``tune_test-<algo>-<NNN>``), whichever has a complete trial of the algorithm (one still training is not yet
     part of the check)."""
     root = Path(runs_root)
-    finished = lambda run: any(is_complete(d) for d in (root / run / algo).glob("seed_*"))  # noqa: E731
+
+    def finished(run: str) -> bool:
+        return any(is_complete(d) for d in (root / run / algo).glob("seed_*"))
+
     runs = {"today": protocol.TEST_PROFILE} if finished(protocol.TEST_PROFILE) else {}
     chosen = sorted(p.name for p in root.glob(f"{protocol.TEST_PROFILE}-{algo}-[0-9][0-9][0-9]") if finished(p.name))
     if chosen:
