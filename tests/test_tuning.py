@@ -6,6 +6,7 @@ import dataclasses
 import shutil
 from pathlib import Path
 
+import numpy as np
 import optuna
 import pandas as pd
 import pytest
@@ -183,7 +184,7 @@ def test_the_committed_tuning_tables_are_those_of_the_committed_studies(tmp_path
     from harness.store import TABLES_DIR
 
     analysis.write_tuning(TUNING_ROOT, tmp_path, tmp_path / "figures")
-    for name in ("tuning_trials.csv", "tuning_selected.csv", "tuning_importance.csv", "tuning_heldout.csv"):
+    for name in ("tuning_trials.csv", "tuning_selected.csv", "tuning_importance.csv", "tuning_heldout.csv", "tuning_gains.csv"):
         assert (tmp_path / name).read_text() == (TABLES_DIR / name).read_text(), f"{name}: run python -m harness tuning"
 
 
@@ -205,19 +206,46 @@ def test_the_heldout_check_waits_for_the_whole_search_then_trains_the_selected_c
     training = tmp_path / "runs" / today.profile / "ddpg_single" / "seed_2000"  # a held-out run still training
     training.mkdir(parents=True)
     (training / "progress.json").write_text("{}")
-    assert analysis.heldout_table(tmp_path / "runs").empty  # is not yet part of the check (nor an error)
+    assert not analysis.heldout_values(tmp_path / "runs")  # is not yet part of the check (nor an error)
     shutil.rmtree(training)
     for config in (today, chosen):
         folders = [tmp_path / "runs" / config.profile / "ddpg_single" / f"seed_{s}" for s in (2000, 2001)]
         run_group("ddpg_single", [2000, 2001], config, folders)
-    table = analysis.heldout_table(tmp_path / "runs")
+    values = analysis.heldout_values(tmp_path / "runs")
+    table, gains = analysis.heldout_table(values), analysis.gains_table(values)
     assert set(table.config) == {"today", "selected"} and set(table.n) == {2} and set(table.entrant) == {"ddpg_single"}
+    assert list(gains.baseline) == ["today", "today"] and set(gains.n) == {2}  # no peer trained: no peer row
     tables = tmp_path / "tables"
     tables.mkdir()
     table.to_csv(tables / "tuning_heldout.csv", index=False)
+    gains.to_csv(tables / "tuning_gains.csv", index=False)
     section = analysis.heldout_section(tables)
     assert f"| DDPG-Single | selected (`tune_test-ddpg_single-{best:03d}`) | 2 |" in section
     assert "| DDPG-Single | today (`tune_test`) | 2 |" in section
+    assert "| DDPG-Single selected | DDPG-Single today | " in section
+
+
+def test_the_gains_are_selected_minus_today_and_the_selected_ddpg_single_minus_each_peer():
+    from harness.analysis import tuning as analysis
+
+    def seeds(success, distance):
+        return {"success": np.array(success), "min_horizontal_distance_m": np.array(distance)}
+
+    values = {
+        ("maddpg", "today", "tune_test", "maddpg"): seeds([0.0, 0.2], [0.06, 0.04]),
+        ("maddpg", "selected", "tune_test-maddpg-004", "maddpg"): seeds([0.4, 0.6, 0.8], [0.02, 0.02, 0.02]),
+        ("ddpg_single", "selected", "tune_test-ddpg_single-013", "sb3_td3"): seeds([0.1, 0.3], [0.05, 0.07]),
+        ("ddpg", "today", "tune_test", "ddpg"): seeds([0.5, 0.5], [0.03, 0.03]),  # no selected run: no gain yet
+    }
+    gains = analysis.gains_table(values).set_index(["algo", "baseline", "metric"])
+    assert len(gains) == 2  # the peer has no selected DDPG-Single to stand against
+    success, distance = gains.loc[("maddpg", "today", "success")], gains.loc[("maddpg", "today", "min_horizontal_distance_m")]
+    assert success["estimate"] == pytest.approx(0.5) and distance["estimate"] == pytest.approx(-0.03)
+    assert (success["n"], success["n_baseline"]) == (3, 2)
+    assert success["ci_low"] <= 0.5 <= success["ci_high"] and success["detectable"] > 0
+    values[("ddpg_single", "selected", "tune_test-ddpg_single-013", "ddpg_single")] = seeds([0.5, 0.7], [0.02, 0.04])
+    peer = analysis.gains_table(values).set_index(["algo", "baseline", "metric"]).loc[("ddpg_single", "sb3_td3", "success")]
+    assert peer["estimate"] == pytest.approx(0.4) and peer["entrant"] == "ddpg_single"
 
 
 def test_the_tune_command_refuses_what_the_protocol_does_not_cover(capsys):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import optuna
 import pandas as pd
 from optuna.storages import JournalStorage
@@ -19,7 +20,7 @@ from .. import protocol
 from ..cast import PEERS, colour, label
 from ..store import RUNS_DIR, is_complete, load_meta, load_tables, profile_config
 from .finals import per_seed_final, seed_values
-from .stats import format_ci, summarize
+from .stats import detectable_difference, difference_ci, format_ci, summarize
 
 TUNING_ROOT = Path(__file__).resolve().parents[2] / "results" / "tuning"
 EVAL_COLUMNS = ["trial", "seed", "episode", "env_steps", "success_rate", "min_horizontal_distance_m"]
@@ -311,12 +312,13 @@ def search_figure(trials: pd.DataFrame):
 
 def write_tuning(root: Path, tables_dir: Path, figures_dir: Path, runs_root: Path = RUNS_DIR) -> list[Path]:
     """The search as data: tuning_trials.csv, tuning_selected.csv, tuning_importance.csv, the held-out check's
-    tuning_heldout.csv (from the held-out runs in ``runs_root``) and the search figure."""
+    tuning_heldout.csv and tuning_gains.csv (from the held-out runs in ``runs_root``) and the search figure."""
     from .figures import save_figure
 
     trials = trials_table(root)
-    names = ("tuning_trials", "tuning_selected", "tuning_importance", "tuning_heldout")
-    frames = (trials, selected_table(trials), importance_table(root), heldout_table(runs_root))
+    heldout = heldout_values(runs_root)
+    names = ("tuning_trials", "tuning_selected", "tuning_importance", "tuning_heldout", "tuning_gains")
+    frames = (trials, selected_table(trials), importance_table(root), heldout_table(heldout), gains_table(heldout))
     paths = [tables_dir / f"{name}.csv" for name in names]
     for path, frame in zip(paths, frames):
         frame.to_csv(path, index=False)
@@ -340,25 +342,68 @@ def heldout_runs(runs_root: Path, algo: str) -> dict[str, str]:
     return runs
 
 
-def heldout_table(runs_root: Path) -> pd.DataFrame:
-    """Per algorithm and configuration (today's, the selected one; the peers beside the selected DDPG-Single): final
-    evaluation success and minimum horizontal distance on the test seeds, with 95% bootstrap intervals over seeds."""
-    rows = []
+HeldoutKey = tuple[str, str, str, str]  # algo, config ('today' / 'selected'), run, entrant
+
+
+def heldout_values(runs_root: Path) -> dict[HeldoutKey, dict[str, np.ndarray]]:
+    """Per algorithm, configuration and entrant (the peers beside the selected DDPG-Single): each test seed's final
+    evaluation success and minimum horizontal distance, read from the held-out runs' files."""
+    values: dict[HeldoutKey, dict[str, np.ndarray]] = {}
     for algo in protocol.ALGORITHMS:
         for which, run in heldout_runs(runs_root, algo).items():
             entrants = [algo] + (list(PEERS) if algo == "ddpg_single" and which == "selected" else [])
-            episodes, evals = load_tables(runs_root, run, "episodes"), load_tables(runs_root, run, "evals")
-            finals = per_seed_final(episodes, evals)
+            finals = per_seed_final(load_tables(runs_root, run, "episodes"), load_tables(runs_root, run, "evals"))
             for entrant in entrants:
-                for metric in ("success", "min_horizontal_distance_m"):
-                    values = seed_values(finals, entrant, "final_eval", metric)
-                    if values.size:
-                        summary = summarize(values)
-                        rows.append({"algo": algo, "config": which, "run": run, "entrant": entrant, "metric": metric, **summary})
-    return pd.DataFrame(rows, columns=HELDOUT_COLUMNS if not rows else None)
+                metrics = {metric: seed_values(finals, entrant, "final_eval", metric) for metric in HELDOUT_METRICS}
+                if all(v.size for v in metrics.values()):
+                    values[(algo, which, run, entrant)] = metrics
+    return values
 
 
+HELDOUT_METRICS = ("success", "min_horizontal_distance_m")
 HELDOUT_COLUMNS = ["algo", "config", "run", "entrant", "metric", "n", "mean", "std", "iqm", "ci_low", "ci_high"]
+GAIN_COLUMNS = ["algo", "entrant", "baseline", "metric", "n", "n_baseline", "estimate", "ci_low", "ci_high", "detectable"]
+
+
+def heldout_table(values: dict[HeldoutKey, dict[str, np.ndarray]]) -> pd.DataFrame:
+    """Per algorithm and configuration (today's, the selected one; the peers beside the selected DDPG-Single): final
+    evaluation success and minimum horizontal distance on the test seeds, with 95% bootstrap intervals over seeds."""
+    rows = [
+        {"algo": algo, "config": which, "run": run, "entrant": entrant, "metric": metric, **summarize(seeds)}
+        for (algo, which, run, entrant), metrics in values.items()
+        for metric, seeds in metrics.items()
+    ]
+    return pd.DataFrame(rows, columns=HELDOUT_COLUMNS)
+
+
+def gains_table(values: dict[HeldoutKey, dict[str, np.ndarray]]) -> pd.DataFrame:
+    """What tuning bought each learner (its selected configuration minus today's, on the test seeds) and how the
+    selected DDPG-Single stands against each peer: the difference in means with its 95% bootstrap interval (each
+    group's seeds resampled) and the smallest difference these seeds can detect."""
+    by_config = {(algo, which, entrant): metrics for (algo, which, _, entrant), metrics in values.items()}
+    pairs = [(algo, algo, "today") for algo in protocol.ALGORITHMS]
+    pairs += [("ddpg_single", "ddpg_single", peer) for peer in PEERS]
+    rows = []
+    for algo, entrant, baseline in pairs:
+        selected = by_config.get((algo, "selected", algo))
+        other = by_config.get((algo, "today", algo) if baseline == "today" else (algo, "selected", baseline))
+        if selected is None or other is None:
+            continue
+        for metric in HELDOUT_METRICS:
+            a, b = selected[metric], other[metric]
+            rows.append(
+                {
+                    "algo": algo,
+                    "entrant": entrant,
+                    "baseline": baseline,
+                    "metric": metric,
+                    "n": a.size,
+                    "n_baseline": b.size,
+                    **difference_ci(a, b, relative=False),
+                    "detectable": detectable_difference(a, b),
+                }
+            )
+    return pd.DataFrame(rows, columns=GAIN_COLUMNS)
 
 
 def heldout_section(tables_dir: Path) -> str:
@@ -380,5 +425,33 @@ def heldout_section(tables_dir: Path) -> str:
             f"| {label(entrant)} | {which} (`{success['run']}`) | {int(success['n'])} | "
             f"{format_ci(success['mean'], success['ci_low'], success['ci_high'], 100, '.0f', '%')} | "
             f"{format_ci(distance['mean'], distance['ci_low'], distance['ci_high'], 100, '.1f')} |"
+        )
+    return "\n".join(lines) + "\n" + gains_lines(pd.read_csv(tables_dir / "tuning_gains.csv"))
+
+
+def gains_lines(gains: pd.DataFrame) -> str:
+    """The gains table as Markdown: each difference with its interval beside the smallest one its seeds can detect."""
+    if gains.empty:
+        return ""
+    lines = [
+        "",
+        "What tuning bought each learner (selected minus today) and where the selected DDPG-Single stands against the "
+        "peers (DDPG-Single minus the peer): the difference of the means over the test seeds [95% bootstrap interval, "
+        "each side's seeds resampled], and beside it the smallest true difference these seeds detect (a two-sided "
+        "test at the 5% level, 80% power).",
+        "",
+        "| learner | against | success (points) | detectable | min horizontal distance (cm) | detectable |",
+        "|---|---|---|---|---|---|",
+    ]
+    for (algo, baseline), rows in gains.groupby(["algo", "baseline"], sort=False):
+        by = rows.set_index("metric")
+        success, distance = by.loc["success"], by.loc["min_horizontal_distance_m"]
+        against = f"{label(algo)} today" if baseline == "today" else f"{label(baseline)} ({int(success['n_baseline'])} seeds)"
+        lines.append(
+            f"| {label(algo)} selected | {against} | "
+            f"{format_ci(success['estimate'], success['ci_low'], success['ci_high'], 100, '+.0f')} | "
+            f"{100 * success['detectable']:.0f} | "
+            f"{format_ci(distance['estimate'], distance['ci_low'], distance['ci_high'], 100, '+.1f')} | "
+            f"{100 * distance['detectable']:.1f} |"
         )
     return "\n".join(lines) + "\n"
