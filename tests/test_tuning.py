@@ -16,6 +16,7 @@ from harness.__main__ import main
 from harness.analysis.tuning import TUNING_ROOT, intermediate_scores, load_evaluations
 from harness.config import load_run_config
 from harness.run import tune
+from harness.run.checkpoint import load_checkpoint_file, save_checkpoint_file
 
 TINY = """
 extends = "tune"
@@ -111,8 +112,13 @@ def test_a_study_killed_mid_trial_resumes_to_the_uninterrupted_study(tiny, tmp_p
     killed = tune.open_study("ddpg_single", tmp_path / "killed" / "study")
     assert journal.stat().st_size == size  # opening an existing study writes nothing
     assert [t.state for t in killed.trials] == [optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.RUNNING]
-    assert list((tmp_path / "killed" / "runs").rglob("checkpoint.pt"))  # trial 1 resumes from its seeds' checkpoints
+    checkpoints = list((tmp_path / "killed" / "runs").rglob("checkpoint.pt"))
+    assert checkpoints  # trial 1 resumes from its seeds' checkpoints
+    for path in checkpoints:  # as if trial 1 had trained for an hour before the kill: its cost must count that hour
+        save_checkpoint_file(path, {**load_checkpoint_file(path), "wall_time_s": 3600.0})
     assert _study("ddpg_single", 3, tmp_path / "killed", tiny) == whole
+    resumed = tune.open_study("ddpg_single", tmp_path / "killed" / "study").trials
+    assert 3600 < resumed[1].user_attrs["core_seconds"] < 3600 + resumed[2].user_attrs["core_seconds"] + 60
     for name in ("trial_000.csv", "trial_001.csv", "trial_002.csv"):
         a = pd.read_csv(tmp_path / "whole" / "study" / "ddpg_single" / name)
         b = pd.read_csv(tmp_path / "killed" / "study" / "ddpg_single" / name)

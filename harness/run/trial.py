@@ -106,6 +106,16 @@ def resume(path: Path, algo: str, seed: int, config: RunConfig, agent: Any) -> t
     return progress, saved.get("partial_episode")
 
 
+def trial_clock_s(run_dir: Path) -> float:
+    """Seconds a seed's folder says its training has taken so far, every earlier (killed) run of it included: its
+    meta.json's once it finished, its checkpoint's while it can resume, else 0 (it starts afresh)."""
+    run_dir = Path(run_dir)
+    if is_complete(run_dir):
+        return float(read_json(run_dir / "meta.json")["wall_time_s"])
+    checkpoint = run_dir / "checkpoint.pt"
+    return float(load_checkpoint_file(checkpoint)["wall_time_s"]) if checkpoint.exists() else 0.0
+
+
 def write_live_rows(run_dir: Path, algo: str, seed: int, config: RunConfig, progress: Progress) -> None:
     """A running trial's rows so far as ``<table>.live.parquet`` (rewritten at each checkpoint, removed at the end)."""
     live = {"episodes": (progress.episodes, EPISODE_COLUMNS), "evals": (progress.evals, EVAL_COLUMNS)}

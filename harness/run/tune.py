@@ -32,6 +32,7 @@ from ..analysis.tuning import EVAL_COLUMNS, TUNING_ROOT, intermediate_scores, jo
 from ..config import RunConfig, load_run_config, named_run
 from ..store import is_complete, trial_dir, verify_trial
 from .group import run_group
+from .trial import trial_clock_s
 
 RUNS_ROOT = Path(__file__).resolve().parents[2] / "build" / "tuning"
 Say = Callable[[str], None]  # one line per finished trial
@@ -144,6 +145,7 @@ def run_trial(
                 if trial.should_prune():
                     raise Pruned
 
+    earlier_s = max(trial_clock_s(run_dir) for run_dir in dirs)  # a resumed trial's time up to its checkpoints
     started = time.perf_counter()
     state = TrialState.COMPLETE
     try:
@@ -159,7 +161,7 @@ def run_trial(
     rows = pd.concat([_rows(trial.number, s, evals[s]) for s in seeds], ignore_index=True)
     out = Path(root) / algo / f"trial_{trial.number:03d}.csv"
     rows.to_csv(out, index=False)
-    spent = frozen.user_attrs.get("core_seconds", 0.0) + time.perf_counter() - started
+    spent = earlier_s + time.perf_counter() - started  # the trial's cost as if run once (what a kill lost: not counted)
     trial.set_user_attr("core_seconds", round(spent, 1))
     trial.set_user_attr("env_steps", int(rows.groupby("seed")["env_steps"].max().sum()))
     if state == TrialState.COMPLETE:
