@@ -285,12 +285,15 @@ def results_section(tables_dir: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-def search_figure(trials: pd.DataFrame):
-    """Per algorithm: every finished trial's score (pruned ones at their last score; today's is trial 0) and the best so far."""
+def search_figure(trials: pd.DataFrame, importance: pd.DataFrame):
+    """Per algorithm, above: every finished trial's score (pruned ones at their last score; today's is trial 0) and
+    the best so far; below: which knobs mattered (PED-ANOVA importance), once the study has enough complete trials."""
     from .figures import plt
 
-    fig, axes = plt.subplots(1, len(protocol.ALGORITHMS), figsize=(3.2 * len(protocol.ALGORITHMS), 3.0), sharey=True)
-    for ax, algo in zip(axes, protocol.ALGORITHMS):
+    columns = len(protocol.ALGORITHMS)
+    high = 1.1 * max(trials["score"].max() if trials["score"].notna().any() else 0.0, 0.1)  # one scale for all four
+    fig, axes = plt.subplots(2, columns, figsize=(3.8 * columns, 6.4), height_ratios=[1, 1.2], layout="constrained")
+    for top, bottom, algo in zip(axes[0], axes[1], protocol.ALGORITHMS):
         rows = trials[trials["algo"] == algo].sort_values("trial")
         for state, style in (
             ("complete", {"color": colour(algo)}),
@@ -298,15 +301,24 @@ def search_figure(trials: pd.DataFrame):
             ("fail", {"marker": "x", "color": "black"}),
         ):
             part = rows[rows["state"] == state]
-            ax.scatter(part["trial"], part["score"].fillna(0.0), label=state, **style)
-        complete = rows["score"].where(rows["state"] == "complete")
-        ax.step(rows["trial"], complete.cummax(), where="post", color=colour(algo), label="best so far")
-        ax.set_title(label(algo))
-        ax.set_xlim(-0.5, protocol.TRIALS - 0.5)
-        ax.set_xlabel("trial")
-    axes[0].set_ylabel("score (pre-registered)")
-    axes[-1].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+            top.scatter(part["trial"], part["score"].fillna(0.0), label=state, **style)
+        best = rows["score"].where(rows["state"] == "complete").cummax().ffill()  # a pruned trial leaves it as it was
+        top.step(rows["trial"], best, where="post", color=colour(algo), label="best so far")
+        top.set_title(label(algo))
+        top.set_xlim(-0.5, protocol.TRIALS - 0.5)
+        top.set_ylim(0, high)
+        top.set_xlabel("trial")
+        knobs = importance[importance["algo"] == algo].sort_values("importance")
+        bottom.barh(knobs["knob"], knobs["importance"], color=colour(algo))
+        bottom.set_xlim(0, 1)
+        bottom.set_xlabel("importance for the final score")
+        bottom.tick_params(axis="y", labelsize=7)
+        if knobs.empty:
+            bottom.set_yticks([])
+            text = f"fewer than {protocol.STARTUP_TRIALS}\ncomplete trials"
+            bottom.text(0.5, 0.5, text, ha="center", va="center", transform=bottom.transAxes)
+    axes[0][0].set_ylabel("score (pre-registered)")
+    axes[0][-1].legend(fontsize=7, loc="lower right")
     return fig
 
 
@@ -316,14 +328,14 @@ def write_tuning(root: Path, tables_dir: Path, figures_dir: Path, runs_root: Pat
     from .figures import save_figure
 
     trials = trials_table(root)
-    heldout = heldout_values(runs_root)
+    heldout, importance = heldout_values(runs_root), importance_table(root)
     names = ("tuning_trials", "tuning_selected", "tuning_importance", "tuning_heldout", "tuning_gains")
-    frames = (trials, selected_table(trials), importance_table(root), heldout_table(heldout), gains_table(heldout))
+    frames = (trials, selected_table(trials), importance, heldout_table(heldout), gains_table(heldout))
     paths = [tables_dir / f"{name}.csv" for name in names]
     for path, frame in zip(paths, frames):
         frame.to_csv(path, index=False)
     figures_dir.mkdir(parents=True, exist_ok=True)
-    return paths + save_figure(search_figure(trials), figures_dir, "tuning_search")
+    return paths + save_figure(search_figure(trials, importance), figures_dir, "tuning_search")
 
 
 def heldout_runs(runs_root: Path, algo: str) -> dict[str, str]:
