@@ -181,7 +181,9 @@ def test_the_search_as_data_selects_by_the_preregistered_rule(tiny, tmp_path):
     assert set(chosen.trial) == {best} and float(chosen.loc["actor_lr", "selected"]) == pytest.approx(trials[best][2]["actor_lr"])
     assert float(chosen.loc["actor_lr", "today"]) == load_run_config(tiny).learner.actor_lr
     section = analysis.results_section(tables)
-    assert "| DDPG-Single | 3 of 20 (3 / 0 / 0) |" in section and f"({best}) |" in section
+    assert "| DDPG-Single | 3 of 20 (3 / 0 / 0) |" in section and f"cm), trial {best} |" in section
+    late = analysis.late_means(analysis.load_evaluations(tmp_path / "study", "ddpg_single"))
+    assert list(table.late_success) == pytest.approx(list(late["success_rate"]))
     assert (tmp_path / "figures" / "tuning_search.png").exists()
 
 
@@ -252,6 +254,30 @@ def test_the_gains_are_selected_minus_today_and_the_selected_ddpg_single_minus_e
     values[("ddpg_single", "selected", "tune_test-ddpg_single-013", "ddpg_single")] = seeds([0.5, 0.7], [0.02, 0.04])
     peer = analysis.gains_table(values).set_index(["algo", "baseline", "metric"]).loc[("ddpg_single", "sb3_td3", "success")]
     assert peer["estimate"] == pytest.approx(0.4) and peer["entrant"] == "ddpg_single"
+
+
+def test_a_trials_late_success_and_distance_are_its_last_evaluations_that_every_seed_reached():
+    from harness.analysis.tuning import late_means
+
+    rows = [
+        (0, seed, episode, 0, success, distance)
+        for seed, episode, success, distance in [
+            (1, 100, 0.0, 0.30),
+            (1, 200, 0.2, 0.10),
+            (1, 300, 0.4, 0.05),
+            (1, 400, 0.6, 0.03),
+            (2, 100, 0.0, 0.20),
+            (2, 200, 0.0, 0.10),
+            (2, 300, 0.2, 0.07),
+            (2, 400, 0.4, 0.05),
+            (2, 500, 1.0, 0.00),
+        ]
+    ]  # seed 2 evaluated once more than seed 1 (a trial pruned between their evaluations): that one is left out
+    evals = pd.DataFrame(rows, columns=["trial", "seed", "episode", "env_steps", "success_rate", "min_horizontal_distance_m"])
+    late = late_means(evals).loc[0]
+    assert late["success_rate"] == pytest.approx(((0.2 + 0.4 + 0.6) / 3 + (0.0 + 0.2 + 0.4) / 3) / 2)
+    assert late["min_horizontal_distance_m"] == pytest.approx(((0.10 + 0.05 + 0.03) / 3 + (0.10 + 0.07 + 0.05) / 3) / 2)
+    assert late_means(evals.iloc[:0]).empty
 
 
 def test_the_tune_command_refuses_what_the_protocol_does_not_cover(capsys):

@@ -57,6 +57,17 @@ def load_evaluations(root: Path, algo: str) -> pd.DataFrame:
     return pd.concat([pd.read_csv(f) for f in files], ignore_index=True)
 
 
+def late_means(evals: pd.DataFrame) -> pd.DataFrame:
+    """Per trial, what its last score is made of: success rate and minimum horizontal distance averaged over each
+    seed's last ``SCORE_LAST_EVALUATIONS`` evaluations that every seed reached, then over the seeds."""
+    if evals.empty:
+        return pd.DataFrame(columns=["success_rate", "min_horizontal_distance_m"], index=pd.Index([], name="trial"))
+    reached = evals.groupby(["trial", "seed"])["episode"].max().groupby("trial").min().rename("reached")
+    shared = evals.join(reached, on="trial").query("episode <= reached")
+    last = shared.sort_values("episode").groupby(["trial", "seed"]).tail(protocol.SCORE_LAST_EVALUATIONS)
+    return last.groupby(["trial", "seed"])[["success_rate", "min_horizontal_distance_m"]].mean().groupby("trial").mean()
+
+
 def preregistration_section() -> str:
     """The pre-registration, generated from :mod:`harness.protocol` (a test keeps the committed text equal to it)."""
     seeds, tests = protocol.SEEDS, protocol.TEST_SEEDS
@@ -156,11 +167,12 @@ def load_study(root: Path, algo: str) -> optuna.Study | None:
 
 
 def trials_table(root: Path) -> pd.DataFrame:
-    """One row per finished trial of every committed study: its state, score, how far it trained, its cost and its
-    knob values (the trial's number is its order in the study)."""
+    """One row per finished trial of every committed study: its state, score (and the late success and distance it is
+    made of), how far it trained, its cost and its knob values (the trial's number is its order in the study)."""
     rows = []
     for algo in protocol.ALGORITHMS:
         study = load_study(root, algo)
+        late = late_means(load_evaluations(root, algo))
         for trial in [] if study is None else study.get_trials(deepcopy=False):
             if not trial.state.is_finished():
                 continue
@@ -173,13 +185,15 @@ def trials_table(root: Path) -> pd.DataFrame:
                     "last_episode": max(trial.intermediate_values, default=0),
                     "core_hours": trial.user_attrs.get("core_seconds", 0.0) / 3600,
                     "env_steps": trial.user_attrs.get("env_steps", 0),
+                    "late_success": late["success_rate"].get(trial.number),
+                    "late_distance_m": late["min_horizontal_distance_m"].get(trial.number),
                     **{f"knob_{name}": value for name, value in trial.params.items()},
                 }
             )
     return pd.DataFrame(rows, columns=TRIAL_COLUMNS if not rows else None)
 
 
-TRIAL_COLUMNS = ["algo", "trial", "state", "score", "last_episode", "core_hours", "env_steps"]
+TRIAL_COLUMNS = ["algo", "trial", "state", "score", "last_episode", "core_hours", "env_steps", "late_success", "late_distance_m"]
 
 
 def selected_trial(trials: pd.DataFrame, algo: str) -> pd.Series | None:
@@ -240,25 +254,36 @@ def results_section(tables_dir: Path) -> str:
     if trials.empty:
         return "No tuning trial has finished yet.\n"
     lines = [
-        "| learner | trials (complete / pruned / failed) | core-hours | today's score (trial 0) | best score (trial) |",
+        "| learner | trials (complete / pruned / failed) | core-hours | today's (trial 0): score (success, distance) "
+        "| best: score (success, distance), trial |",
         "|---|---|---|---|---|",
     ]
+
+    def score(row: pd.Series) -> str:  # a score with what it is made of, late in the trial
+        return f"{row['score']:.3f} ({row['late_success']:.0%}, {100 * row['late_distance_m']:.1f} cm)"
+
     for algo in protocol.ALGORITHMS:
         rows = trials[trials["algo"] == algo]
         if rows.empty:
             lines.append(f"| {label(algo)} | 0 of {protocol.TRIALS} | 0 | - | - |")
             continue
         counts = rows["state"].value_counts()
-        today = rows[rows["trial"] == 0]["score"]
+        today = rows[(rows["trial"] == 0) & rows["score"].notna()]
         chosen = selected_trial(trials, algo)
         lines.append(
             f"| {label(algo)} | {len(rows)} of {protocol.TRIALS} ({counts.get('complete', 0)} / {counts.get('pruned', 0)} / "
             f"{counts.get('fail', 0)}) | {rows['core_hours'].sum():.1f} | "
-            + (f"{today.iloc[0]:.3f}" if len(today) and pd.notna(today.iloc[0]) else "-")
+            + (score(today.iloc[0]) if len(today) else "-")
             + " | "
-            + ("-" if chosen is None else f"{chosen['score']:.3f} ({int(chosen['trial'])})")
+            + ("-" if chosen is None else f"{score(chosen)}, trial {int(chosen['trial'])}")
             + " |"
         )
+    lines += [
+        "",
+        f"Success and distance: what a trial's last score is made of, the evaluation success rate and minimum "
+        f"horizontal distance over each tuning seed's last {protocol.SCORE_LAST_EVALUATIONS} evaluations, mean over "
+        "the seeds.",
+    ]
     selected = pd.read_csv(tables_dir / "tuning_selected.csv")
     if not selected.empty:
         algos = [a for a in protocol.ALGORITHMS if a in set(selected["algo"])]
