@@ -280,6 +280,23 @@ def test_a_trials_late_success_and_distance_are_its_last_evaluations_that_every_
     assert late_means(evals.iloc[:0]).empty
 
 
+def test_the_early_trials_of_every_committed_study_share_their_knob_values_and_are_shown_side_by_side():
+    """Each trial's sampler is seeded by its number alone, so trial N < STARTUP_TRIALS draws the same shared knob
+    values for every learner; the paired table rests on that, and keeps only trials where it holds."""
+    from harness.analysis import tuning as analysis
+    from harness.store import TABLES_DIR
+
+    committed = pd.read_csv(TABLES_DIR / "tuning_trials.csv")
+    early = committed[committed.trial < protocol.STARTUP_TRIALS]
+    assert len(analysis.paired_trials(committed)) == len(early)
+    changed = committed.copy()
+    changed.loc[(changed.algo == early.algo.iloc[0]) & (changed.trial == 1), "knob_tau"] = 0.049
+    assert 1 not in set(analysis.paired_trials(changed).trial) and 0 in set(analysis.paired_trials(changed).trial)
+    lines = analysis.paired_lines(committed)
+    if early.algo.nunique() > 1:
+        assert "| 0 (today) | " in lines and lines.count("\n| ") == early.trial.nunique() + 1
+
+
 def test_the_tune_command_refuses_what_the_protocol_does_not_cover(capsys):
     with pytest.raises(SystemExit):
         main(["tune", "--algos", "maddpg_td_per"])

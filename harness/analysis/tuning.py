@@ -307,6 +307,47 @@ def results_section(tables_dir: Path) -> str:
         for algo, rows in importance.groupby("algo", sort=False):
             top = rows.sort_values("importance", ascending=False).head(3)
             lines.append(f"- {label(algo)}: " + ", ".join(f"`{r.knob}` {r.importance:.2f}" for r in top.itertuples()))
+    return "\n".join(lines) + "\n" + paired_lines(trials)
+
+
+SHARED_KNOBS = [f"knob_{knob.name}" for knob in protocol.space("ddpg")]  # the knobs every learner has
+
+
+def paired_trials(trials: pd.DataFrame) -> pd.DataFrame:
+    """The studies' first trials, before TPE takes over: today's configuration and the random draws. Each trial's
+    sampler is seeded by its number alone, so these give every learner the same values of the knobs they share; kept
+    are the trials where the committed knob values show it."""
+    early = trials[trials["trial"] < protocol.STARTUP_TRIALS]
+    agree = early.groupby("trial")[SHARED_KNOBS].nunique().le(1).all(axis=1)
+    return early[early["trial"].isin(agree.index[agree])]
+
+
+def paired_lines(trials: pd.DataFrame) -> str:
+    """The paired trials as Markdown: one row per trial, each learner's score under the same shared settings."""
+    paired = paired_trials(trials)
+    algos = [a for a in protocol.ALGORITHMS if a in set(paired["algo"])]
+    if len(algos) < 2:
+        return ""
+    lines = [
+        "",
+        f"Same settings, different learner (a reading the design allows, not a pre-registered test): trials 0 to "
+        f"{protocol.STARTUP_TRIALS - 1} of every study (today's configuration, then the random draws before TPE takes "
+        "over) give all four learners the same values of the knobs they share, so each row compares the learners "
+        "under one setting. Score (late success); a pruned trial's score is that of its last evaluation.",
+        "",
+        "| trial | " + " | ".join(label(a) for a in algos) + " |",
+        "|---|" + "---|" * len(algos),
+    ]
+    for number, rows in paired.groupby("trial"):
+        by = rows.set_index("algo")
+        cells = [
+            ""
+            if algo not in by.index
+            else f"{by.loc[algo, 'score']:.3f} ({by.loc[algo, 'late_success']:.0%})"
+            + (", pruned" if by.loc[algo, "state"] == "pruned" else "")
+            for algo in algos
+        ]
+        lines.append(f"| {number}{' (today)' if number == 0 else ''} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
