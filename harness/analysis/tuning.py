@@ -235,7 +235,8 @@ def importance_table(root: Path, minimum_complete: int = protocol.STARTUP_TRIALS
         if study is None or len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))) < minimum_complete:
             continue
         evaluator = optuna.importance.PedAnovaImportanceEvaluator()
-        for knob, value in optuna.importance.get_param_importances(study, evaluator=evaluator).items():
+        found = optuna.importance.get_param_importances(study, evaluator=evaluator)
+        for knob, value in sorted(found.items(), key=lambda item: (-item[1], item[0])):  # ties by name: byte-stable
             rows.append({"algo": algo, "knob": knob, "importance": value})
     return pd.DataFrame(rows, columns=["algo", "knob", "importance"])
 
