@@ -311,7 +311,7 @@ def results_section(tables_dir: Path) -> str:
     return "\n".join(lines) + "\n" + paired_lines(trials)
 
 
-SHARED_KNOBS = [f"knob_{knob.name}" for knob in protocol.space("ddpg")]  # the knobs every learner has
+SHARED_KNOBS = [f"knob_{k.name}" for k in protocol.SPACE if set(k.algos) == set(protocol.ALGORITHMS)]
 
 
 def paired_trials(trials: pd.DataFrame) -> pd.DataFrame:
@@ -460,10 +460,9 @@ def gains_table(values: dict[HeldoutKey, dict[str, np.ndarray]]) -> pd.DataFrame
     selected DDPG-Single stands against each peer: the difference in means with its 95% bootstrap interval (each
     group's seeds resampled) and the smallest difference these seeds can detect."""
     by_config = {(algo, which, entrant): metrics for (algo, which, _, entrant), metrics in values.items()}
-    pairs = [(algo, algo, "today") for algo in protocol.ALGORITHMS]
-    pairs += [("ddpg_single", "ddpg_single", peer) for peer in PEERS]
+    pairs = [(algo, "today") for algo in protocol.ALGORITHMS] + [("ddpg_single", peer) for peer in PEERS]
     rows = []
-    for algo, entrant, baseline in pairs:
+    for algo, baseline in pairs:  # the selected configuration of ``algo`` against ``baseline``
         selected = by_config.get((algo, "selected", algo))
         other = by_config.get((algo, "today", algo) if baseline == "today" else (algo, "selected", baseline))
         if selected is None or other is None:
@@ -473,7 +472,7 @@ def gains_table(values: dict[HeldoutKey, dict[str, np.ndarray]]) -> pd.DataFrame
             rows.append(
                 {
                     "algo": algo,
-                    "entrant": entrant,
+                    "entrant": algo,
                     "baseline": baseline,
                     "metric": metric,
                     "n": a.size,
