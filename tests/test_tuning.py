@@ -256,6 +256,34 @@ def test_the_gains_are_selected_minus_today_and_the_selected_ddpg_single_minus_e
     assert peer["estimate"] == pytest.approx(0.4) and peer["entrant"] == "ddpg_single"
 
 
+def test_the_peer_verdict_measures_the_selected_ddpg_single_against_the_better_peer():
+    from harness.analysis import tuning as analysis
+
+    def gains(ddpg_estimate, td3_estimate, detectable=0.5):
+        rows = [
+            {
+                "algo": "ddpg_single",
+                "baseline": peer,
+                "metric": metric,
+                "estimate": estimate,
+                "ci_low": estimate - 0.2,
+                "ci_high": estimate + 0.2,
+                "detectable": detectable,
+            }
+            for peer, estimate in (("sb3_ddpg", ddpg_estimate), ("sb3_td3", td3_estimate))
+            for metric in ("success", "min_horizontal_distance_m")
+        ]
+        return pd.DataFrame(rows + [{"algo": "maddpg", "baseline": "today", "metric": "success", "estimate": -0.9}])
+
+    ahead = analysis.peer_verdict(gains(0.3, 0.4))
+    assert "(SB3 DDPG, the higher mean success)" in ahead and "is at least as good as it" in ahead
+    assert "+30 [+10, +50] points, a difference smaller than the 50 points" in ahead
+    behind = analysis.peer_verdict(gains(0.3, -0.6))
+    assert "(SB3 TD3, the higher mean success)" in behind and "falls short of it" in behind
+    assert "-60 [-80, -40] points, a difference larger than the 50 points" in behind
+    assert analysis.peer_verdict(gains(0.3, 0.4)[lambda g: g["algo"] == "maddpg"]) == ""  # no peer trained yet
+
+
 def test_a_trials_late_success_and_distance_are_its_last_evaluations_that_every_seed_reached():
     from harness.analysis.tuning import late_means
 

@@ -532,4 +532,22 @@ def gains_lines(gains: pd.DataFrame) -> str:
             f"{format_ci(distance['estimate'], distance['ci_low'], distance['ci_high'], 100, '+.1f')} | "
             f"{100 * distance['detectable']:.1f} |"
         )
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n" + peer_verdict(gains)
+
+
+def peer_verdict(gains: pd.DataFrame) -> str:
+    """The bar our tuned DDPG-Single must meet, in one sentence: at least as good as the better SB3 peer (the higher
+    held-out mean success), or by how much it falls short, beside the smallest difference the seeds detect."""
+    rows = gains[(gains["algo"] == "ddpg_single") & gains["baseline"].isin(PEERS) & (gains["metric"] == "success")]
+    if rows.empty:
+        return ""
+    closest = rows.loc[rows["estimate"].idxmin()]
+    estimate = closest["estimate"]
+    verdict = "is at least as good as" if estimate >= 0 else "falls short of"
+    found = "larger" if abs(estimate) >= closest["detectable"] else "smaller"
+    return (
+        f"\nAgainst the better peer on the test seeds ({label(closest['baseline'])}, the higher mean success), the "
+        f"selected DDPG-Single {verdict} it on mean success: "
+        f"{format_ci(estimate, closest['ci_low'], closest['ci_high'], 100, '+.0f')} points, a difference {found} than "
+        f"the {100 * closest['detectable']:.0f} points these seeds detect.\n"
+    )
