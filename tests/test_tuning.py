@@ -3,6 +3,7 @@ study resumes after a kill to the uninterrupted result, pruning stops a trial, a
 pre-registration."""
 
 import dataclasses
+import json
 import shutil
 from pathlib import Path
 
@@ -220,8 +221,14 @@ def test_the_heldout_check_waits_for_the_whole_search_then_trains_the_selected_c
         folders = [tmp_path / "runs" / config.profile / "ddpg_single" / f"seed_{s}" for s in (2000, 2001)]
         run_group("ddpg_single", [2000, 2001], config, folders)
     values = analysis.heldout_values(tmp_path / "runs")
-    table, gains = analysis.heldout_table(values), analysis.gains_table(values)
+    table, gains = analysis.heldout_table(values, analysis.heldout_core_hours(tmp_path / "runs")), analysis.gains_table(values)
     assert set(table.config) == {"today", "selected"} and set(table.n) == {2} and set(table.entrant) == {"ddpg_single"}
+    group = [
+        json.loads((tmp_path / "runs" / today.profile / "ddpg_single" / f"seed_{s}" / "meta.json").read_text())
+        for s in (2000, 2001)
+    ]
+    today_hours = table.loc[table.config == "today", "core_hours"]
+    assert today_hours.to_numpy() == pytest.approx(max(m["wall_time_s"] for m in group) / 3600)  # the group's time, once
     assert list(gains.baseline) == ["today", "today"] and set(gains.n) == {2}  # no peer trained: no peer row
     tables = tmp_path / "tables"
     tables.mkdir()
@@ -229,7 +236,7 @@ def test_the_heldout_check_waits_for_the_whole_search_then_trains_the_selected_c
     gains.to_csv(tables / "tuning_gains.csv", index=False)
     section = analysis.heldout_section(tables)
     assert f"| DDPG-Single | selected (`tune_test-ddpg_single-{best:03d}`) | 2 |" in section
-    assert "| DDPG-Single | today (`tune_test`) | 2 |" in section
+    assert "| DDPG-Single | today (`tune_test`) | 2 |" in section and section.count(" | 0.0 |") == 2  # seconds of training
     assert "| DDPG-Single selected | DDPG-Single today | " in section
 
 

@@ -19,6 +19,7 @@ from ..store import load_meta, profile_config
 from . import paper, tuning
 from .bench import summarize as summarize_bench
 from .claims import claims_markdown
+from .finals import trial_cost_s
 from .stats import format_ci
 from .studies import ablation_markdown, sensitivity_markdown
 from .thresholds import thresholds_of
@@ -312,7 +313,7 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
         meta = load_meta(runs_dir, profile)
     except FileNotFoundError:
         meta = pd.DataFrame(columns=["algo", "seed", "wall_time_s"])
-    meta = meta.assign(stack=meta["stack"].fillna(1) if "stack" in meta else 1).assign(cost_s=_trial_cost)
+    meta = meta.assign(stack=meta["stack"].fillna(1) if "stack" in meta else 1).assign(cost_s=trial_cost_s)
     lines = [
         f"| algorithm | complete seeds (of {seeds}) | which | median cost per trial (core-min) | trials left |",
         "|---|---|---|---|---|",
@@ -358,19 +359,6 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
         + (f": {', '.join(stacked)}." if stacked else " (none yet: every cost above is of a trial trained alone)."),
     ]
     return "\n".join(lines) + "\n"
-
-
-def _trial_cost(meta: pd.DataFrame) -> pd.Series:
-    """Core seconds per trial: its wall time alone; in a group of K seeds, the group's (its slowest seed's) wall time
-    over K. A group is known by its seeds (``stack_seeds``) or, for groups recorded before that, by algorithm and K."""
-    seeds = meta["stack_seeds"] if "stack_seeds" in meta else pd.Series(None, index=meta.index, dtype=object)
-    key = [
-        f"{algo} {group if isinstance(group, tuple) else stack}" if stack > 1 else None
-        for algo, stack, group in zip(meta["algo"], meta["stack"], seeds)
-    ]
-    key = pd.Series(key, index=meta.index, dtype=object)
-    slowest = meta["wall_time_s"].groupby(key).transform("max")
-    return (slowest / meta["stack"]).where(key.notna(), meta["wall_time_s"])
 
 
 RUNTIME_PROFILES = ["smoke", "quick", "quick_dense", "quick_maddpg_schedule", "paper"]

@@ -19,7 +19,7 @@ from optuna.trial import TrialState
 from .. import protocol
 from ..cast import PEERS, colour, label
 from ..store import RUNS_DIR, is_complete, load_meta, load_tables, profile_config
-from .finals import per_seed_final, seed_values
+from .finals import per_seed_final, seed_values, trial_cost_s
 from .stats import detectable_difference, difference_ci, format_ci, summarize
 
 TUNING_ROOT = Path(__file__).resolve().parents[2] / "results" / "tuning"
@@ -397,7 +397,8 @@ def write_tuning(root: Path, tables_dir: Path, figures_dir: Path, runs_root: Pat
     trials = trials_table(root)
     heldout, importance = heldout_values(runs_root), importance_table(root)
     names = ("tuning_trials", "tuning_selected", "tuning_importance", "tuning_heldout", "tuning_gains")
-    frames = (trials, selected_table(trials), importance, heldout_table(heldout), gains_table(heldout))
+    table = heldout_table(heldout, heldout_core_hours(runs_root))
+    frames = (trials, selected_table(trials), importance, table, gains_table(heldout))
     paths = [tables_dir / f"{name}.csv" for name in names]
     for path, frame in zip(paths, frames):
         frame.to_csv(path, index=False)
@@ -439,20 +440,32 @@ def heldout_values(runs_root: Path) -> dict[HeldoutKey, dict[str, np.ndarray]]:
     return values
 
 
+def heldout_core_hours(runs_root: Path) -> pd.DataFrame:
+    """What each held-out entrant's seeds cost to train, per run (core-hours; a stacked group's time shared by its
+    seeds), from the complete trials' meta.json."""
+    rows = []
+    for run in sorted({run for algo in protocol.ALGORITHMS for run in heldout_runs(runs_root, algo).values()}):
+        meta = load_meta(runs_root, run)
+        for entrant, cost in meta.assign(cost_s=trial_cost_s(meta)).groupby("algo")["cost_s"].sum().items():
+            rows.append({"run": run, "entrant": entrant, "core_hours": cost / 3600})
+    return pd.DataFrame(rows, columns=["run", "entrant", "core_hours"])
+
+
 HELDOUT_METRICS = ("success", "min_horizontal_distance_m")
 HELDOUT_COLUMNS = ["algo", "config", "run", "entrant", "metric", "n", "mean", "std", "iqm", "ci_low", "ci_high"]
 GAIN_COLUMNS = ["algo", "entrant", "baseline", "metric", "n", "n_baseline", "estimate", "ci_low", "ci_high", "detectable"]
 
 
-def heldout_table(values: dict[HeldoutKey, dict[str, np.ndarray]]) -> pd.DataFrame:
+def heldout_table(values: dict[HeldoutKey, dict[str, np.ndarray]], core_hours: pd.DataFrame) -> pd.DataFrame:
     """Per algorithm and configuration (today's, the selected one; the peers beside the selected DDPG-Single): final
-    evaluation success and minimum horizontal distance on the test seeds, with 95% bootstrap intervals over seeds."""
+    evaluation success and minimum horizontal distance on the test seeds, with 95% bootstrap intervals over seeds,
+    and what the entrant's seeds cost (``core_hours``: :func:`heldout_core_hours`)."""
     rows = [
         {"algo": algo, "config": which, "run": run, "entrant": entrant, "metric": metric, **summarize(seeds)}
         for (algo, which, run, entrant), metrics in values.items()
         for metric, seeds in metrics.items()
     ]
-    return pd.DataFrame(rows, columns=HELDOUT_COLUMNS)
+    return pd.DataFrame(rows, columns=HELDOUT_COLUMNS).merge(core_hours, on=["run", "entrant"], how="left")
 
 
 def gains_table(values: dict[HeldoutKey, dict[str, np.ndarray]]) -> pd.DataFrame:
@@ -493,8 +506,8 @@ def heldout_section(tables_dir: Path) -> str:
         f"Profile `{protocol.TEST_PROFILE}`: final evaluation on {protocol.TEST_TARGETS} targets, mean over the test seeds "
         "[95% bootstrap interval].",
         "",
-        "| learner | configuration (run) | seeds | success | min horizontal distance (cm) |",
-        "|---|---|---|---|---|",
+        "| learner | configuration (run) | seeds | success | min horizontal distance (cm) | core-hours |",
+        "|---|---|---|---|---|---|",
     ]
     for (algo, which, entrant), rows in table.groupby(["algo", "config", "entrant"], sort=False):
         by = rows.set_index("metric")
@@ -502,7 +515,8 @@ def heldout_section(tables_dir: Path) -> str:
         lines.append(
             f"| {label(entrant)} | {which} (`{success['run']}`) | {int(success['n'])} | "
             f"{format_ci(success['mean'], success['ci_low'], success['ci_high'], 100, '.0f', '%')} | "
-            f"{format_ci(distance['mean'], distance['ci_low'], distance['ci_high'], 100, '.1f')} |"
+            f"{format_ci(distance['mean'], distance['ci_low'], distance['ci_high'], 100, '.1f')} | "
+            f"{success['core_hours']:.1f} |"
         )
     return "\n".join(lines) + "\n" + gains_lines(pd.read_csv(tables_dir / "tuning_gains.csv"))
 
