@@ -291,6 +291,25 @@ def test_the_peer_verdict_measures_the_selected_ddpg_single_against_the_better_p
     assert analysis.peer_verdict(gains(0.3, 0.4)[lambda g: g["algo"] == "maddpg"]) == ""  # no peer trained yet
 
 
+def test_the_readme_sentence_gives_each_learners_heldout_success_under_both_configurations(tmp_path):
+    from harness.analysis import tuning as analysis
+
+    assert analysis.heldout_sentence(tmp_path) == ""  # no held-out table yet
+    rows = [
+        ("ddpg_single", "today", "ddpg_single", 0.06),
+        ("ddpg_single", "selected", "ddpg_single", 0.44),
+        ("ddpg_single", "selected", "sb3_td3", 0.05),
+        ("maddpg", "today", "maddpg", 0.1),
+    ]
+    table = pd.DataFrame(
+        [{"algo": a, "config": c, "entrant": e, "metric": m, "mean": v} for a, c, e, v in rows for m in analysis.HELDOUT_METRICS]
+    )
+    table.to_csv(tmp_path / "tuning_heldout.csv", index=False)
+    sentence = analysis.heldout_sentence(tmp_path)
+    assert "DDPG-Single today 6%, selected 44%; MADDPG today 10%; beside the selected DDPG-Single, SB3 TD3 5%." in sentence
+    assert "CD-MADDPG" not in sentence and "SB3 DDPG" not in sentence
+
+
 def test_a_trials_late_success_and_distance_are_its_last_evaluations_that_every_seed_reached():
     from harness.analysis.tuning import late_means
 

@@ -105,7 +105,8 @@ def verdict_section(tables_dir: Path, profile: str) -> str:
         f'as much as of the paper. That tuning study is pre-registered (paper_repro.md, "How each method is tuned"): '
         f"{done} of its {tuning.protocol.TRIALS * len(tuning.protocol.ALGORITHMS)} trials have run."
     )
-    return " ".join(lines) + "\n"
+    lines.append(tuning.heldout_sentence(tables_dir))
+    return " ".join(line for line in lines if line) + "\n"
 
 
 SOURCE_NAMES = {

@@ -521,6 +521,33 @@ def heldout_section(tables_dir: Path) -> str:
     return "\n".join(lines) + "\n" + gains_lines(pd.read_csv(tables_dir / "tuning_gains.csv"))
 
 
+def heldout_sentence(tables_dir: Path) -> str:
+    """The held-out check in one sentence for the README's answer up front: per learner, final success on the test
+    seeds under today's and the selected configuration (those it has run), and the peers beside DDPG-Single."""
+    path = tables_dir / "tuning_heldout.csv"
+    table = pd.read_csv(path) if path.exists() else pd.DataFrame(columns=HELDOUT_COLUMNS)
+    success = table[table["metric"] == "success"].set_index(["algo", "config", "entrant"])["mean"]
+    parts = []
+    for algo in protocol.ALGORITHMS:
+        runs = [
+            f"{which} {success[(algo, which, algo)]:.0%}" for which in ("today", "selected") if (algo, which, algo) in success
+        ]
+        if runs:
+            parts.append(f"{label(algo)} " + ", ".join(runs))
+    peers = [
+        f"{label(p)} {success[('ddpg_single', 'selected', p)]:.0%}" for p in PEERS if ("ddpg_single", "selected", p) in success
+    ]
+    if not parts:
+        return ""
+    return (
+        f"Its held-out check so far ({protocol.EPISODES:,} episodes, {len(protocol.TEST_SEEDS)} test seeds and "
+        f"{protocol.TEST_TARGETS} targets selection never saw; mean final success): "
+        + "; ".join(parts)
+        + (f"; beside the selected DDPG-Single, {' and '.join(peers)}" if peers else "")
+        + "."
+    )
+
+
 def gains_lines(gains: pd.DataFrame) -> str:
     """The gains table as Markdown: each difference with its interval beside the smallest one its seeds can detect."""
     if gains.empty:
