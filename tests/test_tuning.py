@@ -310,6 +310,35 @@ def test_the_readme_sentence_gives_each_learners_heldout_success_under_both_conf
     assert "CD-MADDPG" not in sentence and "SB3 DDPG" not in sentence
 
 
+def test_the_compute_left_counts_the_missing_trials_and_heldout_runs_at_each_studys_median(monkeypatch):
+    from harness.analysis import tuning as analysis
+
+    monkeypatch.setattr(protocol, "TRIALS", 4)
+    trials = pd.DataFrame(
+        [("maddpg", "complete", 0.2), ("maddpg", "complete", 0.4), ("maddpg", "pruned", 0.05)]
+        + [("ddpg_single", "complete", 0.1)] * 4,
+        columns=["algo", "state", "core_hours"],
+    )
+    heldout = pd.DataFrame(
+        {
+            "algo": ["ddpg_single"] * 3,
+            "config": ["today", "selected", "selected"],
+            "entrant": ["ddpg_single", "ddpg_single", "sb3_td3"],
+        }
+    )
+    line = analysis.remaining_line(trials, heldout)
+    # maddpg: 1 trial and 2 runs of 5/3 trials at its median 0.3 (pruned trials are not timed); ddpg_single: nothing left
+    assert line.startswith(
+        f"Left: {1 + 4 + 4} trials and {2 + 2 + 2} held-out runs, about {(1 + 2 * 5 / 3) * 0.3:.1f} core-hours"
+    )
+    assert line.endswith(
+        "not counting DDPG's 4 trials and 2 runs, CD-MADDPG's 4 trials and 2 runs (no complete trial to time yet)."
+    )
+    done = pd.DataFrame({"algo": a, "state": "complete", "core_hours": 0.1} for a in protocol.ALGORITHMS for _ in range(4))
+    everything = pd.DataFrame({"algo": a, "config": c, "entrant": a} for a in protocol.ALGORITHMS for c in ("today", "selected"))
+    assert analysis.remaining_line(done, everything) == ""
+
+
 def test_a_trials_late_success_and_distance_are_its_last_evaluations_that_every_seed_reached():
     from harness.analysis.tuning import late_means
 

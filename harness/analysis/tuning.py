@@ -285,6 +285,9 @@ def results_section(tables_dir: Path) -> str:
         f"horizontal distance over each tuning seed's last {protocol.SCORE_LAST_EVALUATIONS} evaluations, mean over "
         "the seeds.",
     ]
+    left = remaining_line(trials, pd.read_csv(tables_dir / "tuning_heldout.csv"))
+    if left:
+        lines += ["", left]
     selected = pd.read_csv(tables_dir / "tuning_selected.csv")
     if not selected.empty:
         algos = [a for a in protocol.ALGORITHMS if a in set(selected["algo"])]
@@ -309,6 +312,32 @@ def results_section(tables_dir: Path) -> str:
             top = rows.sort_values("importance", ascending=False).head(3)
             lines.append(f"- {label(algo)}: " + ", ".join(f"`{r.knob}` {r.importance:.2f}" for r in top.itertuples()))
     return "\n".join(lines) + "\n" + paired_lines(trials)
+
+
+def remaining_line(trials: pd.DataFrame, heldout: pd.DataFrame) -> str:
+    """What the search and its held-out check still cost, at each study's median complete-trial cost so far: the
+    trials left, and each held-out run not yet trained (its test seeds against a trial's tuning seeds)."""
+    per_run = len(protocol.TEST_SEEDS) / len(protocol.SEEDS)
+    hours, untimed, runs_left, trials_left = 0.0, [], 0, 0
+    for algo in protocol.ALGORITHMS:
+        rows = trials[trials["algo"] == algo]
+        left = protocol.TRIALS - len(rows)
+        done = {c for c in heldout.loc[(heldout["algo"] == algo) & (heldout["entrant"] == algo), "config"]}
+        runs = len({"today", "selected"} - done)
+        trials_left, runs_left = trials_left + left, runs_left + runs
+        median = rows.loc[rows["state"] == "complete", "core_hours"].median()
+        if not np.isnan(median):
+            hours += (left + runs * per_run) * median
+        elif left or runs:
+            untimed.append(f"{label(algo)}'s {left} trials and {runs} runs")
+    if not trials_left and not runs_left:
+        return ""
+    return (
+        f"Left: {trials_left} trials and {runs_left} held-out runs, about {hours:.1f} core-hours at each study's median "
+        f"complete trial so far ({hours / 2:.1f} h on two cores; a held-out run trains {len(protocol.TEST_SEEDS)} "
+        f"seeds to a trial's {len(protocol.SEEDS)})"
+        + (f", not counting {', '.join(untimed)} (no complete trial to time yet)." if untimed else ".")
+    )
 
 
 SHARED_KNOBS = [f"knob_{k.name}" for k in protocol.SPACE if set(k.algos) == set(protocol.ALGORITHMS)]
