@@ -14,6 +14,7 @@ import pytest
 
 from harness import protocol
 from harness.__main__ import main
+from harness.analysis import heldout
 from harness.analysis.tuning import TUNING_ROOT, intermediate_scores, load_evaluations
 from harness.config import load_run_config
 from harness.run import tune
@@ -198,7 +199,6 @@ def test_the_committed_tuning_tables_are_those_of_the_committed_studies(tmp_path
 
 
 def test_the_heldout_check_waits_for_the_whole_search_then_trains_the_selected_config_beside_todays(tiny, tmp_path, monkeypatch):
-    from harness.analysis import tuning as analysis
     from harness.run.group import run_group
 
     trials = _study("ddpg_single", 2, tmp_path, tiny)
@@ -215,13 +215,13 @@ def test_the_heldout_check_waits_for_the_whole_search_then_trains_the_selected_c
     training = tmp_path / "runs" / today.profile / "ddpg_single" / "seed_2000"  # a held-out run still training
     training.mkdir(parents=True)
     (training / "progress.json").write_text("{}")
-    assert not analysis.heldout_values(tmp_path / "runs")  # is not yet part of the check (nor an error)
+    assert not heldout.heldout_values(tmp_path / "runs")  # is not yet part of the check (nor an error)
     shutil.rmtree(training)
     for config in (today, chosen):
         folders = [tmp_path / "runs" / config.profile / "ddpg_single" / f"seed_{s}" for s in (2000, 2001)]
         run_group("ddpg_single", [2000, 2001], config, folders)
-    values = analysis.heldout_values(tmp_path / "runs")
-    table, gains = analysis.heldout_table(values, analysis.heldout_core_hours(tmp_path / "runs")), analysis.gains_table(values)
+    values = heldout.heldout_values(tmp_path / "runs")
+    table, gains = heldout.heldout_table(values, heldout.heldout_core_hours(tmp_path / "runs")), heldout.gains_table(values)
     assert set(table.config) == {"today", "selected"} and set(table.n) == {2} and set(table.entrant) == {"ddpg_single"}
     group = [
         json.loads((tmp_path / "runs" / today.profile / "ddpg_single" / f"seed_{s}" / "meta.json").read_text())
@@ -234,14 +234,13 @@ def test_the_heldout_check_waits_for_the_whole_search_then_trains_the_selected_c
     tables.mkdir()
     table.to_csv(tables / "tuning_heldout.csv", index=False)
     gains.to_csv(tables / "tuning_gains.csv", index=False)
-    section = analysis.heldout_section(tables)
+    section = heldout.heldout_section(tables)
     assert f"| DDPG-Single | selected (`tune_test-ddpg_single-{best:03d}`) | 2 |" in section
     assert "| DDPG-Single | today (`tune_test`) | 2 |" in section and section.count(" | 0.0 |") == 2  # seconds of training
     assert "| DDPG-Single selected | DDPG-Single today | " in section
 
 
 def test_the_gains_are_selected_minus_today_and_the_selected_ddpg_single_minus_each_peer():
-    from harness.analysis import tuning as analysis
 
     def seeds(success, distance):
         return {"success": np.array(success), "min_horizontal_distance_m": np.array(distance)}
@@ -252,19 +251,18 @@ def test_the_gains_are_selected_minus_today_and_the_selected_ddpg_single_minus_e
         ("ddpg_single", "selected", "tune_test-ddpg_single-013", "sb3_td3"): seeds([0.1, 0.3], [0.05, 0.07]),
         ("ddpg", "today", "tune_test", "ddpg"): seeds([0.5, 0.5], [0.03, 0.03]),  # no selected run: no gain yet
     }
-    gains = analysis.gains_table(values).set_index(["algo", "baseline", "metric"])
+    gains = heldout.gains_table(values).set_index(["algo", "baseline", "metric"])
     assert len(gains) == 2  # the peer has no selected DDPG-Single to stand against
     success, distance = gains.loc[("maddpg", "today", "success")], gains.loc[("maddpg", "today", "min_horizontal_distance_m")]
     assert success["estimate"] == pytest.approx(0.5) and distance["estimate"] == pytest.approx(-0.03)
     assert (success["n"], success["n_baseline"]) == (3, 2)
     assert success["ci_low"] <= 0.5 <= success["ci_high"] and success["detectable"] > 0
     values[("ddpg_single", "selected", "tune_test-ddpg_single-013", "ddpg_single")] = seeds([0.5, 0.7], [0.02, 0.04])
-    peer = analysis.gains_table(values).set_index(["algo", "baseline", "metric"]).loc[("ddpg_single", "sb3_td3", "success")]
+    peer = heldout.gains_table(values).set_index(["algo", "baseline", "metric"]).loc[("ddpg_single", "sb3_td3", "success")]
     assert peer["estimate"] == pytest.approx(0.4) and peer["entrant"] == "ddpg_single"
 
 
 def test_the_peer_verdict_measures_the_selected_ddpg_single_against_the_better_peer():
-    from harness.analysis import tuning as analysis
 
     def gains(ddpg_estimate, td3_estimate, detectable=0.5):
         rows = [
@@ -282,19 +280,18 @@ def test_the_peer_verdict_measures_the_selected_ddpg_single_against_the_better_p
         ]
         return pd.DataFrame(rows + [{"algo": "maddpg", "baseline": "today", "metric": "success", "estimate": -0.9}])
 
-    ahead = analysis.peer_verdict(gains(0.3, 0.4))
+    ahead = heldout.peer_verdict(gains(0.3, 0.4))
     assert "(SB3 DDPG, the higher mean success)" in ahead and "is at least as good as it" in ahead
     assert "+30 [+10, +50] points, a difference smaller than the 50 points" in ahead
-    behind = analysis.peer_verdict(gains(0.3, -0.6))
+    behind = heldout.peer_verdict(gains(0.3, -0.6))
     assert "(SB3 TD3, the higher mean success)" in behind and "falls short of it" in behind
     assert "-60 [-80, -40] points, a difference larger than the 50 points" in behind
-    assert analysis.peer_verdict(gains(0.3, 0.4)[lambda g: g["algo"] == "maddpg"]) == ""  # no peer trained yet
+    assert heldout.peer_verdict(gains(0.3, 0.4)[lambda g: g["algo"] == "maddpg"]) == ""  # no peer trained yet
 
 
 def test_the_readme_sentence_gives_each_learners_heldout_success_under_both_configurations(tmp_path):
-    from harness.analysis import tuning as analysis
 
-    assert analysis.heldout_sentence(tmp_path) == ""  # no held-out table yet
+    assert heldout.heldout_sentence(tmp_path) == ""  # no held-out table yet
     rows = [
         ("ddpg_single", "today", "ddpg_single", 0.06),
         ("ddpg_single", "selected", "ddpg_single", 0.44),
@@ -302,10 +299,10 @@ def test_the_readme_sentence_gives_each_learners_heldout_success_under_both_conf
         ("maddpg", "today", "maddpg", 0.1),
     ]
     table = pd.DataFrame(
-        [{"algo": a, "config": c, "entrant": e, "metric": m, "mean": v} for a, c, e, v in rows for m in analysis.HELDOUT_METRICS]
+        [{"algo": a, "config": c, "entrant": e, "metric": m, "mean": v} for a, c, e, v in rows for m in heldout.HELDOUT_METRICS]
     )
     table.to_csv(tmp_path / "tuning_heldout.csv", index=False)
-    sentence = analysis.heldout_sentence(tmp_path)
+    sentence = heldout.heldout_sentence(tmp_path)
     assert "DDPG-Single today 6%, selected 44%; MADDPG today 10%; beside the selected DDPG-Single, SB3 TD3 5%." in sentence
     assert "CD-MADDPG" not in sentence and "SB3 DDPG" not in sentence
 
@@ -319,14 +316,14 @@ def test_the_compute_left_counts_the_missing_trials_and_heldout_runs_at_each_stu
         + [("ddpg_single", "complete", 0.1)] * 4,
         columns=["algo", "state", "core_hours"],
     )
-    heldout = pd.DataFrame(
+    checked = pd.DataFrame(
         {
             "algo": ["ddpg_single"] * 3,
             "config": ["today", "selected", "selected"],
             "entrant": ["ddpg_single", "ddpg_single", "sb3_td3"],
         }
     )
-    line = analysis.remaining_line(trials, heldout)
+    line = analysis.remaining_line(trials, checked)
     # maddpg: 1 trial and 2 runs of 5/3 trials at its median 0.3 (pruned trials are not timed); ddpg_single: nothing left
     assert line.startswith(
         f"Left: {1 + 4 + 4} trials and {2 + 2 + 2} held-out runs, about {(1 + 2 * 5 / 3) * 0.3:.1f} core-hours"

@@ -16,7 +16,7 @@ import pandas as pd
 
 from ..cast import RANDOM, label
 from ..store import load_meta, profile_config
-from . import paper, tuning
+from . import heldout, paper, tuning
 from .bench import summarize as summarize_bench
 from .claims import claims_markdown
 from .finals import trial_cost_s
@@ -105,7 +105,7 @@ def verdict_section(tables_dir: Path, profile: str) -> str:
         f'as much as of the paper. That tuning study is pre-registered (paper_repro.md, "How each method is tuned"): '
         f"{done} of its {tuning.protocol.TRIALS * len(tuning.protocol.ALGORITHMS)} trials have run."
     )
-    lines.append(tuning.heldout_sentence(tables_dir))
+    lines.append(heldout.heldout_sentence(tables_dir))
     return " ".join(line for line in lines if line) + "\n"
 
 
@@ -388,7 +388,7 @@ def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], s
         "tuning_preregistration": tuning.preregistration_section,
         "tuning_estimate": lambda: tuning.estimate_section(tables_dir.parent / "runs"),
         "tuning_results": lambda: tuning.results_section(tables_dir),
-        "tuning_heldout": lambda: tuning.heldout_section(tables_dir),
+        "tuning_heldout": lambda: heldout.heldout_section(tables_dir),
     }
 
 
