@@ -260,6 +260,12 @@ def test_the_gains_are_selected_minus_today_and_the_selected_ddpg_single_minus_e
     values[("ddpg_single", "selected", "tune_test-ddpg_single-013", "ddpg_single")] = seeds([0.5, 0.7], [0.02, 0.04])
     peer = heldout.gains_table(values).set_index(["algo", "baseline", "metric"]).loc[("ddpg_single", "sb3_td3", "success")]
     assert peer["estimate"] == pytest.approx(0.4) and peer["entrant"] == "ddpg_single"
+    values[("cd_maddpg", "selected", "tune_test-cd_maddpg-007", "cd_maddpg")] = seeds([0.2, 0.2], [0.03, 0.05])
+    paper = heldout.gains_table(values).set_index(["algo", "baseline", "metric"])
+    assert paper.loc[("cd_maddpg", "ddpg_single", "success"), "estimate"] == pytest.approx(0.2 - 0.6)  # selected - selected
+    assert paper.loc[("cd_maddpg", "maddpg", "min_horizontal_distance_m"), "estimate"] == pytest.approx(0.04 - 0.02)
+    assert ("cd_maddpg", "today", "success") not in paper.index  # its today's run has not been trained
+    assert "| CD-MADDPG selected | DDPG-Single selected | -40 [" in heldout.gains_lines(paper.reset_index())
 
 
 def test_the_peer_verdict_measures_the_selected_ddpg_single_against_the_better_peer():

@@ -80,16 +80,26 @@ def heldout_table(values: dict[HeldoutKey, dict[str, np.ndarray]], core_hours: p
     return pd.DataFrame(rows, columns=HELDOUT_COLUMNS).merge(core_hours, on=["run", "entrant"], how="left")
 
 
+PAPER_CONTRASTS = (("cd_maddpg", "ddpg_single"), ("cd_maddpg", "maddpg"))
+"""The paper's two comparisons (its headline; curiosity on top of MADDPG), read here between selected configurations."""
+
+
 def gains_table(values: dict[HeldoutKey, dict[str, np.ndarray]]) -> pd.DataFrame:
-    """What tuning bought each learner (its selected configuration minus today's, on the test seeds) and how the
-    selected DDPG-Single stands against each peer: the difference in means with its 95% bootstrap interval (each
-    group's seeds resampled) and the smallest difference these seeds can detect."""
+    """What tuning bought each learner (its selected configuration minus today's, on the test seeds), how the
+    selected DDPG-Single stands against each peer, and the paper's two comparisons between selected configurations:
+    the difference in means with its 95% bootstrap interval (each group's seeds resampled) and the smallest difference
+    these seeds can detect."""
     by_config = {(algo, which, entrant): metrics for (algo, which, _, entrant), metrics in values.items()}
     pairs = [(algo, "today") for algo in protocol.ALGORITHMS] + [("ddpg_single", peer) for peer in PEERS]
     rows = []
-    for algo, baseline in pairs:  # the selected configuration of ``algo`` against ``baseline``
+    for algo, baseline in pairs + list(PAPER_CONTRASTS):  # the selected configuration of ``algo`` against ``baseline``
         selected = by_config.get((algo, "selected", algo))
-        other = by_config.get((algo, "today", algo) if baseline == "today" else (algo, "selected", baseline))
+        if baseline == "today":
+            other = by_config.get((algo, "today", algo))
+        elif baseline in PEERS:
+            other = by_config.get((algo, "selected", baseline))
+        else:  # another learner's selected configuration
+            other = by_config.get((baseline, "selected", baseline))
         if selected is None or other is None:
             continue
         for metric in HELDOUT_METRICS:
@@ -166,10 +176,12 @@ def gains_lines(gains: pd.DataFrame) -> str:
         return ""
     lines = [
         "",
-        "What tuning bought each learner (selected minus today) and where the selected DDPG-Single stands against the "
-        "peers (DDPG-Single minus the peer): the difference of the means over the test seeds [95% bootstrap interval, "
-        "each side's seeds resampled], and beside it the smallest true difference these seeds detect (a two-sided "
-        "test at the 5% level, 80% power).",
+        "What tuning bought each learner (selected minus today), where the selected DDPG-Single stands against the "
+        "peers (DDPG-Single minus the peer) and, once their checks have run, the paper's two comparisons between "
+        "selected configurations (CD-MADDPG minus DDPG-Single and minus MADDPG; a reading the pre-registration did not "
+        "list, at the tuning budget, not the paper's): the difference of the means over the test seeds [95% bootstrap "
+        "interval, each side's seeds resampled], and beside it the smallest true difference these seeds detect (a "
+        "two-sided test at the 5% level, 80% power).",
         "",
         "| learner | against | success (points) | detectable | min horizontal distance (cm) | detectable |",
         "|---|---|---|---|---|---|",
@@ -177,7 +189,12 @@ def gains_lines(gains: pd.DataFrame) -> str:
     for (algo, baseline), rows in gains.groupby(["algo", "baseline"], sort=False):
         by = rows.set_index("metric")
         success, distance = by.loc["success"], by.loc["min_horizontal_distance_m"]
-        against = f"{label(algo)} today" if baseline == "today" else f"{label(baseline)} ({int(success['n_baseline'])} seeds)"
+        if baseline == "today":
+            against = f"{label(algo)} today"
+        elif baseline in PEERS:
+            against = f"{label(baseline)} ({int(success['n_baseline'])} seeds)"
+        else:
+            against = f"{label(baseline)} selected"
         lines.append(
             f"| {label(algo)} selected | {against} | "
             f"{format_ci(success['estimate'], success['ci_low'], success['ci_high'], 100, '+.0f')} | "
