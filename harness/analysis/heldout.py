@@ -41,10 +41,13 @@ def heldout_values(runs_root: Path) -> dict[HeldoutKey, dict[str, np.ndarray]]:
     """Per algorithm, configuration and entrant (the peers beside the selected DDPG-Single): each test seed's final
     evaluation success and minimum horizontal distance, read from the held-out runs' files."""
     values: dict[HeldoutKey, dict[str, np.ndarray]] = {}
+    finals_of: dict[str, pd.DataFrame] = {}  # per run, read once: today's run holds every learner's seeds
     for algo in protocol.ALGORITHMS:
         for which, run in heldout_runs(runs_root, algo).items():
             entrants = [algo] + (list(PEERS) if algo == "ddpg_single" and which == "selected" else [])
-            finals = per_seed_final(load_tables(runs_root, run, "episodes"), load_tables(runs_root, run, "evals"))
+            if run not in finals_of:
+                finals_of[run] = per_seed_final(load_tables(runs_root, run, "episodes"), load_tables(runs_root, run, "evals"))
+            finals = finals_of[run]
             for entrant in entrants:
                 metrics = {metric: seed_values(finals, entrant, "final_eval", metric) for metric in HELDOUT_METRICS}
                 if all(v.size for v in metrics.values()):
@@ -156,11 +159,11 @@ def heldout_sentence(tables_dir: Path) -> str:
         ]
         if runs:
             parts.append(f"{label(algo)} " + ", ".join(runs))
+    if not parts:
+        return ""
     peers = [
         f"{label(p)} {success[('ddpg_single', 'selected', p)]:.0%}" for p in PEERS if ("ddpg_single", "selected", p) in success
     ]
-    if not parts:
-        return ""
     return (
         f"Its held-out check so far ({protocol.EPISODES:,} episodes, {len(protocol.TEST_SEEDS)} test seeds and "
         f"{protocol.TEST_TARGETS} targets selection never saw; mean final success): "

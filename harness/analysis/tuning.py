@@ -314,15 +314,16 @@ def results_section(tables_dir: Path) -> str:
     return "\n".join(lines) + "\n" + paired_lines(trials)
 
 
-def remaining_line(trials: pd.DataFrame, heldout: pd.DataFrame) -> str:
+def remaining_line(trials: pd.DataFrame, checked: pd.DataFrame) -> str:
     """What the search and its held-out check still cost, at each study's median complete-trial cost so far: the
-    trials left, and each held-out run not yet trained (its test seeds against a trial's tuning seeds)."""
+    trials left, and each held-out run not yet trained (its test seeds against a trial's tuning seeds); ``checked``
+    is the held-out table (:func:`harness.analysis.heldout.heldout_table`)."""
     per_run = len(protocol.TEST_SEEDS) / len(protocol.SEEDS)
     hours, untimed, runs_left, trials_left = 0.0, [], 0, 0
     for algo in protocol.ALGORITHMS:
         rows = trials[trials["algo"] == algo]
         left = protocol.TRIALS - len(rows)
-        done = {c for c in heldout.loc[(heldout["algo"] == algo) & (heldout["entrant"] == algo), "config"]}
+        done = set(checked.loc[(checked["algo"] == algo) & (checked["entrant"] == algo), "config"])
         runs = len({"today", "selected"} - done)
         trials_left, runs_left = trials_left + left, runs_left + runs
         median = rows.loc[rows["state"] == "complete", "core_hours"].median()
