@@ -342,6 +342,27 @@ def test_the_compute_left_counts_the_missing_trials_and_heldout_runs_at_each_stu
     assert analysis.remaining_line(done, everything) == ""
 
 
+def test_the_compute_spent_adds_each_learners_heldout_runs_to_its_search_and_counts_the_peers_apart():
+    from harness.analysis import tuning as analysis
+
+    trials = pd.DataFrame([("maddpg", 0.2), ("maddpg", 0.4), ("ddpg_single", 0.1)], columns=["algo", "core_hours"])
+    checked = pd.DataFrame(
+        [
+            {"algo": a, "config": c, "run": r, "entrant": e, "metric": m, "core_hours": h}
+            for a, c, r, e, h in [
+                ("ddpg_single", "today", "tune_test", "ddpg_single", 0.2),
+                ("ddpg_single", "selected", "tune_test-ddpg_single-013", "ddpg_single", 0.1),
+                ("ddpg_single", "selected", "tune_test-ddpg_single-013", "sb3_td3", 0.3),
+                ("maddpg", "today", "tune_test", "maddpg", 0.5),
+            ]
+            for m in ("success", "min_horizontal_distance_m")  # one row per metric: each run counted once
+        ]
+    )
+    line = analysis.spent_line(trials, checked)
+    assert "DDPG 0.0 + 0.0, DDPG-Single 0.1 + 0.3, MADDPG 0.6 + 0.5, CD-MADDPG 0.0 + 0.0" in line
+    assert line.endswith("the SB3 peers 0.3; 1.8 in all.")  # 0.7 searching + 1.1 held out
+
+
 def test_a_trials_late_success_and_distance_are_its_last_evaluations_that_every_seed_reached():
     from harness.analysis.tuning import late_means
 

@@ -126,7 +126,10 @@ def heldout_section(tables_dir: Path) -> str:
     """The held-out table: what tuning bought each learner on seeds and targets selection never saw, and the peers."""
     table = pd.read_csv(tables_dir / "tuning_heldout.csv")
     if table.empty:
-        return "No held-out trial yet: it runs once each study has all its trials (`python -m harness heldout`).\n"
+        return (
+            "No held-out run yet: today's configuration can run at any time, the selected one once its study has all "
+            "its trials (`python -m harness heldout --algos ... --which today|selected`).\n"
+        )
     lines = [
         f"Profile `{protocol.TEST_PROFILE}`: final evaluation on {protocol.TEST_TARGETS} targets, mean over the test seeds "
         "[95% bootstrap interval].",

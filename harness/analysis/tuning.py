@@ -285,7 +285,9 @@ def results_section(tables_dir: Path) -> str:
         f"horizontal distance over each tuning seed's last {protocol.SCORE_LAST_EVALUATIONS} evaluations, mean over "
         "the seeds.",
     ]
-    left = remaining_line(trials, pd.read_csv(tables_dir / "tuning_heldout.csv"))
+    checked = pd.read_csv(tables_dir / "tuning_heldout.csv")
+    lines += ["", spent_line(trials, checked)]
+    left = remaining_line(trials, checked)
     if left:
         lines += ["", left]
     selected = pd.read_csv(tables_dir / "tuning_selected.csv")
@@ -312,6 +314,25 @@ def results_section(tables_dir: Path) -> str:
             top = rows.sort_values("importance", ascending=False).head(3)
             lines.append(f"- {label(algo)}: " + ", ".join(f"`{r.knob}` {r.importance:.2f}" for r in top.itertuples()))
     return "\n".join(lines) + "\n" + paired_lines(trials)
+
+
+def spent_line(trials: pd.DataFrame, checked: pd.DataFrame) -> str:
+    """The tuning budget each learner has used so far, in core-hours: its search and its held-out runs (the SB3
+    peers' runs are counted apart); ``checked`` is the held-out table (:func:`harness.analysis.heldout.heldout_table`),
+    one row per metric, so each run's entrant is counted once."""
+    costs = checked.drop_duplicates(["run", "entrant"])
+    own = costs[costs["algo"] == costs["entrant"]].groupby("algo")["core_hours"].sum()
+    parts = [
+        f"{label(algo)} {trials.loc[trials['algo'] == algo, 'core_hours'].sum():.1f} + {own.get(algo, 0.0):.1f}"
+        for algo in protocol.ALGORITHMS
+    ]
+    peers = costs.loc[costs["algo"] != costs["entrant"], "core_hours"].sum()
+    total = trials["core_hours"].sum() + costs["core_hours"].sum()
+    return (
+        "Spent so far (core-hours, the search + its held-out runs): "
+        + ", ".join(parts)
+        + f"; the SB3 peers {peers:.1f}; {total:.1f} in all."
+    )
 
 
 def remaining_line(trials: pd.DataFrame, checked: pd.DataFrame) -> str:
