@@ -310,7 +310,20 @@ def test_the_readme_sentence_gives_each_learners_heldout_success_under_both_conf
     table.to_csv(tmp_path / "tuning_heldout.csv", index=False)
     sentence = heldout.heldout_sentence(tmp_path)
     assert "DDPG-Single today 6%, selected 44%; MADDPG today 10%; beside the selected DDPG-Single, SB3 TD3 5%." in sentence
-    assert "CD-MADDPG" not in sentence and "SB3 DDPG" not in sentence
+    assert "CD-MADDPG" not in sentence and "SB3 DDPG" not in sentence and "Between" not in sentence
+    contrast = {"algo": "cd_maddpg", "entrant": "cd_maddpg", "baseline": "ddpg_single", "detectable": 0.5}
+    pd.DataFrame(
+        [
+            {**contrast, "metric": "success", "estimate": -0.6, "ci_low": -0.8, "ci_high": -0.4},
+            {**contrast, "metric": "min_horizontal_distance_m", "estimate": 0.02, "ci_low": 0.0, "ci_high": 0.04},
+            {**contrast, "baseline": "today", "metric": "success", "estimate": 0.3, "ci_low": 0.1, "ci_high": 0.5},
+        ]
+    ).to_csv(tmp_path / "tuning_gains.csv", index=False)
+    sentence = heldout.heldout_sentence(tmp_path)  # the paper's comparison only, in success
+    assert sentence.endswith(
+        "Between the selected configurations, success: CD-MADDPG minus DDPG-Single -60 [-80, -40] points (larger than "
+        "the 50 points these seeds detect)."
+    )
 
 
 def test_the_compute_left_counts_the_missing_trials_and_heldout_runs_at_each_studys_median(monkeypatch):

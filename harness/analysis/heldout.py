@@ -151,7 +151,8 @@ def heldout_section(tables_dir: Path) -> str:
 
 def heldout_sentence(tables_dir: Path) -> str:
     """The held-out check in one sentence for the README's answer up front: per learner, final success on the test
-    seeds under today's and the selected configuration (those it has run), and the peers beside DDPG-Single."""
+    seeds under today's and the selected configuration (those it has run), the peers beside DDPG-Single and, once both
+    have run, the paper's comparisons between selected configurations."""
     path = tables_dir / "tuning_heldout.csv"
     table = pd.read_csv(path) if path.exists() else pd.DataFrame(columns=HELDOUT_COLUMNS)
     success = table[table["metric"] == "success"].set_index(["algo", "config", "entrant"])["mean"]
@@ -164,6 +165,14 @@ def heldout_sentence(tables_dir: Path) -> str:
             parts.append(f"{label(algo)} " + ", ".join(runs))
     if not parts:
         return ""
+    gains_path = tables_dir / "tuning_gains.csv"
+    gains = pd.read_csv(gains_path) if gains_path.exists() else pd.DataFrame(columns=GAIN_COLUMNS)
+    contrasts = [  # the paper's comparisons, once both selected configurations have run
+        f"{label(row.algo)} minus {label(row.baseline)} {format_ci(row.estimate, row.ci_low, row.ci_high, 100, '+.0f')} "
+        f"points ({_beside_detectable(row.estimate, row.detectable)})"
+        for row in gains[gains["metric"] == "success"].itertuples()
+        if (row.algo, row.baseline) in PAPER_CONTRASTS
+    ]
     peers = [
         f"{label(p)} {success[('ddpg_single', 'selected', p)]:.0%}" for p in PEERS if ("ddpg_single", "selected", p) in success
     ]
@@ -173,6 +182,7 @@ def heldout_sentence(tables_dir: Path) -> str:
         + "; ".join(parts)
         + (f"; beside the selected DDPG-Single, {' and '.join(peers)}" if peers else "")
         + "."
+        + (f" Between the selected configurations, success: {'; '.join(contrasts)}." if contrasts else "")
     )
 
 
@@ -220,10 +230,14 @@ def peer_verdict(gains: pd.DataFrame) -> str:
     closest = rows.loc[rows["estimate"].idxmin()]
     estimate = closest["estimate"]
     verdict = "is at least as good as" if estimate >= 0 else "falls short of"
-    found = "larger" if abs(estimate) >= closest["detectable"] else "smaller"
     return (
         f"\nAgainst the better peer on the test seeds ({label(closest['baseline'])}, the higher mean success), the "
         f"selected DDPG-Single {verdict} it on mean success: "
-        f"{format_ci(estimate, closest['ci_low'], closest['ci_high'], 100, '+.0f')} points, a difference {found} than "
-        f"the {100 * closest['detectable']:.0f} points these seeds detect.\n"
+        f"{format_ci(estimate, closest['ci_low'], closest['ci_high'], 100, '+.0f')} points, a difference "
+        f"{_beside_detectable(estimate, closest['detectable'])}.\n"
     )
+
+
+def _beside_detectable(estimate: float, detectable: float) -> str:
+    """A difference in success beside the smallest one its seeds detect, in words."""
+    return f"{'larger' if abs(estimate) >= detectable else 'smaller'} than the {100 * detectable:.0f} points these seeds detect"
