@@ -153,8 +153,7 @@ def heldout_sentence(tables_dir: Path) -> str:
     """The held-out check in one sentence for the README's answer up front: per learner, final success on the test
     seeds under today's and the selected configuration (those it has run), the peers beside DDPG-Single and, once both
     have run, the paper's comparisons between selected configurations."""
-    path = tables_dir / "tuning_heldout.csv"
-    table = pd.read_csv(path) if path.exists() else pd.DataFrame(columns=HELDOUT_COLUMNS)
+    table = _table_or_empty(tables_dir / "tuning_heldout.csv", HELDOUT_COLUMNS)
     success = table[table["metric"] == "success"].set_index(["algo", "config", "entrant"])["mean"]
     parts = []
     for algo in protocol.ALGORITHMS:
@@ -165,8 +164,7 @@ def heldout_sentence(tables_dir: Path) -> str:
             parts.append(f"{label(algo)} " + ", ".join(runs))
     if not parts:
         return ""
-    gains_path = tables_dir / "tuning_gains.csv"
-    gains = pd.read_csv(gains_path) if gains_path.exists() else pd.DataFrame(columns=GAIN_COLUMNS)
+    gains = _table_or_empty(tables_dir / "tuning_gains.csv", GAIN_COLUMNS)
     contrasts = [  # the paper's comparisons, once both selected configurations have run
         f"{label(row.algo)} minus {label(row.baseline)} {format_ci(row.estimate, row.ci_low, row.ci_high, 100, '+.0f')} "
         f"points ({_beside_detectable(row.estimate, row.detectable)})"
@@ -184,6 +182,11 @@ def heldout_sentence(tables_dir: Path) -> str:
         + "."
         + (f" Between the selected configurations, success: {'; '.join(contrasts)}." if contrasts else "")
     )
+
+
+def _table_or_empty(path: Path, columns: list[str]) -> pd.DataFrame:
+    """A committed table, or an empty one with its columns where none has been written yet."""
+    return pd.read_csv(path) if path.exists() else pd.DataFrame(columns=columns)
 
 
 def gains_lines(gains: pd.DataFrame) -> str:
