@@ -100,10 +100,11 @@ def verdict_section(tables_dir: Path, profile: str) -> str:
     trials = tables_dir / "tuning_trials.csv"
     done = len(pd.read_csv(trials)) if trials.exists() else 0
     lines.append(
-        "Every learner setting the paper leaves out is ours (paper_repro.md, assumptions), and some may handicap the "
-        "multi-agent learners: until each learner is tuned under one equal budget, these verdicts speak of our settings "
-        f'as much as of the paper. That tuning study is pre-registered (paper_repro.md, "How each method is tuned"): '
-        f"{done} of its {tuning.protocol.TRIALS * len(tuning.protocol.ALGORITHMS)} trials have run."
+        "Every learner setting the paper leaves out is ours (paper_repro.md, assumptions), and these verdicts were made "
+        "under today's untuned settings, which may handicap the multi-agent learners: until the tuned configurations run "
+        "at this budget, they speak of our settings as much as of the paper. The tuning study is pre-registered "
+        f'(paper_repro.md, "How each method is tuned"): {done} of its '
+        f"{tuning.protocol.TRIALS * len(tuning.protocol.ALGORITHMS)} trials have run."
     )
     lines.append(heldout.heldout_sentence(tables_dir))
     return " ".join(line for line in lines if line) + "\n"
