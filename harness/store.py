@@ -120,6 +120,22 @@ def write_table(path: Path, frame: pd.DataFrame) -> None:
     _atomic(path, lambda tmp: frame.to_parquet(tmp, index=False))
 
 
+TABLE_PRECISION = "%.6g"
+"""Every measured statistic a committed table publishes is written at 6 significant digits: enough for every figure
+and sentence that reads it, and the same on every x86 CPU kind (numpy's SIMD paths, AVX2 or AVX-512, differ in the
+16th-17th digit, so full precision would make a table regenerated on an AMD machine differ from one made on Intel)."""
+
+
+def write_csv(path: Path, frame: pd.DataFrame, exact: tuple[str, ...] = ()) -> None:
+    """Writes a committed table atomically: float columns at :data:`TABLE_PRECISION`, except the columns in ``exact``
+    (configuration values that ran, not measurements), written in full as Python prints them."""
+    shown = frame.copy()
+    for column in exact:
+        if pd.api.types.is_float_dtype(shown[column]):
+            shown[column] = [None if pd.isna(v) else repr(float(v)) for v in shown[column]]
+    _atomic(path, lambda tmp: shown.to_csv(tmp, index=False, float_format=TABLE_PRECISION))
+
+
 def tidy(rows: list[dict], columns: list[str], profile: str, algo: str, seed: int) -> pd.DataFrame:
     """A trial's rows as a table whose every row starts with the trial's profile, algo and seed."""
     frame = pd.DataFrame(rows, columns=columns)

@@ -61,6 +61,39 @@ def test_committed_tables_match_the_committed_runs(tmp_path):
         assert not stale, f"{stale} differ from results/runs; run make tables PROFILE={profile}"
 
 
+def test_committed_sensitivity_table_matches_the_committed_runs(tmp_path):
+    from harness.analysis.studies import write_sensitivity
+
+    paths = write_sensitivity(ROOT / "results/runs", tmp_path)
+    stale = [p.name for p in paths if p.read_text() != (ROOT / "results/tables" / p.name).read_text()]
+    assert not stale, f"{stale} differ from results/runs; run python -m harness sensitivity"
+
+
+REGENERATING = (
+    "tests/test_docs.py::test_generated_sections_of_the_docs_match_the_committed_tables",
+    "tests/test_docs.py::test_committed_tables_match_the_committed_runs",
+    "tests/test_docs.py::test_committed_sensitivity_table_matches_the_committed_runs",
+    "tests/test_tuning.py::test_the_committed_tuning_tables_are_those_of_the_committed_studies",
+)
+WITHOUT_AVX512 = "X86_V4 AVX512_ICL AVX512_SPR"
+
+
+def test_committed_tables_regenerate_without_numpys_avx512_paths():
+    """The tests that regenerate committed tables and doc sections pass with numpy's AVX-512 kernels turned off (as
+    on an AVX2 machine; harmless there): an AVX-512 machine catches a CPU-dependent digit before an AMD user does.
+    Tables that roll policies out with torch are keyed by CPU kind instead and are not among these."""
+    import os
+    import subprocess
+    import sys
+
+    env = os.environ | {"NPY_DISABLE_CPU_FEATURES": WITHOUT_AVX512}
+    probe = "from numpy._core._multiarray_umath import __cpu_features__ as f; print(f['X86_V4'])"
+    assert subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True).stdout.strip() == "False"
+    command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *REGENERATING]
+    result = subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+    assert result.returncode == 0, result.stdout[-3000:]
+
+
 def test_replace_section_refuses_missing_markers():
     import pytest
 

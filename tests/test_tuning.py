@@ -177,7 +177,7 @@ def test_the_search_as_data_selects_by_the_preregistered_rule(tiny, tmp_path):
     tables.mkdir()
     analysis.write_tuning(tmp_path / "study", tables, tmp_path / "figures")
     table = pd.read_csv(tables / "tuning_trials.csv")
-    assert list(table.trial) == [0, 1, 2] and list(table.score) == pytest.approx([t[3] for t in trials])
+    assert list(table.trial) == [0, 1, 2] and list(table.score) == pytest.approx([t[3] for t in trials], rel=1e-5)  # 6 digits
     best = max(range(3), key=lambda i: (trials[i][3], -i))
     chosen = pd.read_csv(tables / "tuning_selected.csv").set_index("knob")
     assert set(chosen.trial) == {best} and float(chosen.loc["actor_lr", "selected"]) == pytest.approx(trials[best][2]["actor_lr"])
@@ -185,7 +185,7 @@ def test_the_search_as_data_selects_by_the_preregistered_rule(tiny, tmp_path):
     section = analysis.results_section(tables)
     assert "| DDPG-Single | 3 of 20 (3 / 0 / 0) |" in section and f"cm), trial {best} |" in section
     late = analysis.late_means(analysis.load_evaluations(tmp_path / "study", "ddpg_single"))
-    assert list(table.late_success) == pytest.approx(list(late["success_rate"]))
+    assert list(table.late_success) == pytest.approx(list(late["success_rate"]), rel=1e-5)
     assert (tmp_path / "figures" / "tuning_search.png").exists()
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..cast import label
-from ..store import load_tables
+from ..store import load_tables, write_csv
 from .finals import per_seed_final, seed_values
 from .stats import difference_ci, format_ci, summarize
 
@@ -141,6 +141,6 @@ def write_sensitivity(root: Path, out_dir: Path, base: str = "quick") -> list[Pa
         raise FileNotFoundError(f"no complete trials of profile {base!r} or its variants under {root}")
     out_dir.mkdir(parents=True, exist_ok=True)
     csv_path, md_path = out_dir / "sensitivity.csv", out_dir / "sensitivity.md"
-    table.to_csv(csv_path, index=False, float_format="%.6g")
+    write_csv(csv_path, table)
     md_path.write_text(f"# Sensitivity of the headline to assumptions\n\n{sensitivity_markdown(table)}")
     return [csv_path, md_path]

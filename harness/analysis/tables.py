@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from ..cast import REFERENCES, label
-from ..store import load_meta, load_tables
+from ..store import load_meta, load_tables, write_csv
 from . import paper
 from .claims import claims_markdown, claims_table
 from .finals import per_seed_final, seed_values, smoothing_window
@@ -174,7 +174,7 @@ def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
     paths = []
     for name, (frame, title, note) in tables.items():
         csv_path, md_path = out_dir / f"{profile}_{name}.csv", out_dir / f"{profile}_{name}.md"
-        frame.to_csv(csv_path, index=False, float_format="%.6g")
+        write_csv(csv_path, frame)
         md_path.write_text(_markdown(frame, title, note))
         paths += [csv_path, md_path]
     # Claims and ablations have their own Markdown layout (.claims, .studies).
@@ -184,7 +184,7 @@ def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
         studies["ablations"] = (ablations, ablation_markdown, "Ablations: decoupling and curiosity-driven replay")
     for name, (frame, markdown, title) in studies.items():
         csv_path, md_path = out_dir / f"{profile}_{name}.csv", out_dir / f"{profile}_{name}.md"
-        frame.to_csv(csv_path, index=False, float_format="%.6g")
+        write_csv(csv_path, frame)
         md_path.write_text(f"# {title}\n\n{markdown(frame, profile)}")
         paths += [csv_path, md_path]
     return paths

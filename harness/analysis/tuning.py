@@ -19,7 +19,7 @@ from optuna.trial import TrialState
 
 from .. import protocol
 from ..cast import colour, label
-from ..store import RUNS_DIR, load_meta, profile_config
+from ..store import RUNS_DIR, load_meta, profile_config, write_csv
 from . import heldout
 
 TUNING_ROOT = Path(__file__).resolve().parents[2] / "results" / "tuning"
@@ -451,7 +451,7 @@ def write_tuning(root: Path, tables_dir: Path, figures_dir: Path, runs_root: Pat
     table = heldout.heldout_table(values, heldout.heldout_core_hours(runs_root))
     frames = (trials, selected_table(trials), importance, table, heldout.gains_table(values))
     paths = [tables_dir / f"{name}.csv" for name in names]
-    for path, frame in zip(paths, frames):
-        frame.to_csv(path, index=False)
+    for path, frame in zip(paths, frames):  # the knob values are the configurations that ran: written in full
+        write_csv(path, frame, exact=tuple(c for c in frame.columns if c.startswith("knob_") or c in ("today", "selected")))
     figures_dir.mkdir(parents=True, exist_ok=True)
     return paths + save_figure(search_figure(trials, importance), figures_dir, "tuning_search")

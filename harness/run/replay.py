@@ -15,7 +15,7 @@ from envs import UR5SuctionEnv
 from ..analysis.finals import median_seed, per_seed_final
 from ..cast import REFERENCES, label
 from ..config import RunConfig
-from ..store import completed_trials, load_tables, trial_dir, verify_trial
+from ..store import completed_trials, load_tables, trial_dir, verify_trial, write_csv
 from .agents import build_agent
 from .rollout import evaluation_targets, run_episode
 
@@ -116,5 +116,5 @@ def write_animations(root: Path, profile: str, figures_dir: Path, tables_dir: Pa
         paths.append(gif)
     table = tables_dir / f"{profile}_animations.csv"
     tables_dir.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(rows).to_csv(table, index=False, float_format="%.6g")
+    write_csv(table, pd.DataFrame(rows))
     return [*paths, table]

@@ -22,7 +22,7 @@ from envs.task import Metrics, meets_thresholds
 from ..analysis.thresholds import thresholds_of
 from ..cast import REFERENCES
 from ..config import RunConfig
-from ..store import completed_trials, read_json
+from ..store import completed_trials, read_json, write_csv
 from .replay import final_policy
 from .rollout import evaluation_targets
 
@@ -104,5 +104,5 @@ def write_tolerance_table(root: Path, profile: str, out_dir: Path) -> Path:
     """``<out_dir>/<profile>_tolerance.csv`` (the figure reads it; rollouts take seconds per trial)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{profile}_tolerance.csv"
-    tolerance_table(root, profile).to_csv(path, index=False, float_format="%.6g")
+    write_csv(path, tolerance_table(root, profile))
     return path
