@@ -252,3 +252,79 @@ def test_the_detectable_difference_follows_the_normal_approximation_and_shrinks_
     other = np.array([0.5, 0.7, 0.6])
     assert detectable_difference(values, other) == pytest.approx(z * np.sqrt(values.var(ddof=1) / 4 + other.var(ddof=1) / 3))
     assert np.isnan(detectable_difference(np.array([1.0]))) and detectable_difference(np.zeros(5)) == 0.0
+
+
+def test_permutation_p_value_is_scipys_exact_test_and_a_hand_worked_case():
+    from scipy import stats as scipy_stats
+
+    from harness.analysis.stats import permutation_p_value
+
+    # 1,2 against 3,4: the 6 splits give differences -2, -1, 0, 0, 1, 2; the observed -2 is the most extreme of one
+    # side: two-sided p = 2 x 1/6
+    assert permutation_p_value([1, 2], [3, 4]) == pytest.approx(1 / 3)
+    assert permutation_p_value([0.5] * 4, [0.5] * 3) == 1.0
+    rng = np.random.default_rng(3)
+    a, b = rng.random(10), rng.random(10) + 0.4
+    exact = scipy_stats.permutation_test(
+        (a, b), lambda x, y, axis: x.mean(axis=axis) - y.mean(axis=axis), n_resamples=np.inf, vectorized=True
+    ).pvalue
+    assert permutation_p_value(a, b) == pytest.approx(exact, rel=1e-12) and exact < 0.05
+    assert np.isnan(permutation_p_value([], [1.0]))
+
+
+def test_welch_interval_is_scipys_and_a_hand_worked_case():
+    from scipy import stats as scipy_stats
+
+    from harness.analysis.stats import welch_interval
+
+    # means 2 and 5, variances 1 and 1, n 3 and 3: se sqrt(2/3), Welch df 4, t(0.975, 4) = 2.7764
+    low, high = welch_interval([1, 2, 3], [4, 5, 6])
+    half = scipy_stats.t.ppf(0.975, 4) * np.sqrt(2 / 3)
+    assert (low, high) == pytest.approx((-3 - half, -3 + half)) and half == pytest.approx(2.2669, abs=1e-4)
+    rng = np.random.default_rng(4)
+    a, b = rng.random(10), 2 * rng.random(7)
+    expected = scipy_stats.ttest_ind(a, b, equal_var=False).confidence_interval(0.95)
+    assert welch_interval(a, b) == pytest.approx((expected.low, expected.high))
+    assert all(np.isnan(welch_interval([1.0, 1.0], [0.0, 0.0]))) and all(np.isnan(welch_interval([1.0], [0.0, 1.0])))
+
+
+def test_smallest_detectable_uses_t_quantiles_and_has_none_without_spread():
+    from scipy import stats as scipy_stats
+
+    from harness.analysis.stats import smallest_detectable
+
+    # one group, sd 1, 10 seeds: (t(0.975, 9) + t(0.8, 9)) x sqrt(1/10) = (2.2622 + 0.8834) x 0.3162
+    assert smallest_detectable([(1.0, 10)]) == pytest.approx(0.99472, abs=1e-4)
+    # two equal groups, sd 1, 10 and 10: Welch df 18
+    two = (scipy_stats.t.ppf(0.975, 18) + scipy_stats.t.ppf(0.8, 18)) * np.sqrt(0.2)
+    assert smallest_detectable([(1.0, 10), (1.0, 10)]) == pytest.approx(two)
+    # many seeds: the normal approximation
+    normal = (scipy_stats.norm.ppf(0.975) + scipy_stats.norm.ppf(0.8)) * np.sqrt(1e-6)
+    assert smallest_detectable([(1.0, 10**6)]) == pytest.approx(normal, rel=1e-4)
+    assert np.isnan(smallest_detectable([(0.0, 10), (1.0, 10)])) and np.isnan(smallest_detectable([(1.0, 1)]))
+
+
+def test_holm_adjusts_step_down_and_keeps_the_order():
+    from harness.analysis.stats import holm
+
+    # sorted 0.01, 0.03, 0.04 -> x3, x2, x1 = 0.03, 0.06, 0.04 -> monotone: 0.03, 0.06, 0.06
+    assert holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    assert holm([0.5, 0.9]) == pytest.approx([1.0, 1.0])
+    adjusted = holm([0.02, float("nan")])
+    assert adjusted[0] == pytest.approx(0.02) and np.isnan(adjusted[1])
+
+
+def test_probability_of_improvement_counts_pairs_and_half_ties():
+    from scipy import stats as scipy_stats
+
+    from harness.analysis.stats import improvement_ci, probability_of_improvement
+
+    # (1,1) tie, (1,3) no, (2,1) yes, (2,3) no: (0.5 + 1) / 4
+    assert probability_of_improvement([1, 2], [1, 3]) == pytest.approx(0.375)
+    rng = np.random.default_rng(5)
+    x, y = rng.integers(0, 5, 10).astype(float), rng.integers(0, 5, 8).astype(float)
+    u = scipy_stats.mannwhitneyu(x, y).statistic
+    assert probability_of_improvement(x, y) == pytest.approx(u / (x.size * y.size))
+    low, high = improvement_ci(x, y)
+    assert 0 <= low <= probability_of_improvement(x, y) <= high <= 1
+    assert improvement_ci([1.0, 1.0], [0.0, 0.0]) == (1.0, 1.0)

@@ -6,6 +6,7 @@ bootstrap over seeds; every function takes an explicit generator seed so tables 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -99,6 +100,96 @@ def detectable_difference(*groups: np.ndarray, alpha: float = DETECT_ALPHA, powe
         return float("nan")
     z = scipy_stats.norm.ppf(1 - alpha / 2) + scipy_stats.norm.ppf(power)
     return float(z * np.sqrt(sum(g.var(ddof=1) / g.size for g in groups)))
+
+
+PERMUTATIONS = 200_000
+"""Splits a permutation test evaluates: every split where there are no more (10 and 10 seeds: 184,756), else this
+many drawn at random with a fixed seed."""
+
+
+def permutation_p_value(a: np.ndarray, b: np.ndarray, seed: int = 0) -> float:
+    """Two-sided permutation test of mean(a) - mean(b) for two independent groups of seeds (scipy's
+    ``permutation_test``, exact over all splits of the pooled seeds where they are at most :data:`PERMUTATIONS`).
+    NaN when a group has no seed."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    if a.size == 0 or b.size == 0:
+        return float("nan")
+    splits = math.comb(a.size + b.size, a.size)
+    result = scipy_stats.permutation_test(
+        (a, b),
+        lambda x, y, axis: np.mean(x, axis=axis) - np.mean(y, axis=axis),
+        permutation_type="independent",
+        alternative="two-sided",
+        vectorized=True,
+        n_resamples=np.inf if splits <= PERMUTATIONS else PERMUTATIONS,
+        rng=np.random.default_rng(seed),
+    )
+    return float(result.pvalue)
+
+
+def welch_interval(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """Welch's t interval of mean(a) - mean(b) (unequal variances); NaN where a group has fewer than two seeds or
+    neither has any spread (there is no standard error)."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    if a.size < 2 or b.size < 2 or (a.var() == 0 and b.var() == 0):
+        return (float("nan"), float("nan"))
+    interval = scipy_stats.ttest_ind(a, b, equal_var=False).confidence_interval(level)
+    return float(interval.low), float(interval.high)
+
+
+def smallest_detectable(spreads: list[tuple[float, int]], alpha: float = 0.05, power: float = 0.8) -> float:
+    """The true difference in means that a two-sided Welch test at level ``alpha`` flags with probability ``power``,
+    for groups of the given (standard deviation, seeds): one group against a fixed value, or two against each other;
+    Student t quantiles at the Welch-Satterthwaite degrees of freedom. NaN where a group has zero spread or fewer than
+    two seeds (the seeds say nothing of the noise)."""
+    if not spreads or any(n < 2 or not std > 0 for std, n in spreads):
+        return float("nan")
+    variances = [std**2 / n for std, n in spreads]
+    df = sum(variances) ** 2 / sum(v**2 / (n - 1) for v, (_, n) in zip(variances, spreads))
+    t = scipy_stats.t.ppf(1 - alpha / 2, df) + scipy_stats.t.ppf(power, df)
+    return float(t * math.sqrt(sum(variances)))
+
+
+def holm(p_values: list[float]) -> list[float]:
+    """Holm's step-down adjustment of a family of p-values (in their order): the k-th smallest times (m - k + 1),
+    never below the one before it, at most 1. NaN stays NaN and does not count towards m."""
+    finite = sorted((p, i) for i, p in enumerate(p_values) if np.isfinite(p))
+    adjusted = [float("nan")] * len(p_values)
+    running = 0.0
+    for k, (p, i) in enumerate(finite):
+        running = max(running, min(1.0, (len(finite) - k) * p))
+        adjusted[i] = running
+    return adjusted
+
+
+def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> float:
+    """P(X > Y) over the seeds of two groups: the share of (x_i, y_j) pairs with x_i > y_j, ties counting one half
+    (rliable's probability of improvement; the Mann-Whitney U over n m)."""
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    if x.size == 0 or y.size == 0:
+        return float("nan")
+    return float(_improvement(x[None, :], y[None, :])[0])
+
+
+def _improvement(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """:func:`probability_of_improvement` of each row of ``x [reps, n]`` against the same row of ``y [reps, m]``."""
+    greater = (x[:, :, None] > y[:, None, :]).mean(axis=(1, 2))
+    ties = (x[:, :, None] == y[:, None, :]).mean(axis=(1, 2))
+    return greater + 0.5 * ties
+
+
+def improvement_ci(
+    x: np.ndarray, y: np.ndarray, reps: int = BOOTSTRAP_REPS, level: float = 0.95, seed: int = 0
+) -> tuple[float, float]:
+    """Percentile bootstrap interval of :func:`probability_of_improvement`, each group's seeds resampled."""
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    if x.size < 2 or y.size < 2:
+        return (float("nan"), float("nan"))
+    rng = np.random.default_rng(seed)
+    rx, ry = x[rng.integers(0, x.size, size=(reps, x.size))], y[rng.integers(0, y.size, size=(reps, y.size))]
+    alpha = (1 - level) / 2
+    low, high = np.quantile(_improvement(rx, ry), [alpha, 1 - alpha])
+    return float(low), float(high)
 
 
 def tail_mean(values: np.ndarray, fraction: float = 0.1) -> float:
