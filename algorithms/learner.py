@@ -28,7 +28,12 @@ from .networks import StackedMLP, polyak_update, stacked_forward
 
 
 class DivergenceError(RuntimeError):
-    """Training produced NaN or inf; the message names the update and the loss or parameter."""
+    """Training produced NaN or inf; the message names the update and the loss or parameter. ``learner``: which of
+    the learners of a stacked step (:func:`gradient_step`) diverged, so that a group can go on without that seed."""
+
+    def __init__(self, message: str, learner: int = 0) -> None:
+        super().__init__(message)
+        self.learner = learner
 
 
 @dataclass(frozen=True)
@@ -394,7 +399,11 @@ def gradient_step(learners: list[OffPolicyLearner]) -> list[dict[str, float]]:
         if learner.priority:  # Kish's effective sample size of the batch's importance weights, as a share of the batch
             w = each[i]["weights"]
             losses["per_ess"] = w.sum().square() / (w.numel() * w.square().sum())
-        results.append(learner._finish_step(losses, betas[i]))
+        try:
+            results.append(learner._finish_step(losses, betas[i]))
+        except DivergenceError as error:
+            error.learner = i
+            raise
     return results
 
 

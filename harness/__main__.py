@@ -1,8 +1,8 @@
 """Command line over both wings:
-``python -m harness {run, tune, replay, tolerance, scenes, guard, verify, migrate, aggregate, figures, sensitivity,
-report, check, export, watch, tuning, list}``.
+``python -m harness {run, tune, heldout, paper-tuned, replay, tolerance, scenes, guard, verify, migrate, aggregate,
+figures, sensitivity, report, check, export, watch, tuning, list}``.
 
-Running (builds envs and learners): run, tune, replay, tolerance, scenes, guard. Analysing (reads files only, needs neither
+Running (builds envs and learners): run, tune, heldout, paper-tuned, replay, tolerance, scenes, guard. Analysing (reads files only, needs neither
 torch nor pybullet): aggregate, figures, sensitivity, report, check, export, watch, tuning.
 
     python -m harness run --profile quick --algos all --seeds 0-4 --jobs 2
@@ -291,6 +291,17 @@ def build_parser() -> argparse.ArgumentParser:
     heldout.add_argument("--no-progress", action="store_true")
     _root_arg(heldout)
 
+    tuned = commands.add_parser(
+        "paper-tuned",
+        help="the paper_tuned runs (harness/paper_tuned.py): each learner's selected configuration at the paper's budget",
+    )
+    tuned.add_argument("--algos", type=_tuned_algos, required=True, help="comma-separated, of: " + ", ".join(PAPER_ALGORITHMS))
+    tuned.add_argument("--seeds", type=parse_seeds, default=None, help="of 0-9, e.g. 0-3 (default: all ten)")
+    tuned.add_argument("--jobs", type=int, default=1)
+    tuned.add_argument("--stack", type=int, default=10, help="seeds per process")
+    tuned.add_argument("--no-progress", action="store_true")
+    _root_arg(tuned)
+
     tuning = commands.add_parser(
         "tuning", help="the tuning study as data: results/tables/tuning_*.csv, figures/tuning_search and its doc section"
     )
@@ -370,6 +381,37 @@ def _heldout(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+def _paper_tuned(args: argparse.Namespace) -> int:
+    """Trains `paper_tuned`'s runs (pre-registered in harness/paper_tuned.py): per learner its selected configuration
+    on `paper`'s budget, seeds and evaluation targets, stored as ``paper_tuned-<algo>-<trial>``."""
+    from . import paper_tuned
+    from .run.sweep import plan, run_sweep
+    from .run.tune import heldout_config
+
+    seeds = list(paper_tuned.SEEDS) if args.seeds is None else args.seeds
+    outside = sorted(set(seeds) - set(paper_tuned.SEEDS))
+    if outside:
+        first, last = paper_tuned.SEEDS[0], paper_tuned.SEEDS[-1]
+        print(f"error: --seeds must be of {first}-{last}, not {', '.join(map(str, outside))}", file=sys.stderr)
+        return 2
+    if args.jobs < 1 or args.stack < 1:
+        print("error: --jobs and --stack must be >= 1", file=sys.stderr)
+        return 2
+    ok = True
+    for algo in args.algos:
+        try:
+            config = heldout_config(algo, profile=paper_tuned.BASE_PROFILE, prefix=paper_tuned.NAME)
+        except ValueError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+        print(f"{config.profile}: {algo} seeds {', '.join(map(str, seeds))}", flush=True)
+        trials = plan(config, [algo], seeds, args.root)
+        report = run_sweep(config, trials, args.jobs, show_progress=not args.no_progress, stack=args.stack)
+        print(report.summary(), flush=True)
+        ok = ok and report.ok
+    return 0 if ok else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     """Runs one command; a damaged or inconsistent store is one line on stderr and exit status 2, not a traceback."""
     from .store import StoreError
@@ -440,10 +482,11 @@ def _main(argv: list[str] | None) -> int:
             )
             return 128 + signum
         print(report.summary())
-        counts = {s: list(report.statuses.values()).count(s) for s in ("complete", "skipped", "busy", "failed")}
+        counts = {s: list(report.statuses.values()).count(s) for s in ("complete", "skipped", "busy", "diverged", "failed")}
         print(
             f"{len(trials)} trial(s): {counts['complete']} run, {counts['skipped']} already complete, "
-            f"{counts['busy']} being trained by another process, {counts['failed']} failed"
+            f"{counts['busy']} being trained by another process, {counts['diverged']} diverged (written as they stood), "
+            f"{counts['failed']} failed"
         )
         return 0 if report.ok else 1
 
@@ -452,6 +495,9 @@ def _main(argv: list[str] | None) -> int:
 
     if args.command == "heldout":
         return _heldout(args)
+
+    if args.command == "paper-tuned":
+        return _paper_tuned(args)
 
     if args.command == "tuning":
         from .analysis.report import update_documents

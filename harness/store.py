@@ -166,6 +166,9 @@ def read_json(path: Path) -> dict[str, Any] | None:
         ) from None
 
 
+FINISHED = ("complete", "diverged")
+"""A trial's status once it has stopped for good: trained to its budget, or stopped by its learner's divergence
+(written as it stood; :func:`harness.run.trial.write_results`)."""
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "cd-maddpg-trial/1"
 TABLES = ("episodes", "evals", "eval_targets", "diagnostics")
@@ -192,8 +195,8 @@ def write_manifest(run_dir: Path) -> dict[str, Any]:
     """Records a finished trial's identity, row counts and file hashes; written last, so its presence means complete."""
     run_dir = Path(run_dir)
     meta = read_json(run_dir / "meta.json")
-    if not meta or meta.get("status") != "complete":
-        raise StoreError(f"{run_dir}: no complete meta.json to write a manifest for")
+    if not meta or meta.get("status") not in FINISHED:
+        raise StoreError(f"{run_dir}: no finished meta.json to write a manifest for")
     files = {name: _sha256(run_dir / name) for name in TRIAL_FILES if (run_dir / name).exists()}
     rows = {
         name: int(pq.ParquetFile(run_dir / f"{name}.parquet").metadata.num_rows) for name in TABLES if f"{name}.parquet" in files

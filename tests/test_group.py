@@ -114,3 +114,43 @@ def test_the_tuning_knobs_keep_a_stacked_seed_equal_to_it_alone(algo, tmp_path):
     run_group(algo, [4, 7], config, [tmp_path / "group" / f"seed_{s}" for s in (4, 7)])
     run_trial(algo, 7, config, tmp_path / "alone")
     _same_trial(tmp_path / "group" / "seed_7", tmp_path / "alone")
+
+
+def test_a_seed_that_diverges_is_written_as_it_stood_and_its_group_mates_go_on_to_their_results(tmp_path, monkeypatch):
+    """The divergence rule of a sweep (``drop_diverged``): seed 7 diverges at its 5th gradient step; it is written as a
+    diverged trial (finite rows only, no policy) and seeds 4 and 9 resume without it to what they give alone. Without
+    the rule (a tuning trial) the divergence stops the group."""
+    from algorithms import DivergenceError, OffPolicyLearner
+    from harness.run import group
+
+    config = tiny_config("train.episodes=8", "env.max_episode_steps=20", "train.checkpoint_every=3")
+    build, finish = group._member, OffPolicyLearner._finish_step
+
+    def member(env, algo, seed, config, run_dir):
+        built = build(env, algo, seed, config, run_dir)
+        built.agent.breaks = seed == 7
+        return built
+
+    def finish_step(self, losses, beta):
+        if getattr(self, "breaks", False) and self.updates == 4:
+            losses = {**losses, "critic_loss": torch.tensor(float("nan"))}
+        return finish(self, losses, beta)
+
+    monkeypatch.setattr(group, "_member", member)
+    monkeypatch.setattr(OffPolicyLearner, "_finish_step", finish_step)
+    seeds = [4, 7, 9]
+    with pytest.raises(DivergenceError, match="critic_loss = nan"):
+        run_group("maddpg", seeds, config, [tmp_path / "strict" / f"seed_{s}" for s in seeds])
+    folders = [tmp_path / "group" / f"seed_{s}" for s in seeds]
+    assert run_group("maddpg", seeds, config, folders, drop_diverged=True) == {4: "complete", 7: "diverged", 9: "complete"}
+    for seed in (4, 9):
+        assert run_trial("maddpg", seed, config, tmp_path / f"alone_{seed}") == "complete"
+        _same_trial(tmp_path / "group" / f"seed_{seed}", tmp_path / f"alone_{seed}")
+    stopped = verify_trial(folders[1])
+    assert stopped["status"] == "diverged" and "critic_loss = nan" in stopped["diverged"]
+    assert not (folders[1] / "policy.pt").exists() and not (folders[1] / "checkpoint.pt").exists()
+    episodes, evals = pd.read_parquet(folders[1] / "episodes.parquet"), pd.read_parquet(folders[1] / "evals.parquet")
+    assert 0 < len(episodes) < config.train.episodes and stopped["updates"] == 5
+    assert len(evals) >= 1 and evals["success_rate"].notna().all()
+    # rerun: the diverged trial is finished (skipped), nothing trains again
+    assert run_group("maddpg", seeds, config, folders, drop_diverged=True) == {4: "skipped", 7: "skipped", 9: "skipped"}

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from algorithms import OffPolicyLearner, Transition
+from algorithms import DivergenceError, OffPolicyLearner, Transition
 from algorithms.learner import act_together, gradient_step
 from envs import UR5SuctionEnv
 from envs.parallel import agent_observations
@@ -40,6 +40,14 @@ from .trial import PROGRESS_EVERY_S, Progress, progress_summary, resume, save_ch
 Report = Callable[[int, int], None]
 # on_evaluation(seed, every evaluation of that seed so far) after each of its evaluations; it may raise to stop the group
 OnEvaluation = Callable[[int, list[dict[str, Any]]], None]
+
+
+class SeedDiverged(DivergenceError):
+    """One seed of a group diverged and was written as a diverged trial; its group-mates go on without it."""
+
+    def __init__(self, seed: int, error: DivergenceError) -> None:
+        super().__init__(f"seed {seed}: {error}")
+        self.seed = seed
 
 
 @dataclass(eq=False)  # a member is itself: compared by identity, never field by field
@@ -90,11 +98,16 @@ def run_group(
     run_dirs: list[Path],
     report: Report | None = None,
     on_evaluation: OnEvaluation | None = None,
+    drop_diverged: bool = False,
 ) -> dict[int, str]:
     """Trains the seeds of one algorithm as a group (see the module's text), each into its folder; returns each
-    seed's status: 'complete', 'skipped' (already complete: only the others train) or 'busy' (another process is
-    training it). A complete trial of another configuration in a folder is refused. ``on_evaluation`` sees each
-    evaluation as it is made (a tuning study prunes from it)."""
+    seed's status: 'complete', 'skipped' (already finished: only the others train), 'busy' (another process is
+    training it) or, with ``drop_diverged``, 'diverged'. A complete trial of another configuration in a folder is
+    refused. ``on_evaluation`` sees each evaluation as it is made (a tuning study prunes from it).
+
+    A learner that diverges (:class:`~algorithms.learner.DivergenceError`) stops the group; with ``drop_diverged``
+    (a sweep) its seed is written as a diverged trial and the others resume from their last checkpoint without it,
+    to the results they would have had anyway (a seed's results do not depend on its group-mates)."""
     statuses: dict[int, str] = {}
     with contextlib.ExitStack() as locks:
         todo = []
@@ -109,9 +122,15 @@ def run_group(
                 statuses[seed] = "skipped"
             else:
                 todo.append((seed, Path(run_dir)))
-        if todo:
-            train_group(algo, [s for s, _ in todo], config, [d for _, d in todo], report, on_evaluation)
-        statuses.update({seed: "complete" for seed, _ in todo})
+        while todo:
+            try:
+                train_group(algo, [s for s, _ in todo], config, [d for _, d in todo], report, on_evaluation, drop_diverged)
+            except SeedDiverged as stopped:
+                statuses[stopped.seed] = "diverged"
+                todo = [(seed, run_dir) for seed, run_dir in todo if seed != stopped.seed]
+                continue
+            statuses.update({seed: "complete" for seed, _ in todo})
+            todo = []
     return {seed: statuses[seed] for seed in seeds}
 
 
@@ -122,10 +141,12 @@ def train_group(
     run_dirs: list[Path],
     report: Report | None = None,
     on_evaluation: OnEvaluation | None = None,
+    drop_diverged: bool = False,
 ) -> None:
     """Trains the seeds (each into its folder, each resumed from its checkpoint if it has one) to completion. Seeds
     whose checkpoints are at different env steps (a kill between two of a group's checkpoint writes) cannot share
-    updates: they train as separate groups, one after the other."""
+    updates: they train as separate groups, one after the other. With ``drop_diverged``, a seed that diverges is
+    written as a diverged trial and :class:`SeedDiverged` raised (:func:`run_group`)."""
     torch.set_num_threads(config.train.torch_threads)
     members = []
     try:
@@ -137,7 +158,7 @@ def train_group(
         for member in members:
             by_steps.setdefault(member.agent.env_steps, []).append(member)
         for group in by_steps.values():
-            _train(group, algo, config, report, on_evaluation)
+            _train(group, algo, config, report, on_evaluation, drop_diverged)
     finally:
         for member in members:
             member.env.close()
@@ -182,7 +203,14 @@ def _update(members: list[Member], stacked: bool) -> list[dict[str, float]]:
     (their env steps are equal, so they are due together); else each agent's own ``update``."""
     agents = [m.agent for m in members]
     if not stacked:
-        return [a.update() for a in agents]
+        diagnostics = []
+        for i, agent in enumerate(agents):
+            try:
+                diagnostics.append(agent.update())
+            except DivergenceError as error:
+                error.learner = i
+                raise
+        return diagnostics
     if not agents[0].update_due():
         return [{} for _ in agents]
     diagnostics: list[dict[str, float]] = [{} for _ in agents]
@@ -192,7 +220,12 @@ def _update(members: list[Member], stacked: bool) -> list[dict[str, float]]:
 
 
 def _train(
-    members: list[Member], algo: str, config: RunConfig, report: Report | None, on_evaluation: OnEvaluation | None
+    members: list[Member],
+    algo: str,
+    config: RunConfig,
+    report: Report | None,
+    on_evaluation: OnEvaluation | None,
+    drop_diverged: bool = False,
 ) -> None:
     """The lockstep loop over the group's unfinished seeds, until every one has written its trial folder."""
     train = config.train
@@ -217,7 +250,16 @@ def _train(
             stored = action.reshape(-1, 1) if member.multi_agent else action
             member.agent.store(Transition(member.view(obs), obs, stored, reward, member.view(next_obs), next_obs, terminated))
         start = time.perf_counter()
-        diagnostics = _update(running, stacked)
+        try:
+            diagnostics = _update(running, stacked)
+        except DivergenceError as error:
+            if not drop_diverged:
+                raise
+            member = running[error.learner]
+            wall = offsets[member.seed] + time.perf_counter() - clock_start
+            progress = member.progress
+            write_results(member.run_dir, algo, member.seed, config, member.agent, progress, wall, group, diverged=str(error))
+            raise SeedDiverged(member.seed, error) from error
         share = (time.perf_counter() - start) / len(running)  # a stacked update's time, shared by its seeds
         for member, values in zip(running, diagnostics):
             member.progress.times.update_s += share

@@ -115,7 +115,8 @@ def _run_safely(
     if parent_pid is not None:
         _die_with_parent(parent_pid)
     try:
-        statuses = run_group(group[0].algo, [t.seed for t in group], config, [t.run_dir for t in group])
+        seeds, dirs = [t.seed for t in group], [t.run_dir for t in group]
+        statuses = run_group(group[0].algo, seeds, config, dirs, drop_diverged=True)  # a diverged seed stops alone
         return [(t, statuses[t.seed], None) for t in group]
     except Exception:  # noqa: BLE001 - a failed group is reported, the sweep goes on
         error = traceback.format_exc()

@@ -5,6 +5,8 @@ once; a sweep schedules them and analysis reads their files.
 
 from __future__ import annotations
 
+import math
+import numbers
 import platform
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -132,20 +134,32 @@ def write_results(
     progress: Progress,
     wall_time: float,
     group: tuple[int, ...] | None = None,
+    diverged: str | None = None,
 ) -> None:
     """A finished trial's folder: its tables, final policy, meta.json (``group``: the seeds trained in its process,
-    recorded as ``stack`` and ``stack_seeds``) and, last, its manifest; then its checkpoint and progress files go."""
+    recorded as ``stack`` and ``stack_seeds``) and, last, its manifest; then its checkpoint and progress files go.
+
+    ``diverged`` (the learner's :class:`~algorithms.learner.DivergenceError`): the trial stopped there and is written
+    as it stood, status 'diverged', without a policy (its parameters are no longer finite) and with only its finite
+    rows (an evaluation or episode run between the step that broke the networks and the check that saw it is not),
+    so that a reader counts it at its last finite evaluation."""
     stored_as = entrant_id(algo)
+    episodes, evals, targets = progress.episodes, progress.evals, progress.eval_targets
+    if diverged is not None:
+        episodes, evals = _finite(episodes), _finite(evals)
+        kept = {row["episode"] for row in evals}
+        targets = None if targets is None else [row for row in targets if row["episode"] in kept]
     tables = {
-        "episodes": (progress.episodes, EPISODE_COLUMNS),
-        "evals": (progress.evals, EVAL_COLUMNS),
+        "episodes": (episodes, EPISODE_COLUMNS),
+        "evals": (evals, EVAL_COLUMNS),
         "diagnostics": (progress.diagnostics.rows, diagnostic_columns(progress)),
     }
-    if progress.eval_targets is not None:
-        tables["eval_targets"] = (progress.eval_targets, EVAL_TARGET_COLUMNS)
+    if targets is not None:
+        tables["eval_targets"] = (targets, EVAL_TARGET_COLUMNS)
     for table, (rows, columns) in tables.items():
         write_table(run_dir / f"{table}.parquet", tidy(rows, columns, config.profile, stored_as, seed))
-    write_torch(run_dir / "policy.pt", agent.policy_state_dict())
+    if diverged is None:
+        write_torch(run_dir / "policy.pt", agent.policy_state_dict())
     times = progress.times
     write_json(
         run_dir / "meta.json",
@@ -169,12 +183,18 @@ def write_results(
             "update_time_s": times.update_s,
             "env_steps": agent.env_steps,
             "updates": agent.updates,
-            "status": "complete",
+            "status": "complete" if diverged is None else "diverged",
+            **({"diverged": diverged} if diverged is not None else {}),
         },
     )
     write_manifest(run_dir)  # last: from here on the trial is complete
     for leftover in ("checkpoint.pt", "progress.json", *(f"{table}.live.parquet" for table in LIVE_TABLES)):
         (run_dir / leftover).unlink(missing_ok=True)
+
+
+def _finite(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The rows whose every number is finite."""
+    return [row for row in rows if all(math.isfinite(v) for v in row.values() if isinstance(v, numbers.Real))]
 
 
 def progress_summary(progress: Progress, episodes: int, seconds_per_episode: float) -> dict[str, Any]:

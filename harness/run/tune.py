@@ -199,9 +199,13 @@ def run_study(
         )
 
 
-def heldout_config(algo: str, root: Path = TUNING_ROOT, profile: str = protocol.TEST_PROFILE) -> RunConfig:
-    """The held-out check's config of the selected trial: the test profile with its knob values, stored as
-    ``tune_test-<algo>-<NNN>``. Refused until the study has all its trials (selection is over the whole search)."""
+def heldout_config(
+    algo: str, root: Path = TUNING_ROOT, profile: str = protocol.TEST_PROFILE, prefix: str | None = None
+) -> RunConfig:
+    """The config of the selected trial on ``profile``: its values with the trial's knob values (schedules as the same
+    fractions of the profile's budget, the collision reward from the trial's gamma), stored as
+    ``<prefix>-<algo>-<NNN>`` (prefix: the profile's name; the held-out check's ``tune_test-<algo>-<NNN>``, the
+    `paper_tuned` runs'). Refused until the study has all its trials (selection is over the whole search)."""
     study = open_study(algo, root)
     finished = [t for t in study.get_trials(deepcopy=False) if t.state.is_finished()]
     if len(finished) < protocol.TRIALS:
@@ -216,4 +220,4 @@ def heldout_config(algo: str, root: Path = TUNING_ROOT, profile: str = protocol.
     base = load_run_config(profile)
     params = study.trials[number].params
     overrides = protocol.knob_overrides(params, base.train.episodes, base.env.max_episode_steps, base.env.max_step_penalty)
-    return named_run(load_run_config(profile, overrides), name=f"{base.profile}-{algo}-{number:03d}")
+    return named_run(load_run_config(profile, overrides), name=f"{prefix or base.profile}-{algo}-{number:03d}")
