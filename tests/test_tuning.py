@@ -215,13 +215,15 @@ def test_the_heldout_check_waits_for_the_whole_search_then_trains_the_selected_c
     training = tmp_path / "runs" / today.profile / "ddpg_single" / "seed_2000"  # a held-out run still training
     training.mkdir(parents=True)
     (training / "progress.json").write_text("{}")
-    assert not heldout.heldout_values(tmp_path / "runs")  # is not yet part of the check (nor an error)
+    assert not heldout.heldout_values(tmp_path / "runs", {"ddpg_single": best})  # not yet part of the check (nor an error)
     shutil.rmtree(training)
     for config in (today, chosen):
         folders = [tmp_path / "runs" / config.profile / "ddpg_single" / f"seed_{s}" for s in (2000, 2001)]
         run_group("ddpg_single", [2000, 2001], config, folders)
-    values = heldout.heldout_values(tmp_path / "runs")
-    table, gains = heldout.heldout_table(values, heldout.heldout_core_hours(tmp_path / "runs")), heldout.gains_table(values)
+    selected = {"ddpg_single": best}
+    values = heldout.heldout_values(tmp_path / "runs", selected)
+    table = heldout.heldout_table(values, heldout.heldout_core_hours(tmp_path / "runs", selected))
+    gains = heldout.gains_table(values)
     assert set(table.config) == {"today", "selected"} and set(table.n) == {2} and set(table.entrant) == {"ddpg_single"}
     group = [
         json.loads((tmp_path / "runs" / today.profile / "ddpg_single" / f"seed_{s}" / "meta.json").read_text())
@@ -448,3 +450,97 @@ def test_the_committed_study_follows_the_preregistration(algo):
         assert dict(zip(scores.index.astype(int), scores)) == pytest.approx(trial.intermediate_values)
         if trial.state != optuna.trial.TrialState.FAIL:
             assert trial.value == pytest.approx(scores.iloc[-1])
+
+
+@pytest.mark.parametrize("algo", protocol.ALGORITHMS)
+def test_every_committed_study_is_whole_and_its_pruning_replays_from_its_csvs(algo):
+    from harness.analysis.tuning import study_problems
+
+    assert study_problems(TUNING_ROOT, algo) == []
+
+
+def _drop_last_trial(source: Path, target: Path) -> int:
+    """A copy of one study with its last trial removed: its journal entries (its creation and every line naming its
+    id) and its evaluations CSV. Returns the dropped trial's number."""
+    shutil.copytree(source, target)
+    lines = (target / "journal.log").read_text().splitlines()
+    created = [i for i, line in enumerate(lines) if json.loads(line)["op_code"] == 4]
+    number = len(created) - 1
+    kept = [line for i, line in enumerate(lines) if i != created[-1] and json.loads(line).get("trial_id") != number]
+    (target / "journal.log").write_text("\n".join(kept) + "\n")
+    (target / f"trial_{number:03d}.csv").unlink()
+    return number
+
+
+def test_a_study_with_a_dropped_trial_is_not_whole(tmp_path):
+    """The audit's case: a trial removed with its journal entries and its CSV, so journal and CSVs still agree."""
+    from harness.analysis.tuning import load_study, study_problems
+
+    number = _drop_last_trial(TUNING_ROOT / "ddpg_single", tmp_path / "ddpg_single")
+    assert len(load_study(tmp_path, "ddpg_single").trials) == number  # the copy loads: only the count is wrong
+    assert study_problems(tmp_path, "ddpg_single") == [
+        f"ddpg_single: {number} finished of {number} trials; the protocol has {protocol.TRIALS}"
+    ]
+    (tmp_path / "ddpg_single" / "trial_003.csv").unlink()
+    assert "ddpg_single: evaluation CSVs of trials" in study_problems(tmp_path, "ddpg_single")[1]
+
+
+def test_the_pruner_replay_is_optunas_median_rule():
+    """Five complete trials, then a sixth whose best score so far is below their median at the warm-up evaluation."""
+    from harness.analysis.tuning import replayed_outcomes
+
+    warm = protocol.PRUNER_WARMUP_EPISODES
+    steps = [warm - 300, warm, warm + 300]
+    scores = {n: pd.Series([0.1 * n, 0.1 * n, 0.1 * n], index=steps) for n in range(5)}  # medians 0.2
+    scores[5] = pd.Series([0.5, 0.15, 0.1], index=steps)  # best so far 0.5 at the warm-up: goes on
+    scores[6] = pd.Series([0.1, 0.15, 0.3], index=steps)  # best so far 0.15 < 0.2 at the warm-up: pruned there
+    scores[7] = pd.Series([0.9, 0.0, 0.0], index=steps[:1] + [warm + 10, warm + 20])  # no complete trial has these
+    early = {n: scores[n] for n in range(4)} | {4: pd.Series([0.0, 0.0, 0.0], index=steps)}
+    outcomes = replayed_outcomes(scores)
+    assert [outcomes[n] for n in range(5)] == [("complete", warm + 300)] * 5
+    assert outcomes[5] == ("complete", warm + 300) and outcomes[6] == ("pruned", warm) and outcomes[7] == ("complete", warm + 20)
+    assert replayed_outcomes(early)[4] == ("complete", warm + 300)  # fewer than 5 complete trials before it: never pruned
+
+
+def test_a_second_matching_heldout_folder_leaves_the_committed_reading_unchanged(tmp_path):
+    """An ablation arm stored as ``tune_test-maddpg-015`` is never read in place of the selected MADDPG (trial 9); with
+    the selected run gone, it is refused rather than read."""
+    from harness.analysis import verdict
+    from harness.store import RUNS_DIR, TABLES_DIR, write_csv
+
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    for folder in RUNS_DIR.glob(f"{protocol.TEST_PROFILE}*"):
+        (runs / folder.name).symlink_to(folder)
+    selected = verdict.selected_trials(TABLES_DIR)
+    shutil.copytree(RUNS_DIR / f"tune_test-maddpg-{selected['maddpg']:03d}", runs / "tune_test-maddpg-999")
+    table = heldout.heldout_table(heldout.heldout_values(runs, selected), heldout.heldout_core_hours(runs, selected))
+    write_csv(tmp_path / "tuning_heldout.csv", table)
+    assert (tmp_path / "tuning_heldout.csv").read_text() == (TABLES_DIR / "tuning_heldout.csv").read_text()
+    (runs / f"tune_test-maddpg-{selected['maddpg']:03d}").unlink()
+    with pytest.raises(ValueError, match="tune_test-maddpg-999 of maddpg, none of them the selected trial's"):
+        heldout.heldout_values(runs, selected)
+
+
+def test_no_tuning_seed_or_target_is_shared_with_a_profile_a_result_is_judged_on(env):
+    """Selection never saw what it is judged on: the tuning seeds (and so every episode seed) and evaluation targets
+    are apart from `tune_test` (its seeds and the extension seeds the ablation issue adds), `paper` and `paper_tuned`
+    (which shares `paper`'s seeds and targets on purpose: tuned and default runs of a learner share their seeds)."""
+    from harness import paper_tuned
+    from harness.run.rollout import evaluation_targets
+
+    tune_cfg, paper_cfg = load_run_config(protocol.PROFILE), load_run_config("paper")
+    judged = {"tune_test": load_run_config(protocol.TEST_PROFILE), "paper": paper_cfg}
+    judged_seeds = {
+        "tune_test": set(protocol.TEST_SEEDS) | set(range(2005, 2010)),
+        "paper": set(paper_cfg.train.seed_range),
+        "paper_tuned": set(paper_tuned.SEEDS),
+    }
+    assert judged_seeds["paper_tuned"] == judged_seeds["paper"]
+    for name, seeds in judged_seeds.items():
+        assert not set(protocol.SEEDS) & seeds, name
+    tune_targets = {tuple(t) for t in evaluation_targets(env, tune_cfg.train.eval_episodes, tune_cfg.train.eval_seed)}
+    for name, config in judged.items():
+        assert config.train.eval_seed != tune_cfg.train.eval_seed, name
+        targets = {tuple(t) for t in evaluation_targets(env, config.train.eval_episodes, config.train.eval_seed)}
+        assert not tune_targets & targets, name

@@ -18,32 +18,45 @@ from .finals import per_seed_final, seed_values, trial_cost_s
 from .stats import detectable_difference, difference_ci, format_ci, summarize
 
 
-def heldout_runs(runs_root: Path, algo: str) -> dict[str, str]:
-    """The held-out check's runs of one algorithm: 'today' (the test profile itself) and 'selected'
-    (``tune_test-<algo>-<NNN>``), whichever has a complete trial of the algorithm (one still training is not yet
-    part of the check)."""
+def run_name(prefix: str, algo: str, trial: int) -> str:
+    """``<prefix>-<algo>-<NNN>``: a selected configuration's run (``tune_test``: the held-out check; `paper_tuned`)."""
+    return f"{prefix}-{algo}-{trial:03d}"
+
+
+def heldout_runs(runs_root: Path, algo: str, selected: int | None) -> dict[str, str]:
+    """The held-out check's runs of one algorithm: 'today' (the test profile itself) and 'selected' (the run of the
+    pre-registered selection, ``tune_test-<algo>-<selected>``), whichever has a complete trial of the algorithm (one
+    still training is not yet part of the check). Another run whose name has that form (an ablation arm, an old
+    selection) is never read in its place: a ValueError when it is there and the selected trial's is not."""
     root = Path(runs_root)
 
     def finished(run: str) -> bool:
         return any(is_complete(d) for d in (root / run / algo).glob("seed_*"))
 
     runs = {"today": protocol.TEST_PROFILE} if finished(protocol.TEST_PROFILE) else {}
-    chosen = sorted(p.name for p in root.glob(f"{protocol.TEST_PROFILE}-{algo}-[0-9][0-9][0-9]") if finished(p.name))
-    if chosen:
-        runs["selected"] = chosen[-1]
+    matching = sorted(p.name for p in root.glob(f"{protocol.TEST_PROFILE}-{algo}-[0-9][0-9][0-9]") if finished(p.name))
+    chosen = None if selected is None else run_name(protocol.TEST_PROFILE, algo, selected)
+    if chosen in matching:
+        runs["selected"] = chosen
+    elif matching:
+        raise ValueError(
+            f"{root}: held-out runs {', '.join(matching)} of {algo}, none of them the selected trial's "
+            f"({chosen or 'no trial selected'}): rename or remove them"
+        )
     return runs
 
 
 HeldoutKey = tuple[str, str, str, str]  # algo, config ('today' / 'selected'), run, entrant
 
 
-def heldout_values(runs_root: Path) -> dict[HeldoutKey, dict[str, np.ndarray]]:
+def heldout_values(runs_root: Path, selected: dict[str, int]) -> dict[HeldoutKey, dict[str, np.ndarray]]:
     """Per algorithm, configuration and entrant (the peers beside the selected DDPG-Single): each test seed's final
-    evaluation success and minimum horizontal distance, read from the held-out runs' files."""
+    evaluation success and minimum horizontal distance, read from the held-out runs' files (``selected``: each
+    algorithm's selected trial)."""
     values: dict[HeldoutKey, dict[str, np.ndarray]] = {}
     finals_of: dict[str, pd.DataFrame] = {}  # per run, read once: today's run holds every learner's seeds
     for algo in protocol.ALGORITHMS:
-        for which, run in heldout_runs(runs_root, algo).items():
+        for which, run in heldout_runs(runs_root, algo, selected.get(algo)).items():
             entrants = [algo] + (list(PEERS) if algo == "ddpg_single" and which == "selected" else [])
             if run not in finals_of:
                 finals_of[run] = per_seed_final(load_tables(runs_root, run, "episodes"), load_tables(runs_root, run, "evals"))
@@ -55,11 +68,12 @@ def heldout_values(runs_root: Path) -> dict[HeldoutKey, dict[str, np.ndarray]]:
     return values
 
 
-def heldout_core_hours(runs_root: Path) -> pd.DataFrame:
+def heldout_core_hours(runs_root: Path, selected: dict[str, int]) -> pd.DataFrame:
     """What each held-out entrant's seeds cost to train, per run (core-hours; a stacked group's time shared by its
     seeds), from the complete trials' meta.json."""
     rows = []
-    for run in sorted({run for algo in protocol.ALGORITHMS for run in heldout_runs(runs_root, algo).values()}):
+    runs = {run for algo in protocol.ALGORITHMS for run in heldout_runs(runs_root, algo, selected.get(algo)).values()}
+    for run in sorted(runs):
         meta = load_meta(runs_root, run)
         for entrant, cost in meta.assign(cost_s=trial_cost_s(meta)).groupby("algo")["cost_s"].sum().items():
             rows.append({"run": run, "entrant": entrant, "core_hours": cost / 3600})

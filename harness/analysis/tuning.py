@@ -166,6 +166,65 @@ def load_study(root: Path, algo: str) -> optuna.Study | None:
     return optuna.load_study(study_name=f"{protocol.PROFILE}-{algo}", storage=storage)
 
 
+def replayed_outcomes(scores: dict[int, pd.Series]) -> dict[int, tuple[str, int]]:
+    """Each trial's outcome under the pre-registered pruner, replayed in trial order from its scores at each
+    evaluation episode (a :func:`intermediate_scores` series per trial number), as Optuna's MedianPruner applies it:
+    once :data:`~harness.protocol.PRUNER_STARTUP_TRIALS` earlier trials are complete, from the warm-up episode on, a
+    trial stops at the first evaluation where its best score so far is below the median of the earlier complete
+    trials' scores at that evaluation. ('pruned', that episode) or ('complete', its last episode)."""
+    complete: list[pd.Series] = []
+    outcomes = {}
+    for number in sorted(scores):
+        series = scores[number].sort_index()
+        outcome = ("complete", int(series.index[-1]))
+        for i, (episode, _) in enumerate(series.items()):
+            if len(complete) < protocol.PRUNER_STARTUP_TRIALS or episode < protocol.PRUNER_WARMUP_EPISODES:
+                continue
+            others = [float(s[episode]) for s in complete if episode in s.index]
+            if others and float(series.iloc[: i + 1].max()) < float(np.nanpercentile(others, 50)):
+                outcome = ("pruned", int(episode))
+                break
+        outcomes[number] = outcome
+        if outcome[0] == "complete":
+            complete.append(series)
+    return outcomes
+
+
+def study_problems(root: Path, algo: str) -> list[str]:
+    """What is wrong with one committed study, as sentences (none: it is whole): exactly the protocol's number of
+    finished trials and none running; one evaluations CSV per journal trial and no other, each with every tuning
+    seed; each trial's pruned or complete outcome the one the pruner gives when replayed from the CSVs
+    (:func:`replayed_outcomes`). Protects against a dropped, added or renumbered trial and an edited score."""
+    study = load_study(root, algo)
+    if study is None:
+        return [f"{algo}: no journal"]
+    trials = study.get_trials(deepcopy=False)
+    problems = []
+    finished = [t for t in trials if t.state.is_finished()]
+    if len(finished) != len(trials) or len(finished) != protocol.TRIALS:
+        problems.append(f"{algo}: {len(finished)} finished of {len(trials)} trials; the protocol has {protocol.TRIALS}")
+    csvs = {int(p.stem.removeprefix("trial_")) for p in trial_files(root, algo)}
+    if csvs != {t.number for t in trials}:
+        problems.append(f"{algo}: evaluation CSVs of trials {sorted(csvs)}, journal trials {[t.number for t in trials]}")
+    evals = load_evaluations(root, algo)
+    scores = {}
+    for trial in finished:
+        rows = evals[evals.trial == trial.number]
+        if set(rows.seed) != set(protocol.SEEDS):
+            problems.append(f"{algo} trial {trial.number}: seeds {sorted(set(rows.seed))}, not {list(protocol.SEEDS)}")
+        elif trial.state != TrialState.FAIL:
+            scores[trial.number] = intermediate_scores(rows)
+    replayed = replayed_outcomes(scores)
+    for trial in finished:
+        if trial.number not in replayed:
+            continue
+        state, episode = replayed[trial.number]
+        recorded = (trial.state.name.lower(), max(trial.intermediate_values, default=-1))
+        if (state, episode) != recorded:
+            problems.append(f"{algo} trial {trial.number}: {recorded[0]} at {recorded[1]}, the pruner gives {state} at {episode}")
+    return problems
+
+
 def trials_table(root: Path) -> pd.DataFrame:
     """One row per finished trial of every committed study: its state, score (and the late success and distance it is
     made of), how far it trained, its cost and its knob values (the trial's number is its order in the study)."""
@@ -446,9 +505,10 @@ def write_tuning(root: Path, tables_dir: Path, figures_dir: Path, runs_root: Pat
     from .figures import save_figure
 
     trials = trials_table(root)
-    values, importance = heldout.heldout_values(runs_root), importance_table(root)
+    selected = {algo: int(row["trial"]) for algo in protocol.ALGORITHMS if (row := selected_trial(trials, algo)) is not None}
+    values, importance = heldout.heldout_values(runs_root, selected), importance_table(root)
     names = ("tuning_trials", "tuning_selected", "tuning_importance", "tuning_heldout", "tuning_gains")
-    table = heldout.heldout_table(values, heldout.heldout_core_hours(runs_root))
+    table = heldout.heldout_table(values, heldout.heldout_core_hours(runs_root, selected))
     frames = (trials, selected_table(trials), importance, table, heldout.gains_table(values))
     paths = [tables_dir / f"{name}.csv" for name in names]
     for path, frame in zip(paths, frames):  # the knob values are the configurations that ran: written in full

@@ -15,6 +15,7 @@ from .. import protocol
 from ..cast import label
 from ..store import load_meta, load_tables, profile_config
 from .finals import TAIL_FRACTION, per_seed_final, seed_values, trial_cost_s
+from .heldout import run_name
 from .stats import smallest_detectable
 
 SESSION_H, MARGIN = 2.5, 1.3
@@ -28,11 +29,6 @@ def selected_trials(tables_dir: Path) -> dict[str, int]:
     if (trials["min"] != trials["max"]).any():
         raise ValueError(f"{tables_dir / 'tuning_selected.csv'}: a learner with two selected trials")
     return {algo: int(trials.loc[algo, "min"]) for algo in plan.ALGORITHMS if algo in trials.index}
-
-
-def run_name(prefix: str, algo: str, trial: int) -> str:
-    """``<prefix>-<algo>-<NNN>``: a selected configuration's run (``tune_test``: the held-out check; `paper_tuned`)."""
-    return f"{prefix}-{algo}-{trial:03d}"
 
 
 def _heldout_finals(runs_root: Path, tables_dir: Path) -> dict[str, pd.DataFrame]:
