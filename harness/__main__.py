@@ -2,8 +2,8 @@
 ``python -m harness {run, tune, heldout, paper-tuned, replay, tolerance, scenes, guard, verify, migrate, aggregate,
 figures, sensitivity, report, check, export, watch, tuning, list}``.
 
-Running (builds envs and learners): run, tune, heldout, paper-tuned, replay, tolerance, scenes, guard. Analysing (reads files only, needs neither
-torch nor pybullet): aggregate, figures, sensitivity, report, check, export, watch, tuning.
+Running (builds envs and learners): run, tune, heldout, paper-tuned, replay, tolerance, scenes, guard. Analysing (reads
+files only, needs neither torch nor pybullet): aggregate, figures, sensitivity, report, check, export, watch, tuning.
 
     python -m harness run --profile quick --algos all --seeds 0-4 --jobs 2
     python -m harness run --profile smoke --set train.episodes=20 --dry-run
@@ -374,11 +374,25 @@ def _heldout(args: argparse.Namespace) -> int:
     ok = True
     for config, algos, seeds, stack in runs:
         print(f"{config.profile}: {', '.join(algos)} seeds {seeds[0]}-{seeds[-1]}", flush=True)
-        report = run_sweep(
-            config, plan(config, algos, seeds, args.root), args.jobs, show_progress=not args.no_progress, stack=stack
-        )
+        try:
+            report = run_sweep(
+                config, plan(config, algos, seeds, args.root), args.jobs, show_progress=not args.no_progress, stack=stack
+            )
+        except KeyboardInterrupt as stop:
+            return _sweep_stopped(stop)
         ok = ok and report.ok
     return 0 if ok else 1
+
+
+def _sweep_stopped(stop: KeyboardInterrupt) -> int:
+    """A sweep stopped by Ctrl-C or SIGTERM: one line on what is kept, and the shell's status for the signal."""
+    signum = getattr(stop, "signum", signal.SIGINT)
+    print(
+        f"\n{signal.Signals(signum).name}: sweep stopped; finished trials are kept, and rerunning the same command "
+        "resumes the others from their last checkpoints",
+        file=sys.stderr,
+    )
+    return 128 + signum
 
 
 def _paper_tuned(args: argparse.Namespace) -> int:
@@ -406,7 +420,10 @@ def _paper_tuned(args: argparse.Namespace) -> int:
             return 2
         print(f"{config.profile}: {algo} seeds {', '.join(map(str, seeds))}", flush=True)
         trials = plan(config, [algo], seeds, args.root)
-        report = run_sweep(config, trials, args.jobs, show_progress=not args.no_progress, stack=args.stack)
+        try:
+            report = run_sweep(config, trials, args.jobs, show_progress=not args.no_progress, stack=args.stack)
+        except KeyboardInterrupt as stop:
+            return _sweep_stopped(stop)
         print(report.summary(), flush=True)
         ok = ok and report.ok
     return 0 if ok else 1
@@ -474,13 +491,7 @@ def _main(argv: list[str] | None) -> int:
             print(f"error: {error}", file=sys.stderr)
             return 2
         except KeyboardInterrupt as stop:
-            signum = getattr(stop, "signum", signal.SIGINT)
-            print(
-                f"\n{signal.Signals(signum).name}: sweep stopped; finished trials are kept, and rerunning the same command "
-                "resumes the others from their last checkpoints",
-                file=sys.stderr,
-            )
-            return 128 + signum
+            return _sweep_stopped(stop)
         print(report.summary())
         counts = {s: list(report.statuses.values()).count(s) for s in ("complete", "skipped", "busy", "diverged", "failed")}
         print(
