@@ -19,11 +19,13 @@ import fcntl
 import hashlib
 import json
 import os
+import re
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
@@ -59,6 +61,10 @@ EVAL_COLUMNS = [
     "final_angle_deg",
     "length",
 ]
+
+
+SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
+"""A profile, algorithm or seed as the store's folders name them (no separator, no leading dot: never a path)."""
 
 
 def trial_dir(root: Path, profile: str, algo: str, seed: int) -> Path:
@@ -99,17 +105,34 @@ def claim_trial(run_dir: Path) -> Iterator[bool]:
     disk) then never train the same trial at once. The lock is an ``flock`` on ``.lock``: the OS releases it
     when its process dies, so a killed trial leaves nothing to clean up.
     """
+    run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    with open(run_dir / ".lock", "w") as handle:
+    refuse_links(run_dir)
+    try:  # never through a link, never truncating: a planted .lock cannot reach or empty a file elsewhere
+        fd = os.open(run_dir / ".lock", os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    except OSError as error:
+        raise StoreError(f"{run_dir / '.lock'}: cannot be opened as a plain file ({error.strerror}): delete it") from None
+    try:
         try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             yield False
             return
         try:
             yield True
         finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
+            fcntl.flock(fd, fcntl.LOCK_UN)
+    finally:
+        os.close(fd)
+
+
+def refuse_links(run_dir: Path) -> None:
+    """A :class:`StoreError` when a trial folder, or the algorithm or profile folder above it, is a symbolic link:
+    a store's data never chooses where a trial is read from or trained into."""
+    run_dir = Path(run_dir)
+    for folder in (run_dir, run_dir.parent, run_dir.parent.parent):
+        if folder.is_symlink():
+            raise StoreError(f"{folder} is a symbolic link: a store holds its trials itself; copy the folder instead")
 
 
 def write_json(path: Path, payload: dict[str, Any]) -> None:
@@ -214,31 +237,111 @@ def write_manifest(run_dir: Path) -> dict[str, Any]:
     return manifest
 
 
+REQUIRED_FILES = ("episodes.parquet", "evals.parquet", "meta.json")
+"""What every finished trial has (a complete one its ``policy.pt`` too); the per-target and diagnostics tables came
+later, so trials written before them verify without."""
+_VERIFIED: dict[tuple[str, tuple], dict[str, Any]] = {}
+
+
+def _fingerprint(run_dir: Path) -> tuple:
+    """What a trial's verification depends on: each file's inode, size and modification time (a changed file is
+    hashed again; an unchanged one is not, so one command verifies a store once)."""
+    stats = []
+    for name in (MANIFEST, *TRIAL_FILES):
+        try:
+            st = os.lstat(run_dir / name)
+        except FileNotFoundError:
+            continue
+        stats.append((name, st.st_ino, st.st_size, st.st_mtime_ns))
+    return tuple(stats)
+
+
+def expected_rows(config: dict[str, Any]) -> dict[str, int]:
+    """The rows a complete trial of this resolved config has: every episode; an evaluation before training, every
+    ``eval_every`` episodes and at the end; per-target rows ``eval_episodes`` per evaluation."""
+    train = config["train"]
+    episodes, every = int(train["episodes"]), int(train["eval_every"])
+    evals = len({0, episodes, *range(every, episodes + 1, every)})
+    return {"episodes": episodes, "evals": evals, "eval_targets": evals * int(train["eval_episodes"])}
+
+
 def verify_trial(run_dir: Path) -> dict[str, Any]:
-    """The meta.json of a complete trial after checking every file and the config's hash against the manifest; a
-    :class:`StoreError` naming the file, what differs and what to do otherwise."""
+    """The meta.json of a finished trial after checking it against its manifest; a :class:`StoreError` naming the
+    file, what differs and what to do otherwise. It checks that the folder and its files are plain (no link, no
+    device: a store never reads outside itself), that the manifest names only a trial's own files and all of those
+    every trial has, every file's SHA-256, the config's hash, and each table's row count against both the file and
+    the recorded config. A manifest protects against accidents, careless edits and truncation; it is a checksum, not
+    a signature: someone who edits a file and recomputes the manifest is not caught by it (the value checks of
+    :func:`load_tables` still apply)."""
     run_dir = Path(run_dir)
+    key = (str(run_dir.absolute()), _fingerprint(run_dir))
+    if key in _VERIFIED:
+        return dict(_VERIFIED[key])
     remedy = f"restore the folder (git checkout -- {run_dir}) or delete it to retrain the trial"
+    refuse_links(run_dir)
     manifest = read_json(run_dir / MANIFEST)
-    if manifest is None or manifest.get("format") != MANIFEST_FORMAT:
+    if not isinstance(manifest, dict) or manifest.get("format") != MANIFEST_FORMAT:
         raise StoreError(f"{run_dir / MANIFEST} is missing or not a manifest of this harness: {remedy}")
-    for name, digest in manifest["files"].items():
-        if not (run_dir / name).exists() or _sha256(run_dir / name) != digest:
-            raise StoreError(f"{run_dir / name} is missing or differs from its manifest (SHA-256): {remedy}")
+    files, rows = manifest.get("files"), manifest.get("rows")
+    if not isinstance(files, dict) or not isinstance(rows, dict) or not set(files) <= set(TRIAL_FILES):
+        raise StoreError(f"{run_dir / MANIFEST} names files that are not a trial's own ({', '.join(TRIAL_FILES)}): {remedy}")
+    for name, digest in files.items():
+        path = run_dir / name
+        if path.is_symlink() or not path.is_file():
+            raise StoreError(f"{path} is missing, a link or not a plain file: {remedy}")
+        if _sha256(path) != digest:
+            raise StoreError(f"{path} differs from its manifest (SHA-256): {remedy}")
     meta = read_json(run_dir / "meta.json")
-    if config_hash(meta["config"]) != manifest["config_hash"]:
+    finished = meta.get("status") if isinstance(meta, dict) else None
+    required = REQUIRED_FILES + (("policy.pt",) if finished == "complete" else ())
+    missing = [name for name in required if name not in files]
+    if finished not in FINISHED or missing:
+        raise StoreError(
+            f"{run_dir}: not a finished trial (status {finished!r}; missing {', '.join(missing) or 'nothing'}): {remedy}"
+        )
+    if not isinstance(meta.get("config"), dict) or config_hash(meta["config"]) != manifest.get("config_hash"):
         raise StoreError(f"{run_dir}: its config's hash differs from its manifest's: {remedy}")
-    return meta | {"manifest": manifest}
+    _check_rows(run_dir, meta, rows, remedy)
+    verified = meta | {"manifest": manifest}
+    _VERIFIED[key] = verified
+    return verified
 
 
-def _check_place(run_dir: Path, manifest: dict[str, Any]) -> None:
-    """A trial in the store sits at ``<profile>/<algo>/seed_<n>``, and its manifest must say the same."""
+def _check_rows(run_dir: Path, meta: dict[str, Any], rows: dict[str, Any], remedy: str) -> None:
+    """Each table's row count: the file's own, the manifest's, and the recorded config's (a diverged trial: at most)."""
+    try:
+        expected = expected_rows(meta["config"])
+    except (KeyError, TypeError, ValueError):
+        raise StoreError(f"{run_dir / 'meta.json'}: its config has no readable train budget: {remedy}") from None
+    for name in TABLES:
+        path = run_dir / f"{name}.parquet"
+        if name not in rows:
+            if path.exists() and name in ("episodes", "evals"):
+                raise StoreError(f"{run_dir / MANIFEST}: no row count for {path.name}: {remedy}")
+            continue
+        actual = int(pq.ParquetFile(path).metadata.num_rows)
+        if rows[name] != actual:
+            raise StoreError(f"{path}: {actual} rows, its manifest says {rows[name]}: {remedy}")
+        if name == "diagnostics":
+            bound, exact = max(0, expected["evals"] - 1), False  # one row per interval in which updates ran
+        else:
+            bound, exact = expected[name], meta["status"] == "complete"
+        if (exact and actual != bound) or actual > bound:
+            want = f"{bound}" if exact else f"at most {bound}"
+            raise StoreError(f"{path}: {actual} rows where its recorded config gives {want}: {remedy}")
+
+
+def check_place(run_dir: Path, manifest: dict[str, Any]) -> dict[str, str]:
+    """A trial in the store sits at ``<profile>/<algo>/seed_<n>``, and its manifest must say the same, in names a
+    profile or algorithm may have (so a path built from them stays where it is built). Returns the place."""
+    run_dir = Path(run_dir).absolute()
     place = {"profile": run_dir.parent.parent.name, "algo": run_dir.parent.name, "seed": run_dir.name.removeprefix("seed_")}
-    recorded = {"profile": manifest["profile"], "algo": manifest["algo"], "seed": str(manifest["seed"])}
-    if place != recorded:
+    recorded = {key: str(manifest.get(key)) for key in place}
+    if place != recorded or not all(SAFE_NAME.fullmatch(value) for value in place.values()):
         raise StoreError(
             f"{run_dir}: its manifest names {recorded}, its place in the store {place}: move the folder back or delete it"
         )
+    return place
 
 
 def is_complete(run_dir: Path) -> bool:
@@ -284,7 +387,7 @@ def migrate(root: Path) -> list[Path]:
         meta = read_json(meta_path)
         if (folder / MANIFEST).exists() or not meta or meta.get("status") != "complete":
             continue
-        _check_place(folder, meta)  # meta.json names the profile, algo and seed as a manifest does
+        check_place(folder, meta)  # meta.json names the profile, algo and seed as a manifest does
         write_manifest(folder)
         written.append(folder)
     return written
@@ -296,7 +399,7 @@ def completed_trials(root: Path, profile: str) -> list[tuple[str, int, Path]]:
     found, configs = [], {}
     for manifest_path in sorted((Path(root) / profile).glob(f"*/seed_*/{MANIFEST}")):
         meta = verify_trial(manifest_path.parent)
-        _check_place(manifest_path.parent, meta["manifest"])
+        check_place(manifest_path.parent, meta["manifest"])
         found.append((meta["algo"], int(meta["seed"]), manifest_path.parent))
         configs.setdefault(config_hash(meta["config"]), (manifest_path.parent, meta["config"]))
     if len(configs) > 1:
@@ -310,15 +413,45 @@ def completed_trials(root: Path, profile: str) -> list[tuple[str, int, Path]]:
     return sorted(found, key=lambda t: (t[0], t[1]))
 
 
+RATES = ("success", "collision", "success_rate", "collision_rate")
+NON_NEGATIVE = ("min_horizontal_distance_m", "final_horizontal_distance_m", "final_angle_deg", "length", "env_steps")
+KEYS = {"episodes": ["episode"], "evals": ["episode"], "eval_targets": ["episode", "target"], "diagnostics": ["episode"]}
+
+
+def check_values(frame: pd.DataFrame, path: Path) -> None:
+    """A :class:`StoreError` naming the file and the field where a trial's table holds what no trial writes: a
+    missing or non-finite number, a rate outside [0, 1], a negative distance, angle, length or step count, a row
+    twice, or training episodes that are not 1, 2, ... in order. Every reader of the store reads through this."""
+    name = Path(path).name.removesuffix(".parquet")
+    keys = [k for k in KEYS.get(name, []) if k in frame]
+    if keys and frame.duplicated(keys).any():
+        raise StoreError(f"{path}: rows repeated for the same {' and '.join(keys)}")
+    if name == "episodes" and not frame["episode"].reset_index(drop=True).equals(pd.Series(range(1, len(frame) + 1))):
+        raise StoreError(f"{path}: episodes are not numbered 1 to {len(frame)} in order")
+    for column in frame.columns:
+        values = frame[column]
+        if column in TIDY_COLUMNS or not (pd.api.types.is_numeric_dtype(values) or pd.api.types.is_bool_dtype(values)):
+            continue
+        numbers = values.astype("float64")
+        if not np.isfinite(numbers.to_numpy()).all():
+            raise StoreError(f"{path}: {column} holds a missing or non-finite value")
+        if column in RATES and not numbers.between(0.0, 1.0).all():
+            raise StoreError(f"{path}: {column} holds a rate outside [0, 1]")
+        if column in NON_NEGATIVE and (numbers < 0).any():
+            raise StoreError(f"{path}: {column} holds a negative value")
+
+
 def load_tables(root: Path, profile: str, name: str, optional: bool = False) -> pd.DataFrame:
     """One table (``episodes``, ``evals``, ``eval_targets`` or ``diagnostics``) of every complete trial of a profile,
-    with ``algo`` and ``seed`` as its last columns (as for trials written before rows carried them); with ``optional``
-    the trials without that file are left out (an empty table when none has it)."""
+    with ``algo`` and ``seed`` as its last columns (as for trials written before rows carried them), each trial
+    verified (:func:`verify_trial`) and its values checked (:func:`check_values`); with ``optional`` the trials
+    without that file are left out (an empty table when none has it)."""
     frames = []
     for algo, seed, folder in completed_trials(root, profile):
         if optional and not (folder / f"{name}.parquet").exists():
             continue
         frame = pd.read_parquet(folder / f"{name}.parquet").drop(columns=TIDY_COLUMNS, errors="ignore")
+        check_values(frame, folder / f"{name}.parquet")
         frames.append(frame.assign(algo=algo, seed=seed))
     if not frames and optional:
         return pd.DataFrame(columns=["algo", "seed"])

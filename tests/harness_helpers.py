@@ -34,3 +34,27 @@ def tiny_run_command(algos: str, jobs: int = 2, *overrides: str) -> list[str]:
     settings = [t for t in TINY if t.split("=", 1)[0] not in replaced] + list(overrides)
     command = [sys.executable, "-m", "harness", "run", "--profile", "smoke", "--name", "smoke", "--algos", algos, "--seeds", "0"]
     return command + ["--jobs", str(jobs), "--no-progress"] + [a for s in settings for a in ("--set", s)]
+
+
+def fake_trial(folder, meta: dict, episodes=None, evals=None) -> None:
+    """Finishes a trial made up for a test as the store checks one: its tables (``episodes`` and ``evals`` when given,
+    else those already in the folder, else one zero episode and the two evaluations around it), a policy file, and a
+    recorded budget that gives exactly those rows; then its manifest."""
+    import pandas as pd
+
+    from harness.store import write_json, write_manifest, write_table
+
+    defaults = {
+        "episodes": pd.DataFrame({"episode": [1], "success": [False]}),
+        "evals": pd.DataFrame({"episode": [0, 1], "success_rate": [0.0, 0.0]}),
+    }
+    for name, given in (("episodes", episodes), ("evals", evals)):
+        if given is not None or not (folder / f"{name}.parquet").exists():
+            write_table(folder / f"{name}.parquet", defaults[name] if given is None else given)
+    rows, marks = pd.read_parquet(folder / "episodes.parquet"), pd.read_parquet(folder / "evals.parquet")["episode"]
+    every = int(marks.iloc[1] - marks.iloc[0]) if len(marks) > 1 else len(rows)
+    config = dict(meta.get("config", {}))
+    config["train"] = {"episodes": len(rows), "eval_every": every, "eval_episodes": 1, **config.get("train", {})}
+    (folder / "policy.pt").write_bytes(b"made-up weights")
+    write_json(folder / "meta.json", {"status": "complete", **meta, "config": config})
+    write_manifest(folder)

@@ -2,10 +2,11 @@
 
 import numpy as np
 import pandas as pd
+from harness_helpers import fake_trial
 
 from harness.analysis import paper
 from harness.analysis.claims import MIN_SEEDS, claims_markdown, claims_table, initial_descent, ordering_verdict, verdict
-from harness.store import load_tables, write_json, write_manifest, write_table
+from harness.store import load_tables, write_table
 
 
 def test_verdict_rule_in_both_directions():
@@ -59,9 +60,7 @@ def _store(root, seeds, profile="unit", env=paper.TASK):
                     }
                 ),
             )
-            meta = {"algo": algo, "seed": seed, "status": "complete", "profile": profile, "config": {"env": env}}
-            write_json(folder / "meta.json", meta)
-            write_manifest(folder)
+            fake_trial(folder, {"algo": algo, "seed": seed, "profile": profile, "config": {"env": env}})
     return root
 
 

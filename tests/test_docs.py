@@ -107,8 +107,10 @@ def test_replace_section_refuses_missing_markers():
 
 
 def test_sweep_status_counts_the_complete_trials_and_the_compute_left(tmp_path):
+    from harness_helpers import fake_trial
+
     from harness.analysis.report import sweep_status_section
-    from harness.store import write_json, write_manifest
+    from harness.store import write_json
 
     for algo, seed, wall, status, stack in (
         ("cd_maddpg", 0, 600.0, "complete", 1),
@@ -123,9 +125,10 @@ def test_sweep_status_counts_the_complete_trials_and_the_compute_left(tmp_path):
         folder = tmp_path / "smoke" / algo / f"seed_{seed}"
         meta = {"algo": algo, "seed": seed, "status": status, "wall_time_s": wall, "profile": "smoke", "config": {}}
         grouped = {"stack": stack, "stack_seeds": [0, 1] if algo == "maddpg" else [1, 2, 3]} if stack > 1 else {}
-        write_json(folder / "meta.json", meta | grouped)
         if status == "complete":
-            write_manifest(folder)
+            fake_trial(folder, meta | grouped)
+        else:
+            write_json(folder / "meta.json", meta | grouped)
     text = sweep_status_section(tmp_path, "smoke", seeds=3)
     assert "| CD-MADDPG | 2 | 0, 1 | 20 | 1 |" in text  # median of 10 and 30 min
     assert "| DDPG | 1 | 0 | 120 | 2 |" in text  # the unfinished trial is neither counted nor timed
@@ -138,11 +141,7 @@ def test_sweep_status_counts_the_complete_trials_and_the_compute_left(tmp_path):
     empty = sweep_status_section(tmp_path / "empty", "smoke", seeds=3)
     assert "Left: 15 trials (none complete yet to time)." in empty and "The whole sweep" not in empty
     folder = tmp_path / "smoke" / "random" / "seed_0"
-    write_json(
-        folder / "meta.json",
-        {"algo": "random", "seed": 0, "status": "complete", "wall_time_s": 60.0, "profile": "smoke", "config": {}},
-    )
-    write_manifest(folder)
+    fake_trial(folder, {"algo": "random", "seed": 0, "wall_time_s": 60.0, "profile": "smoke", "config": {}})
     # 3 x (20 + 120 + 20 + 30 + 1) min = 9.55 h
     assert "The whole sweep (3 seeds of each) at these costs: 9.6 h of one core, 4.8 h with `--jobs 2`." in (
         sweep_status_section(tmp_path, "smoke", seeds=3)

@@ -3,6 +3,7 @@
 import numpy as np
 import pandas as pd
 import pytest
+from harness_helpers import fake_trial
 
 from harness.analysis import paper
 from harness.analysis.finals import per_seed_final
@@ -18,7 +19,7 @@ from harness.analysis.stats import (
     tail_mean,
 )
 from harness.analysis.tables import episodes_to_threshold, final_table, headline_table, write_tables
-from harness.store import write_json, write_manifest, write_table
+from harness.store import write_json, write_table
 
 
 def test_point_estimates_by_hand():
@@ -95,23 +96,19 @@ def _synthetic_store(root, profile="unit", algos=("cd_maddpg", "ddpg_single")):
                     }
                 ),
             )
-            write_json(
-                folder / "meta.json",
-                {
-                    "algo": algo,
-                    "seed": seed,
-                    "status": "complete",
-                    "wall_time_s": 10.0 + seed,
-                    "env_time_s": 1.0,
-                    "update_time_s": 8.0,
-                    "env_steps": 100,
-                    "cpu": "unit CPU",
-                    "torch_threads": 1,
-                    "config": {"env": paper.TASK},
-                    "profile": "unit",
-                },
-            )
-            write_manifest(folder)
+            meta = {
+                "algo": algo,
+                "seed": seed,
+                "wall_time_s": 10.0 + seed,
+                "env_time_s": 1.0,
+                "update_time_s": 8.0,
+                "env_steps": 100,
+                "cpu": "unit CPU",
+                "torch_threads": 1,
+                "config": {"env": paper.TASK},
+                "profile": "unit",
+            }
+            fake_trial(folder, meta)
     return root
 
 

@@ -4,8 +4,9 @@ import json
 
 import pandas as pd
 import pytest
+from harness_helpers import fake_trial
 
-from harness.store import completed_trials, is_complete, load_tables, write_json, write_manifest, write_table, write_torch
+from harness.store import completed_trials, is_complete, load_tables, write_json, write_table, write_torch
 
 
 def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch):
@@ -34,10 +35,12 @@ def test_tables_and_torch_files_are_written_whole(tmp_path):
 def test_only_trials_with_a_manifest_count(tmp_path):
     for seed, status in ((0, "complete"), (1, "running")):
         folder = tmp_path / "smoke" / "maddpg" / f"seed_{seed}"
-        write_json(folder / "meta.json", {"algo": "maddpg", "seed": seed, "status": status, "profile": "smoke", "config": {}})
-        write_table(folder / "episodes.parquet", pd.DataFrame({"episode": [1], "success": [seed == 0]}))
+        meta = {"algo": "maddpg", "seed": seed, "status": status, "profile": "smoke", "config": {}}
         if status == "complete":
-            write_manifest(folder)
+            fake_trial(folder, meta, pd.DataFrame({"episode": [1], "success": [True]}))
+        else:
+            write_json(folder / "meta.json", meta)
+            write_table(folder / "episodes.parquet", pd.DataFrame({"episode": [1], "success": [False]}))
     assert is_complete(tmp_path / "smoke/maddpg/seed_0") and not is_complete(tmp_path / "smoke/maddpg/seed_1")
     assert [(a, s) for a, s, _ in completed_trials(tmp_path, "smoke")] == [("maddpg", 0)]
     table = load_tables(tmp_path, "smoke", "episodes")

@@ -137,10 +137,10 @@ def test_dask_backend_on_a_local_cluster_equals_the_local_run(tmp_path):
 def test_a_failing_trial_is_reported_and_the_sweep_goes_on(tmp_path, monkeypatch, capsys):
     real = sweep_module.run_group
 
-    def flaky(algo, seeds, config, run_dirs):
+    def flaky(algo, seeds, config, run_dirs, **options):
         if algo == "ddpg":
             raise RuntimeError("simulated crash")
-        return real(algo, seeds, config, run_dirs)
+        return real(algo, seeds, config, run_dirs, **options)
 
     monkeypatch.setattr(sweep_module, "run_group", flaky)
     config = tiny_config()

@@ -66,6 +66,23 @@ def entrant_id(algo: str) -> str:
     return algo.rsplit(":", 1)[1] if is_entry_point(algo) else algo
 
 
+def stored_agent(meta: dict[str, Any], trusted: tuple[str, ...] = ()) -> str:
+    """What builds a stored trial's agent again (for a replay or a rollout): its registered id, or its outside
+    learner's entry point when that is one the code registers (the SB3 peers) or one the user named (``trusted``,
+    from the command line). A name read from a store never chooses code to import on its own: a StoreError else."""
+    from ..cast import PEER_ENTRY_POINTS
+    from ..store import StoreError
+
+    source = meta.get("entry_point", meta.get("algo"))
+    if not isinstance(source, str):
+        raise StoreError("meta.json names no learner")
+    if is_entry_point(source) and source not in (*PEER_ENTRY_POINTS.values(), *trusted):
+        raise StoreError(
+            f"meta.json names the outside learner {source!r}: its code runs only when you name it (--learner {source})"
+        )
+    return source
+
+
 def load_factory(entry_point: str) -> Callable[[UR5SuctionEnv, RunConfig, int], Agent]:
     """The factory ``package.module:factory`` names, imported; a ValueError saying what is wrong otherwise.
 

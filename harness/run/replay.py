@@ -15,25 +15,38 @@ from envs import UR5SuctionEnv
 from ..analysis.finals import median_seed, per_seed_final
 from ..cast import REFERENCES, label
 from ..config import RunConfig
-from ..store import completed_trials, load_tables, trial_dir, verify_trial, write_csv
-from .agents import build_agent
+from ..store import StoreError, completed_trials, load_tables, trial_dir, verify_trial, write_csv
+from .agents import build_agent, stored_agent
 from .rollout import evaluation_targets, run_episode
 
 HOLD_FRAMES = 5  # the last frame of each episode is shown this many times, so episodes are told apart
 
 
-def final_policy(run_dir: Path, env: UR5SuctionEnv) -> tuple[Any, bool, dict[str, Any]]:
+def final_policy(run_dir: Path, env: UR5SuctionEnv, trusted: tuple[str, ...] = ()) -> tuple[Any, bool, dict[str, Any]]:
     """The agent of a complete trial with its final policy loaded, whether it takes per-joint observations, and the
-    trial's meta.json: the trial is verified against its manifest first, ``policy.pt`` is loaded as weights only."""
+    trial's meta.json: the trial is verified against its manifest first, its learner built only as
+    :func:`~harness.run.agents.stored_agent` allows (``trusted``: outside learners the user named), ``policy.pt``
+    loaded as weights only."""
     meta = verify_trial(run_dir)
+    if meta["status"] != "complete":
+        raise StoreError(f"{run_dir}: a {meta['status']} trial has no final policy to roll out")
     config = RunConfig.from_dict(meta["config"])
-    agent, multi_agent = build_agent(meta.get("entry_point", meta["algo"]), env, config, int(meta["seed"]))
-    agent.load_policy_state_dict(torch.load(Path(run_dir) / "policy.pt", weights_only=True))
+    agent, multi_agent = build_agent(stored_agent(meta, trusted), env, config, int(meta["seed"]))
+    try:
+        state = torch.load(Path(run_dir) / "policy.pt", weights_only=True)  # weights only: no pickle runs code
+    except Exception as error:  # noqa: BLE001 - whatever a crafted file raises, it is one line naming the file
+        raise StoreError(f"{Path(run_dir) / 'policy.pt'}: not a policy's weights ({type(error).__name__})") from None
+    agent.load_policy_state_dict(state)
     return agent, multi_agent, meta
 
 
 def replay_frames(
-    run_dir: Path, targets: int = 3, width: int = 320, height: int = 240, camera: str = "front"
+    run_dir: Path,
+    targets: int = 3,
+    width: int = 320,
+    height: int = 240,
+    camera: str = "front",
+    trusted: tuple[str, ...] = (),
 ) -> tuple[list[np.ndarray], list[dict[str, Any]]]:
     """The rendered frames ``[H, W, 3]`` of the deterministic final policy's episodes on the first ``targets``
     evaluation targets of the trial's profile (each reset exactly as in its evaluations), and each episode's row."""
@@ -42,7 +55,7 @@ def replay_frames(
         raise ValueError(f"--targets must be between 1 and the profile's {config.train.eval_episodes} evaluation targets")
     env = UR5SuctionEnv(config.env.replace(render_width=width, render_height=height))
     try:
-        agent, multi_agent, _ = final_policy(run_dir, env)
+        agent, multi_agent, _ = final_policy(run_dir, env, trusted)
         frames: list[np.ndarray] = []
         rows = []
         seed = config.train.eval_seed
@@ -85,7 +98,7 @@ ANIMATION_TARGETS = 3
 ANIMATION_SIZE = (256, 192)  # small enough that the README's four GIFs stay a few hundred kB each
 
 
-def write_animations(root: Path, profile: str, figures_dir: Path, tables_dir: Path) -> list[Path]:
+def write_animations(root: Path, profile: str, figures_dir: Path, tables_dir: Path, trusted: tuple[str, ...] = ()) -> list[Path]:
     """For each learner of ``profile``: its median-success trial (final evaluation; :func:`median_seed`) replayed on
     the profile's first :data:`ANIMATION_TARGETS` evaluation targets into ``<figures_dir>/animations/<profile>_<algo>.gif``,
     and ``<tables_dir>/<profile>_animations.csv`` naming the seed chosen and each episode's outcome."""
@@ -96,7 +109,8 @@ def write_animations(root: Path, profile: str, figures_dir: Path, tables_dir: Pa
         seed = median_seed(finals, algo)
         gif = figures_dir / "animations" / f"{profile}_{algo}.gif"
         width, height = ANIMATION_SIZE
-        episodes = write_replay(trial_dir(root, profile, algo, seed), gif, ANIMATION_TARGETS, width=width, height=height)
+        folder = trial_dir(root, profile, algo, seed)
+        episodes = write_replay(folder, gif, ANIMATION_TARGETS, width=width, height=height, trusted=trusted)
         success = finals[(finals.algo == algo) & (finals.seed == seed) & (finals.metric == "success")]
         rows += [
             {

@@ -80,9 +80,9 @@ def tolerance_rows(metrics: np.ndarray, config: RunConfig) -> list[dict]:
     return rows
 
 
-def tolerance_table(root: Path, profile: str) -> pd.DataFrame:
-    """Rolls out every complete learner trial's final policy on the profile's evaluation targets; one row per
-    (algo, seed, criterion, threshold)."""
+def tolerance_table(root: Path, profile: str, trusted: tuple[str, ...] = ()) -> pd.DataFrame:
+    """Rolls out every complete learner trial's final policy on the profile's evaluation targets (``trusted``: the
+    outside learners the user named, whose code may be imported); one row per (algo, seed, criterion, threshold)."""
     rows = []
     for algo, seed, folder in completed_trials(root, profile):
         if algo in REFERENCES:
@@ -90,7 +90,7 @@ def tolerance_table(root: Path, profile: str) -> pd.DataFrame:
         config = RunConfig.from_dict(read_json(folder / "meta.json")["config"])
         torch.set_num_threads(config.train.torch_threads)  # as in training: never oversubscribe a sweep running beside
         env = UR5SuctionEnv(config.env.replace(**NEVER_SUCCEEDS))
-        agent, multi_agent, _ = final_policy(folder, env)
+        agent, multi_agent, _ = final_policy(folder, env, trusted)
         targets = evaluation_targets(env, config.train.eval_episodes, config.train.eval_seed)
         metrics = rollout_metrics(env, agent, multi_agent, targets, config.train.eval_seed)
         env.close()
@@ -100,9 +100,9 @@ def tolerance_table(root: Path, profile: str) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def write_tolerance_table(root: Path, profile: str, out_dir: Path) -> Path:
+def write_tolerance_table(root: Path, profile: str, out_dir: Path, trusted: tuple[str, ...] = ()) -> Path:
     """``<out_dir>/<profile>_tolerance.csv`` (the figure reads it; rollouts take seconds per trial)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{profile}_tolerance.csv"
-    write_csv(path, tolerance_table(root, profile))
+    write_csv(path, tolerance_table(root, profile, trusted))
     return path
