@@ -1,9 +1,9 @@
 """Command line over both wings:
-``python -m harness {run, tune, heldout, paper-tuned, replay, tolerance, scenes, guard, verify, migrate, aggregate,
+``python -m harness {run, tune, heldout, ablate, paper-tuned, replay, tolerance, scenes, guard, verify, migrate, aggregate,
 figures, sensitivity, report, check, export, watch, tuning, list}``.
 
-Running (builds envs and learners): run, tune, heldout, paper-tuned, replay, tolerance, scenes, guard. Analysing (reads
-files only, needs neither torch nor pybullet): aggregate, figures, sensitivity, report, check, export, watch, tuning.
+Running (builds envs and learners): run, tune, heldout, ablate, paper-tuned, replay, tolerance, scenes, guard. Analysing
+(reads files only, needs neither torch nor pybullet): aggregate, figures, sensitivity, report, check, export, watch, tuning.
 
     python -m harness run --profile quick --algos all --seeds 0-4 --jobs 2
     python -m harness run --profile smoke --set train.episodes=20 --dry-run
@@ -25,9 +25,12 @@ import signal
 import sys
 from pathlib import Path
 
+from . import tuned_ablations
 from .cast import ABLATIONS, DESCRIPTIONS, ENTRANTS, PAPER_ALGORITHMS, PEER_ENTRY_POINTS, PEERS
 from .profiles import available_profiles, check_name
 from .store import RESULTS_DIR, RUNS_DIR, TABLES_DIR
+
+ARM_NAMES = tuple(arm.name for arm in tuned_ablations.ARMS)
 
 FIGURES_DIR = Path(__file__).resolve().parents[1] / "figures"
 BUILD_DIR = Path(__file__).resolve().parents[1] / "build"
@@ -198,6 +201,7 @@ def build_parser() -> argparse.ArgumentParser:
     _profile_arg(tolerance)
     _root_arg(tolerance)
     tolerance.add_argument("--out", type=Path, default=None, help="default: results/tables, or <root>/tables")
+    _learner_arg(tolerance)
 
     sensitivity = commands.add_parser(
         "sensitivity", help="results/tables/sensitivity.csv and .md: the headline under the quick profile's variants"
@@ -251,6 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     replay.add_argument("--fps", type=int, default=10, help="frames per second (one frame per env step)")
     replay.add_argument("--camera", choices=["front", "top"], default="front")
+    _learner_arg(replay)
 
     animations = commands.add_parser(
         "animations", help="figures/animations/<profile>_<algo>.gif: each learner's median seed on the first targets"
@@ -258,6 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
     _profile_arg(animations)
     _root_arg(animations)
     animations.add_argument("--out", type=Path, default=None, help="default: figures/, or <root>/figures")
+    _learner_arg(animations)
 
     export = commands.add_parser(
         "export", help="one long table per kind of row, per-seed finals and rliable score arrays of a profile"
@@ -285,11 +291,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     heldout.add_argument("--algos", type=_tuned_algos, required=True, help="comma-separated, of: " + ", ".join(PAPER_ALGORITHMS))
     heldout.add_argument("--which", choices=["today", "selected", "both"], default="both")
+    heldout.add_argument(
+        "--seeds", type=parse_seeds, default=None, help="of 2000-2009 (default: the committed test seeds, 2000-2004)"
+    )
     heldout.add_argument("--peers", action="store_true", help="with ddpg_single's selected config: SB3 DDPG and TD3 on 3 seeds")
     heldout.add_argument("--jobs", type=int, default=2)
     heldout.add_argument("--stack", type=int, default=5, help="seeds per process (the peers always train alone)")
     heldout.add_argument("--no-progress", action="store_true")
     _root_arg(heldout)
+
+    ablate = commands.add_parser(
+        "ablate", help="the ablation arms at the tuning budget (harness/tuned_ablations.py), on the held-out seeds"
+    )
+    ablate.add_argument("--arms", type=_arms, required=True, help="all, or comma-separated of: " + ", ".join(ARM_NAMES))
+    ablate.add_argument("--seeds", type=parse_seeds, default=None, help="of 2000-2009 (default: all ten)")
+    ablate.add_argument("--jobs", type=int, default=1)
+    ablate.add_argument("--stack", type=int, default=5, help="seeds per process")
+    ablate.add_argument("--no-progress", action="store_true")
+    _root_arg(ablate)
 
     tuned = commands.add_parser(
         "paper-tuned",
@@ -312,6 +331,27 @@ def build_parser() -> argparse.ArgumentParser:
     listing = commands.add_parser("list", help="profiles, algorithms and complete trials")
     _root_arg(listing)
     return parser
+
+
+def _learner_arg(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--learner",
+        dest="trusted",
+        action="append",
+        default=[],
+        metavar="PACKAGE.MODULE:FACTORY",
+        help="an outside learner whose stored trials may be rolled out: its code is imported only when named here",
+    )
+
+
+def _arms(text: str) -> list[str]:
+    arms = list(ARM_NAMES) if text == "all" else [a.strip() for a in text.split(",") if a.strip()]
+    unknown = [a for a in arms if a not in ARM_NAMES]
+    if unknown or not arms:
+        raise argparse.ArgumentTypeError(
+            f"the pre-registered arms are {', '.join(ARM_NAMES)}; not {', '.join(unknown) or text!r}"
+        )
+    return arms
 
 
 def _tuned_algos(text: str) -> list[str]:
@@ -358,16 +398,19 @@ def _heldout(args: argparse.Namespace) -> int:
     from .run.sweep import plan, run_sweep
     from .run.tune import heldout_config
 
+    seeds = list(protocol.TEST_SEEDS) if args.seeds is None else args.seeds
+    if not _seeds_within(seeds, tuned_ablations.SEEDS):
+        return 2
     runs = []
     for algo in args.algos:
         try:
             if args.which in ("today", "both"):
-                runs.append((load_run_config(protocol.TEST_PROFILE), [algo], list(protocol.TEST_SEEDS), args.stack))
+                runs.append((load_run_config(protocol.TEST_PROFILE), [algo], seeds, args.stack))
             if args.which in ("selected", "both"):
-                runs.append((heldout_config(algo), [algo], list(protocol.TEST_SEEDS), args.stack))
+                runs.append((heldout_config(algo), [algo], seeds, args.stack))
             if args.peers and algo == "ddpg_single":
                 peers = parse_algos("peers")
-                runs.append((heldout_config(algo), peers, list(protocol.TEST_SEEDS[:3]), 1))
+                runs.append((heldout_config(algo), peers, list(protocol.TEST_SEEDS[:3]) if args.seeds is None else seeds, 1))
         except (ValueError, argparse.ArgumentTypeError) as error:
             print(f"error: {error}", file=sys.stderr)
             return 2
@@ -380,6 +423,39 @@ def _heldout(args: argparse.Namespace) -> int:
             )
         except KeyboardInterrupt as stop:
             return _sweep_stopped(stop)
+        ok = ok and report.ok
+    return 0 if ok else 1
+
+
+def _seeds_within(seeds: list[int], allowed: tuple[int, ...]) -> bool:
+    """Whether every seed is a pre-registered one; else one line on stderr."""
+    outside = sorted(set(seeds) - set(allowed))
+    if outside:
+        print(f"error: --seeds must be of {allowed[0]}-{allowed[-1]}, not {', '.join(map(str, outside))}", file=sys.stderr)
+    return not outside
+
+
+def _ablate(args: argparse.Namespace) -> int:
+    """Trains the pre-registered ablation arms (harness/tuned_ablations.py), each stored as ``ablation-<arm>``."""
+    from .run.sweep import plan, run_sweep
+    from .run.tune import arm_config
+
+    seeds = list(tuned_ablations.SEEDS) if args.seeds is None else args.seeds
+    if not _seeds_within(seeds, tuned_ablations.SEEDS):
+        return 2
+    ok = True
+    for arm in (a for a in tuned_ablations.ARMS if a.name in args.arms):
+        try:
+            config = arm_config(arm)
+        except ValueError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+        print(f"{config.profile}: {arm.algo} seeds {', '.join(map(str, seeds))}", flush=True)
+        try:
+            report = run_sweep(config, plan(config, [arm.algo], seeds, args.root), args.jobs, not args.no_progress, args.stack)
+        except KeyboardInterrupt as stop:
+            return _sweep_stopped(stop)
+        print(report.summary(), flush=True)
         ok = ok and report.ok
     return 0 if ok else 1
 
@@ -403,10 +479,7 @@ def _paper_tuned(args: argparse.Namespace) -> int:
     from .run.tune import heldout_config
 
     seeds = list(paper_tuned.SEEDS) if args.seeds is None else args.seeds
-    outside = sorted(set(seeds) - set(paper_tuned.SEEDS))
-    if outside:
-        first, last = paper_tuned.SEEDS[0], paper_tuned.SEEDS[-1]
-        print(f"error: --seeds must be of {first}-{last}, not {', '.join(map(str, outside))}", file=sys.stderr)
+    if not _seeds_within(seeds, paper_tuned.SEEDS):
         return 2
     if args.jobs < 1 or args.stack < 1:
         print("error: --jobs and --stack must be >= 1", file=sys.stderr)
@@ -510,6 +583,9 @@ def _main(argv: list[str] | None) -> int:
     if args.command == "paper-tuned":
         return _paper_tuned(args)
 
+    if args.command == "ablate":
+        return _ablate(args)
+
     if args.command == "tuning":
         from .analysis.report import update_documents
         from .analysis.tuning import TUNING_ROOT, write_tuning
@@ -545,7 +621,7 @@ def _main(argv: list[str] | None) -> int:
     if args.command == "tolerance":
         from .run.tolerance import write_tolerance_table
 
-        print(write_tolerance_table(args.root, args.profile, args.out))
+        print(write_tolerance_table(args.root, args.profile, args.out, tuple(args.trusted)))
         return 0
 
     if args.command == "sensitivity":
@@ -603,15 +679,21 @@ def _main(argv: list[str] | None) -> int:
 
     if args.command == "replay":
         from .run.replay import write_replay
-        from .store import read_json
+        from .store import check_place, verify_trial
 
-        meta = read_json(args.run_dir / "meta.json")
-        if meta is None:
+        if not (args.run_dir / "meta.json").exists():
             print(f"error: {args.run_dir} holds no trial (no meta.json)", file=sys.stderr)
             return 2
-        out = args.out or BUILD_DIR / "replays" / f"{meta['profile']}_{meta['algo']}_{meta['seed']}.gif"
+        if args.fps < 1:
+            print("error: --fps must be >= 1", file=sys.stderr)
+            return 2
+        place = check_place(args.run_dir, verify_trial(args.run_dir)["manifest"])  # the default name: the folder's own
+        out = args.out or BUILD_DIR / "replays" / f"{place['profile']}_{place['algo']}_{place['seed']}.gif"
+        if out.exists() and not out.is_file():
+            print(f"error: --out {out} exists and is not a file", file=sys.stderr)
+            return 2
         try:
-            rows = write_replay(args.run_dir, out, args.targets, args.fps, camera=args.camera)
+            rows = write_replay(args.run_dir, out, args.targets, args.fps, camera=args.camera, trusted=tuple(args.trusted))
         except ValueError as error:
             print(f"error: {error}", file=sys.stderr)
             return 2
@@ -626,7 +708,7 @@ def _main(argv: list[str] | None) -> int:
     if args.command == "animations":
         from .run.replay import write_animations
 
-        for path in write_animations(args.root, args.profile, args.out, args.tables):
+        for path in write_animations(args.root, args.profile, args.out, args.tables, tuple(args.trusted)):
             print(path)
         return 0
 

@@ -188,13 +188,20 @@ def heldout_sentence(tables_dir: Path) -> str:
     peers = [
         f"{label(p)} {success[('ddpg_single', 'selected', p)]:.0%}" for p in PEERS if ("ddpg_single", "selected", p) in success
     ]
+    complete = all((algo, which, algo) in success for algo in protocol.ALGORITHMS for which in ("today", "selected"))
+    seeds = int(table.loc[table["metric"] == "success", "n"].max())
     return (
-        f"Its held-out check so far ({protocol.EPISODES:,} episodes, {len(protocol.TEST_SEEDS)} test seeds and "
+        f"Its held-out check{'' if complete else ' so far'} ({protocol.EPISODES:,} episodes, {seeds} test seeds and "
         f"{protocol.TEST_TARGETS} targets selection never saw; mean final success): "
         + "; ".join(parts)
         + (f"; beside the selected DDPG-Single, {' and '.join(peers)}" if peers else "")
         + "."
-        + (f" Between the selected configurations, success: {'; '.join(contrasts)}." if contrasts else "")
+        + (
+            f" Between the selected configurations (a reading the pre-registration did not list), success: "
+            f"{'; '.join(contrasts)}."
+            if contrasts
+            else ""
+        )
     )
 
 
@@ -248,8 +255,8 @@ def peer_verdict(gains: pd.DataFrame) -> str:
     estimate = closest["estimate"]
     verdict = "is at least as good as" if estimate >= 0 else "falls short of"
     return (
-        f"\nAgainst the better peer on the test seeds ({label(closest['baseline'])}, the higher mean success), the "
-        f"selected DDPG-Single {verdict} it on mean success: "
+        f"\nThe bar the tuning issue set (not the pre-registered protocol's): the better peer on the test seeds "
+        f"({label(closest['baseline'])}, the higher mean success). The selected DDPG-Single {verdict} it on mean success: "
         f"{format_ci(estimate, closest['ci_low'], closest['ci_high'], 100, '+.0f')} points, a difference "
         f"{_beside_detectable(estimate, closest['detectable'])}.\n"
     )

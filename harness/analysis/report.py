@@ -16,7 +16,7 @@ import pandas as pd
 
 from ..cast import RANDOM, label
 from ..store import load_meta, profile_config
-from . import heldout, paper, tuning, verdict
+from . import ablations, heldout, paper, tuning, verdict
 from .bench import summarize as summarize_bench
 from .claims import claims_markdown
 from .finals import trial_cost_s
@@ -391,6 +391,7 @@ def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], s
         "tuning_results": lambda: tuning.results_section(tables_dir),
         "tuning_heldout": lambda: heldout.heldout_section(tables_dir),
         "paper_tuned_preregistration": lambda: verdict.preregistration_section(tables_dir),
+        "tuned_ablations_preregistration": ablations.preregistration_section,
     }
 
 

@@ -27,7 +27,7 @@ from optuna.trial import FrozenTrial, TrialState
 
 from algorithms.learner import DivergenceError
 
-from .. import protocol
+from .. import protocol, tuned_ablations
 from ..analysis.tuning import EVAL_COLUMNS, TUNING_ROOT, intermediate_scores, journal_path, selected_trial, trials_table
 from ..config import RunConfig, load_run_config, named_run
 from ..store import is_complete, trial_dir, verify_trial
@@ -206,6 +206,14 @@ def heldout_config(
     fractions of the profile's budget, the collision reward from the trial's gamma), stored as
     ``<prefix>-<algo>-<NNN>`` (prefix: the profile's name; the held-out check's ``tune_test-<algo>-<NNN>``, the
     `paper_tuned` runs'). Refused until the study has all its trials (selection is over the whole search)."""
+    number, params = selected_params(algo, root)
+    base = load_run_config(profile)
+    overrides = protocol.knob_overrides(params, base.train.episodes, base.env.max_episode_steps, base.env.max_step_penalty)
+    return named_run(load_run_config(profile, overrides), name=f"{prefix or base.profile}-{algo}-{number:03d}")
+
+
+def selected_params(algo: str, root: Path = TUNING_ROOT) -> tuple[int, dict[str, Any]]:
+    """The selected trial of a complete study and its knob values; a ValueError while the study is incomplete."""
     study = open_study(algo, root)
     finished = [t for t in study.get_trials(deepcopy=False) if t.state.is_finished()]
     if len(finished) < protocol.TRIALS:
@@ -217,7 +225,17 @@ def heldout_config(
     if chosen is None:
         raise ValueError(f"the {algo} study has no complete trial to select")
     number = int(chosen["trial"])
-    base = load_run_config(profile)
-    params = study.trials[number].params
+    return number, dict(study.trials[number].params)
+
+
+def arm_config(arm: tuned_ablations.Arm, root: Path = TUNING_ROOT) -> RunConfig:
+    """An ablation arm's config (pre-registered in :mod:`harness.tuned_ablations`): its parent's selected knob values
+    on the held-out profile, with the PER knobs of ``arm.per_from``'s selection added where it has them, stored as
+    ``ablation-<arm>``."""
+    _, params = selected_params(arm.parent, root)
+    if arm.per_from is not None:
+        _, donor = selected_params(arm.per_from, root)
+        params |= {knob: donor[knob] for knob in tuned_ablations.PER_KNOBS}
+    base = load_run_config(tuned_ablations.PROFILE)
     overrides = protocol.knob_overrides(params, base.train.episodes, base.env.max_episode_steps, base.env.max_step_penalty)
-    return named_run(load_run_config(profile, overrides), name=f"{prefix or base.profile}-{algo}-{number:03d}")
+    return named_run(load_run_config(tuned_ablations.PROFILE, overrides), name=f"{tuned_ablations.ARM_PREFIX}-{arm.name}")
