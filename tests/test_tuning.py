@@ -510,14 +510,14 @@ def test_a_second_matching_heldout_folder_leaves_the_committed_reading_unchanged
 
     runs = tmp_path / "runs"
     runs.mkdir()
-    for folder in RUNS_DIR.glob(f"{protocol.TEST_PROFILE}*"):
-        (runs / folder.name).symlink_to(folder)
+    for folder in RUNS_DIR.glob(f"{protocol.TEST_PROFILE}*"):  # copies: a store refuses links (about 20 MB)
+        shutil.copytree(folder, runs / folder.name)
     selected = verdict.selected_trials(TABLES_DIR)
     shutil.copytree(RUNS_DIR / f"tune_test-maddpg-{selected['maddpg']:03d}", runs / "tune_test-maddpg-999")
     table = heldout.heldout_table(heldout.heldout_values(runs, selected), heldout.heldout_core_hours(runs, selected))
     write_csv(tmp_path / "tuning_heldout.csv", table)
     assert (tmp_path / "tuning_heldout.csv").read_text() == (TABLES_DIR / "tuning_heldout.csv").read_text()
-    (runs / f"tune_test-maddpg-{selected['maddpg']:03d}").unlink()
+    shutil.rmtree(runs / f"tune_test-maddpg-{selected['maddpg']:03d}")
     with pytest.raises(ValueError, match="tune_test-maddpg-999 of maddpg, none of them the selected trial's"):
         heldout.heldout_values(runs, selected)
 
