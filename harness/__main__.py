@@ -325,8 +325,10 @@ def build_parser() -> argparse.ArgumentParser:
         "tuning", help="the tuning study as data: results/tables/tuning_*.csv, figures/tuning_search and its doc section"
     )
     tuning.add_argument("--root", type=Path, default=None, help="study files (default: results/tuning)")
-    tuning.add_argument("--tables", type=Path, default=TABLES_DIR, help="where the tables go (default: results/tables)")
-    tuning.add_argument("--out", type=Path, default=FIGURES_DIR, help="where the figure goes (default: figures/)")
+    tuning.add_argument(
+        "--tables", type=Path, default=None, help="where the tables go (default: results/tables, or <root>/tables)"
+    )
+    tuning.add_argument("--out", type=Path, default=None, help="where the figure goes (default: figures/, or <root>/figures)")
 
     listing = commands.add_parser("list", help="profiles, algorithms and complete trials")
     _root_arg(listing)
@@ -590,9 +592,14 @@ def _main(argv: list[str] | None) -> int:
         from .analysis.report import update_documents
         from .analysis.tuning import TUNING_ROOT, write_tuning
 
-        for path in write_tuning(args.root or TUNING_ROOT, args.tables, args.out):
+        root = args.root or TUNING_ROOT
+        own = args.root is not None and Path(args.root).resolve() != TUNING_ROOT.resolve()  # a study of one's own
+        tables = args.tables or (root / "tables" if own else TABLES_DIR)
+        figures = args.out or (root / "figures" if own else FIGURES_DIR)
+        tables.mkdir(parents=True, exist_ok=True)
+        for path in write_tuning(root, tables, figures):
             print(path)
-        if args.tables.resolve() == TABLES_DIR.resolve():  # the committed tables: refresh the committed docs' sections
+        if tables.resolve() == TABLES_DIR.resolve() and not own:  # the committed tables: refresh the committed docs
             for path in update_documents(TABLES_DIR, "paper"):
                 print(f"updated {path}")
         return 0

@@ -97,6 +97,11 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     _atomic(path, lambda tmp: tmp.write_bytes(data))
 
 
+def write_text(path: Path, text: str) -> None:
+    """Writes a document or a Markdown table atomically: a full disk or a kill leaves the old file, never half."""
+    _atomic(Path(path), lambda tmp: tmp.write_text(text))
+
+
 @contextlib.contextmanager
 def claim_trial(run_dir: Path) -> Iterator[bool]:
     """Holds an exclusive lock on the trial folder; yields False (and holds nothing) if another process has it.
@@ -124,6 +129,36 @@ def claim_trial(run_dir: Path) -> Iterator[bool]:
             fcntl.flock(fd, fcntl.LOCK_UN)
     finally:
         os.close(fd)
+
+
+@contextlib.contextmanager
+def exclusive(path: Path, what: str) -> Iterator[None]:
+    """Holds an exclusive lock on ``path`` (a plain file, opened without following links) with this process's id in
+    it, or raises a :class:`StoreError` naming ``what`` and the process that holds it."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    except OSError as error:
+        raise StoreError(f"{path}: cannot be opened as a plain file ({error.strerror}): delete it") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+            raise StoreError(f"{what} is in use by process {holder}: wait for it to finish or stop it") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        try:
+            yield
+        finally:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+    finally:
+        os.close(fd)
+
+
+STARTED = "started.json"
+"""The resolved config of a trial that has started training, written before it trains and removed when it finishes:
+a run under the same name with another configuration is refused while the first still trains."""
 
 
 def refuse_links(run_dir: Path) -> None:
@@ -375,7 +410,14 @@ def check_same_config(root: Path, profile: str, config: dict[str, Any]) -> None:
                 f"{Path(root) / profile} holds complete trials of another configuration (they differ in "
                 f"{', '.join(differing_keys(stored, config))}): give this run another --name or --root"
             )
-        return  # completed_trials has checked that they all share one configuration
+        break  # completed_trials has checked that they all share one configuration
+    for path in sorted((Path(root) / profile).glob(f"*/seed_*/{STARTED}")):
+        started = read_json(path)
+        if isinstance(started, dict) and config_hash(started) != config_hash(config) and not is_complete(path.parent):
+            raise StoreError(
+                f"{path.parent} is a trial of another configuration that has started training (they differ in "
+                f"{', '.join(differing_keys(started, config))}): give this run another --name or --root"
+            )
 
 
 def migrate(root: Path) -> list[Path]:
@@ -389,6 +431,11 @@ def migrate(root: Path) -> list[Path]:
             continue
         check_place(folder, meta)  # meta.json names the profile, algo and seed as a manifest does
         write_manifest(folder)
+        try:  # a manifest blesses only rows that match the recorded budget
+            verify_trial(folder)
+        except StoreError:
+            (folder / MANIFEST).unlink()
+            raise
         written.append(folder)
     return written
 
@@ -446,12 +493,16 @@ def load_tables(root: Path, profile: str, name: str, optional: bool = False) -> 
     with ``algo`` and ``seed`` as its last columns (as for trials written before rows carried them), each trial
     verified (:func:`verify_trial`) and its values checked (:func:`check_values`); with ``optional`` the trials
     without that file are left out (an empty table when none has it)."""
-    frames = []
+    frames, columns = [], {}
     for algo, seed, folder in completed_trials(root, profile):
         if optional and not (folder / f"{name}.parquet").exists():
             continue
         frame = pd.read_parquet(folder / f"{name}.parquet").drop(columns=TIDY_COLUMNS, errors="ignore")
         check_values(frame, folder / f"{name}.parquet")
+        columns.setdefault(algo, set(frame.columns))
+        if set(frame.columns) != columns[algo]:  # a seed whose table lost (or gained) a column
+            differ = sorted(columns[algo] ^ set(frame.columns))
+            raise StoreError(f"{folder / f'{name}.parquet'}: its columns differ from the other {algo} trials' in {differ}")
         frames.append(frame.assign(algo=algo, seed=seed))
     if not frames and optional:
         return pd.DataFrame(columns=["algo", "seed"])

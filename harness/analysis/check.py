@@ -7,12 +7,13 @@ never edited by hand: ``results/runs`` (AMD EPYC) and ``results/reference/check_
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 from typing import Any
 
 from ..cast import REFERENCES, label
-from ..store import StoreError, load_meta, load_tables, read_json, write_json
+from ..store import RUNS_DIR, StoreError, config_hash, load_meta, load_tables, profile_config, read_json, write_json
 from .finals import per_seed_final
 
 MIN_TOLERANCE = 0.15
@@ -32,6 +33,8 @@ def compare(current: dict[str, float], baseline: dict[str, dict[str, float]]) ->
         floor = entry["success"] - entry["tolerance"]
         if algo not in current:
             failures.append(f"{label(algo)}: no complete results to check")
+        elif not math.isfinite(current[algo]) or not math.isfinite(floor):
+            failures.append(f"{label(algo)}: a non-finite success ({current[algo]}) or baseline ({floor}) never passes")
         elif current[algo] < floor:
             failures.append(
                 f"{label(algo)}: final evaluation success {current[algo]:.2f} < baseline {entry['success']:.2f} - "
@@ -78,6 +81,14 @@ def run_check(root: Path, profile: str, baseline_path: Path, write: bool = False
     cpu = trials_cpu(root, profile)
     stored = read_json(baseline_path)
     if write:
+        own = config_hash(profile_config(RUNS_DIR, profile))  # the committed trials: the profile's own configuration
+        if config_hash(profile_config(root, profile)) != own:
+            print(
+                f"error: the {profile!r} trials under {root} are not of the profile's own configuration (that of "
+                f"{RUNS_DIR / profile}): a baseline is written only from those",
+                file=sys.stderr,
+            )
+            return 2
         entries = {algo: {"success": value, "tolerance": max(MIN_TOLERANCE, value / 2)} for algo, value in current.items()}
         kinds = (stored or {}).get("cpus", {})
         kinds[cpu] = {"algorithms": entries}

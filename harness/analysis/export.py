@@ -3,12 +3,13 @@ rliable-ready score arrays (``{algo: [runs, tasks]}``), all read from the store,
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from ..store import TABLES, TIDY_COLUMNS, completed_trials, load_tables
+from ..store import TABLES, TIDY_COLUMNS, atomic_write_bytes, completed_trials, load_tables, write_table, write_text
 from .finals import per_seed_final
 
 
@@ -49,12 +50,14 @@ def export_profile(root: Path, profile: str, out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     tables = {name: long_table(root, profile, name) for name in TABLES}
     paths = []
-    for name, frame in tables.items():
+    for name, frame in tables.items():  # every file written atomically: a kill leaves no half-written export
         if len(frame):
-            frame.to_parquet(out / f"{profile}_{name}.parquet", index=False)
+            write_table(out / f"{profile}_{name}.parquet", frame)
             paths.append(out / f"{profile}_{name}.parquet")
     finals = per_seed_final(tables["episodes"], tables["evals"])
     finals.insert(0, "profile", profile)
-    finals.to_csv(out / f"{profile}_finals.csv", index=False)
-    np.savez(out / f"{profile}_scores.npz", **score_arrays(tables["evals"], tables["eval_targets"]))
+    write_text(out / f"{profile}_finals.csv", finals.to_csv(index=False))
+    scores = io.BytesIO()
+    np.savez(scores, **score_arrays(tables["evals"], tables["eval_targets"]))
+    atomic_write_bytes(out / f"{profile}_scores.npz", scores.getvalue())
     return [*paths, out / f"{profile}_finals.csv", out / f"{profile}_scores.npz"]

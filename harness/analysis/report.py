@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from ..cast import RANDOM, label
-from ..store import load_meta, profile_config
+from ..store import load_meta, profile_config, write_text
 from . import ablations, heldout, paper, tuning, verdict
 from .bench import summarize as summarize_bench
 from .claims import claims_markdown
@@ -417,5 +417,5 @@ def update_documents(tables_dir: Path, profile: str, documents: tuple[Path, ...]
         if text != original:
             filled[path] = text
     for path, text in filled.items():
-        path.write_text(text)
+        write_text(path, text)
     return list(filled)

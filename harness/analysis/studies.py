@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..cast import label
-from ..store import load_tables, write_csv
+from ..store import load_tables, write_csv, write_text
 from .finals import per_seed_final, seed_values
 from .stats import difference_ci, format_ci, summarize
 
@@ -142,5 +142,5 @@ def write_sensitivity(root: Path, out_dir: Path, base: str = "quick") -> list[Pa
     out_dir.mkdir(parents=True, exist_ok=True)
     csv_path, md_path = out_dir / "sensitivity.csv", out_dir / "sensitivity.md"
     write_csv(csv_path, table)
-    md_path.write_text(f"# Sensitivity of the headline to assumptions\n\n{sensitivity_markdown(table)}")
+    write_text(md_path, f"# Sensitivity of the headline to assumptions\n\n{sensitivity_markdown(table)}")
     return [csv_path, md_path]

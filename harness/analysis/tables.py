@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from ..cast import REFERENCES, label
-from ..store import load_meta, load_tables, write_csv
+from ..store import load_meta, load_tables, write_csv, write_text
 from . import paper
 from .claims import claims_markdown, claims_table
 from .finals import per_seed_final, seed_values, smoothing_window
@@ -175,7 +175,7 @@ def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
     for name, (frame, title, note) in tables.items():
         csv_path, md_path = out_dir / f"{profile}_{name}.csv", out_dir / f"{profile}_{name}.md"
         write_csv(csv_path, frame)
-        md_path.write_text(_markdown(frame, title, note))
+        write_text(md_path, _markdown(frame, title, note))
         paths += [csv_path, md_path]
     # Claims and ablations have their own Markdown layout (.claims, .studies).
     studies = {"claims": (claims_table(root, profile), claims_markdown, "The paper's claims")}
@@ -185,6 +185,6 @@ def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
     for name, (frame, markdown, title) in studies.items():
         csv_path, md_path = out_dir / f"{profile}_{name}.csv", out_dir / f"{profile}_{name}.md"
         write_csv(csv_path, frame)
-        md_path.write_text(f"# {title}\n\n{markdown(frame, profile)}")
+        write_text(md_path, f"# {title}\n\n{markdown(frame, profile)}")
         paths += [csv_path, md_path]
     return paths

@@ -19,7 +19,7 @@ from optuna.trial import TrialState
 
 from .. import protocol
 from ..cast import colour, label
-from ..store import RUNS_DIR, load_meta, profile_config, write_csv
+from ..store import RUNS_DIR, StoreError, load_meta, profile_config, write_csv
 from . import heldout
 
 TUNING_ROOT = Path(__file__).resolve().parents[2] / "results" / "tuning"
@@ -231,10 +231,12 @@ def trials_table(root: Path) -> pd.DataFrame:
     rows = []
     for algo in protocol.ALGORITHMS:
         study = load_study(root, algo)
-        late = late_means(load_evaluations(root, algo))
+        evals = load_evaluations(root, algo)
+        late = late_means(evals)
         for trial in [] if study is None else study.get_trials(deepcopy=False):
             if not trial.state.is_finished():
                 continue
+            check_scores(trial, evals[evals.trial == trial.number], journal_path(root, algo))
             rows.append(
                 {
                     "algo": algo,
@@ -250,6 +252,26 @@ def trials_table(root: Path) -> pd.DataFrame:
                 }
             )
     return pd.DataFrame(rows, columns=TRIAL_COLUMNS if not rows else None)
+
+
+SCORE_TOLERANCE = 1e-12
+
+
+def check_scores(trial: optuna.trial.FrozenTrial, evals: pd.DataFrame, journal: Path) -> None:
+    """A :class:`StoreError` unless the scores the journal holds for a finished trial (each evaluation's, and the
+    final one) are those its evaluations CSV gives (within 1e-12): an edited journal or CSV never selects a trial,
+    trains a held-out run or reaches a report."""
+    scores = intermediate_scores(evals) if len(evals) else pd.Series(dtype=float)
+    recorded = trial.intermediate_values
+    computed = {int(episode): float(value) for episode, value in scores.items()}
+    same = set(recorded) == set(computed) and all(abs(recorded[e] - computed[e]) <= SCORE_TOLERANCE for e in recorded)
+    if same and trial.state == TrialState.COMPLETE:
+        same = trial.value is not None and abs(trial.value - computed[max(computed)]) <= SCORE_TOLERANCE
+    if not same:
+        raise StoreError(
+            f"{journal}: trial {trial.number}'s scores differ from those of its evaluations CSV "
+            f"({journal.parent / f'trial_{trial.number:03d}.csv'}): restore both from git"
+        )
 
 
 TRIAL_COLUMNS = ["algo", "trial", "state", "score", "last_episode", "core_hours", "env_steps", "late_success", "late_distance_m"]

@@ -31,7 +31,7 @@ from envs.parallel import agent_observations
 from envs.rollout import Episode
 
 from ..config import RunConfig
-from ..store import claim_trial, is_complete, verify_trial, write_json
+from ..store import STARTED, claim_trial, is_complete, read_json, verify_trial, write_json
 from .agents import build_agent
 from .rollout import episode_seed, evaluate_per_target, evaluation_targets, summarize_evaluation
 from .trial import PROGRESS_EVERY_S, Progress, progress_summary, resume, save_checkpoint, write_live_rows, write_results
@@ -121,6 +121,10 @@ def run_group(
                     )
                 statuses[seed] = "skipped"
             else:
+                started = read_json(Path(run_dir) / STARTED)
+                if started is not None and RunConfig.from_dict(started) != config:
+                    raise ValueError(f"{run_dir} holds a started trial of another configuration; use another --root or delete it")
+                write_json(Path(run_dir) / STARTED, config.to_dict())
                 todo.append((seed, Path(run_dir)))
         while todo:
             try:

@@ -24,7 +24,8 @@ def code_commit() -> str:
     """
 
     def git(*args: str) -> str:
-        return subprocess.run(["git", *args], capture_output=True, text=True, cwd=REPOSITORY, timeout=10).stdout.strip()
+        command = ["git", "--no-optional-locks", *args]  # never takes .git/index.lock: a killed trial leaves no lock behind
+        return subprocess.run(command, capture_output=True, text=True, cwd=REPOSITORY, timeout=10).stdout.strip()
 
     try:
         commit = git("rev-parse", "HEAD") or "unknown"

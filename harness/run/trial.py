@@ -21,6 +21,7 @@ from ..store import (
     EVAL_COLUMNS,
     EVAL_TARGET_COLUMNS,
     LIVE_TABLES,
+    STARTED,
     StoreError,
     is_complete,
     read_json,
@@ -188,7 +189,7 @@ def write_results(
         },
     )
     write_manifest(run_dir)  # last: from here on the trial is complete
-    for leftover in ("checkpoint.pt", "progress.json", *(f"{table}.live.parquet" for table in LIVE_TABLES)):
+    for leftover in ("checkpoint.pt", "progress.json", STARTED, *(f"{table}.live.parquet" for table in LIVE_TABLES)):
         (run_dir / leftover).unlink(missing_ok=True)
 
 

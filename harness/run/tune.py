@@ -30,7 +30,7 @@ from algorithms.learner import DivergenceError
 from .. import protocol, tuned_ablations
 from ..analysis.tuning import EVAL_COLUMNS, TUNING_ROOT, intermediate_scores, journal_path, selected_trial, trials_table
 from ..config import RunConfig, load_run_config, named_run
-from ..store import is_complete, trial_dir, verify_trial
+from ..store import exclusive, is_complete, trial_dir, verify_trial
 from .group import run_group
 from .trial import trial_clock_s
 
@@ -183,6 +183,11 @@ def run_study(
     """Runs (or resumes) one algorithm's study until it holds ``trials`` finished trials (``profile``: the
     protocol's; tests give a small one)."""
     optuna.logging.set_verbosity(logging.WARNING)
+    with exclusive(Path(root) / algo / ".lock", f"the {algo} study under {root}"):
+        return _run_study(algo, trials, root, runs, say, tick, profile)
+
+
+def _run_study(algo: str, trials: int, root: Path, runs: Path, say: Say, tick: Callable[[], None], profile: str) -> optuna.Study:
     study = open_study(algo, root)
     while True:
         finished = [t for t in study.get_trials(deepcopy=False) if t.state.is_finished()]
