@@ -665,11 +665,17 @@ def _main(argv: list[str] | None) -> int:
 
         if not args.profile.endswith(".toml") and args.profile not in available_profiles():  # a run stored under a name
             trials = completed_trials(args.root, args.profile)  # every manifest and file verified on the way
+            if not trials:
+                print(f"error: no profile and no trials named {args.profile!r} under {args.root}", file=sys.stderr)
+                return 2
             print(f"{len(trials)} complete trial(s) of {args.profile!r} verified against their manifests (no profile file)")
             return 0
         config = named_run(load_run_config(args.profile, args.overrides), args.overrides, args.name)
         expected = config_hash(config.to_dict())
         trials = completed_trials(args.root, config.profile)  # every manifest and file verified on the way
+        if not trials:
+            print(f"error: no complete trials of {config.profile!r} under {args.root}: nothing to verify", file=sys.stderr)
+            return 2
         stale = [
             f"{algo} seed {seed}"
             for algo, seed, folder in trials
@@ -732,6 +738,9 @@ def _main(argv: list[str] | None) -> int:
         from .analysis.live import running_trials
 
         profile = Path(args.profile).stem
+        if not (args.root / profile).is_dir() and profile not in available_profiles():
+            print(f"error: no profile and no trials named {profile!r} under {args.root}", file=sys.stderr)
+            return 2
         while True:
             table = running_trials(args.root, profile)
             print(f"{profile}: {len(table)} trial(s) in progress under {args.root / profile}")

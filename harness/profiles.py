@@ -6,14 +6,15 @@ import re
 from pathlib import Path
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
-NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
+NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,99}")
+"""At most 100 characters: a name is a folder of the store, and file systems limit a folder's name (255 bytes)."""
 
 
 def check_name(profile: str) -> str:
     """A profile name: letters, digits, '_' and '-' (it names a folder of the store, so it may not reach outside)."""
     if not NAME.fullmatch(profile):
         raise ValueError(
-            f"profile {profile!r}: a name is letters, digits, '_' and '-'; give a TOML file as a path ending in .toml"
+            f"profile {profile!r}: a name is up to 100 letters, digits, '_' and '-'; give a TOML file as a path ending in .toml"
         )
     return profile
 

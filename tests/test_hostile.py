@@ -230,7 +230,7 @@ def test_nothing_is_written_outside_root_or_out(small_store, tmp_path):
 
 def test_a_profile_name_cannot_reach_outside_and_a_bad_toml_is_named(tmp_path):
     escape = _cli("aggregate", "--profile", "../../elsewhere/x")
-    assert escape.returncode == 2 and "a name is letters, digits" in escape.stderr
+    assert escape.returncode == 2 and "a name is up to 100 letters, digits" in escape.stderr
     broken = tmp_path / "mine.toml"
     broken.write_text("[train\nepisodes = 3\n")
     bad = _cli("run", "--profile", broken, "--dry-run")

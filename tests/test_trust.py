@@ -257,3 +257,28 @@ def test_a_name_held_by_a_started_trial_of_another_configuration_is_refused_befo
     check_same_config(tmp_path, "smoke", first.to_dict())
     with pytest.raises(StoreError, match="has started training"):
         check_same_config(tmp_path, "smoke", second.to_dict())
+
+
+def test_verify_and_watch_say_so_in_one_line_when_there_is_nothing(tmp_path):
+    for command in ("verify", "watch"):
+        result = _cli(command, "--profile", "nothing_here", "--root", tmp_path)
+        assert result.returncode == 2 and result.stderr.splitlines()[-1].startswith("error: no profile and no trials")
+    empty = _cli("verify", "--profile", "smoke", "--root", tmp_path)
+    assert empty.returncode == 2 and "nothing to verify" in empty.stderr
+
+
+def test_watch_shows_a_garbled_progress_file_as_blanks_and_skips_a_folder_it_did_not_make(tmp_path):
+    from harness.analysis.live import running_trials
+
+    (tmp_path / "smoke" / "ddpg" / "seed_x").mkdir(parents=True)
+    (tmp_path / "smoke" / "ddpg" / "seed_x" / "progress.json").write_text('{"episodes": 3}')
+    garbled = tmp_path / "smoke" / "ddpg" / "seed_1"
+    garbled.mkdir()
+    (garbled / "progress.json").write_text('{"episodes": 3, "of": "many", "recent_min_distance_m": [1], "eta_s": true}')
+    table = running_trials(tmp_path, "smoke")
+    assert list(table.seed) == [1] and table.recent_min_distance_cm.isna().all() and table.eta_min.isna().all()
+
+
+def test_a_name_too_long_for_a_folder_is_one_line():
+    result = _cli("run", "--profile", "smoke", "--name", "x" * 300, "--dry-run")
+    assert result.returncode == 2 and "up to 100 letters" in result.stderr and "Traceback" not in result.stderr

@@ -18,23 +18,34 @@ def running_trials(root: Path, profile: str) -> pd.DataFrame:
     predates them)."""
     rows = []
     for folder in sorted((Path(root) / profile).glob("*/seed_*")):
-        progress = read_progress(folder)
+        seed = folder.name.removeprefix("seed_")
+        progress = read_progress(folder) if seed.isdigit() else None  # a folder the harness did not make: not a trial
         if progress is None or is_complete(folder):
             continue
-        distance = progress.get("recent_min_distance_m")
+        number = {
+            key: _number(progress.get(key))
+            for key in ("of", "recent_success", "recent_min_distance_m", "eval_success_rate", "eta_s")
+        }
         rows.append(
             {
                 "algo": folder.parent.name,
-                "seed": int(folder.name.removeprefix("seed_")),
+                "seed": int(seed),
                 "episodes": progress["episodes"],
-                "of": progress.get("of"),
-                "recent_success": progress.get("recent_success"),
-                "recent_min_distance_cm": None if distance is None else 100 * distance,
-                "eval_success_rate": progress.get("eval_success_rate"),
-                "eta_min": None if progress.get("eta_s") is None else progress["eta_s"] / 60,
+                "of": number["of"],
+                "recent_success": number["recent_success"],
+                "recent_min_distance_cm": None
+                if number["recent_min_distance_m"] is None
+                else 100 * number["recent_min_distance_m"],
+                "eval_success_rate": number["eval_success_rate"],
+                "eta_min": None if number["eta_s"] is None else number["eta_s"] / 60,
             }
         )
     return pd.DataFrame(rows, columns=WATCH_COLUMNS)
+
+
+def _number(value: object) -> float | None:
+    """A progress file's number, or None where it holds something else (a garbled or older file shows blanks)."""
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
 
 
 def live_rows(run_dir: Path, table: str = "evals") -> pd.DataFrame:
