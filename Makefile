@@ -50,7 +50,7 @@ reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 STACK=3 [SEEDS=0-4] [AL
 	$(PY) -m harness run --profile $(PROFILE) --algos $(ALGOS) --jobs $(JOBS) --stack $(STACK) $(if $(SEEDS),--seeds $(SEEDS)) $(ROOT_ARG)
 	$(PY) -m harness aggregate --profile $(PROFILE) $(ROOT_ARG)
 	$(PY) -m harness tolerance --profile $(PROFILE) $(ROOT_ARG)
-	$(PY) -m harness report --profile $(PROFILE) $(if $(ROOT),--tables $(ROOT)/tables --out $(ROOT))
+	$(PY) -m harness report --profile $(PROFILE) $(if $(ROOT),--tables $(ROOT)/tables --out $(ROOT) --root $(ROOT))
 	$(PY) -m harness figures --profile $(PROFILE) $(ROOT_ARG)
 	$(PY) -m harness scenes $(if $(ROOT),--out $(ROOT)/figures)
 
@@ -58,7 +58,7 @@ tables: $(STAMP)  ## results/tables/<PROFILE>_*.csv and .md from the results sto
 	$(PY) -m harness verify --profile $(PROFILE) $(ROOT_ARG)
 	$(PY) -m harness aggregate --profile $(PROFILE) $(ROOT_ARG)
 	$(PY) -m harness tolerance --profile $(PROFILE) $(ROOT_ARG)
-	$(PY) -m harness report --profile $(PROFILE) $(if $(ROOT),--tables $(ROOT)/tables --out $(ROOT))
+	$(PY) -m harness report --profile $(PROFILE) $(if $(ROOT),--tables $(ROOT)/tables --out $(ROOT) --root $(ROOT))
 
 STUDY_SEEDS ?= 0-2
 studies: $(STAMP)  ## ablations on quick, the schedule and sensitivity variants (configs/quick_*.toml); their tables and doc sections

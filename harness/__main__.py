@@ -212,6 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
     report = commands.add_parser("report", help="rewrite the generated sections of README.md and paper_repro.md from the tables")
     _profile_arg(report)
     report.add_argument("--tables", type=Path, default=TABLES_DIR, help="where the tables are")
+    report.add_argument("--root", type=Path, default=RUNS_DIR, help="where the trials are (default: results/runs)")
     report.add_argument(
         "--out", type=Path, default=None, help="write the filled README.md and paper_repro.md here (required with other --tables)"
     )
@@ -655,7 +656,7 @@ def _main(argv: list[str] | None) -> int:
             )
             return 2
         shared = args.tables.resolve() == TABLES_DIR.resolve()  # the other profiles' sections need the committed tables
-        for path in update_documents(args.tables, args.profile, documents, shared):
+        for path in update_documents(args.tables, args.profile, documents, shared, args.root):
             print(f"updated {path}")
         return 0
 

@@ -282,3 +282,32 @@ def test_watch_shows_a_garbled_progress_file_as_blanks_and_skips_a_folder_it_did
 def test_a_name_too_long_for_a_folder_is_one_line():
     result = _cli("run", "--profile", "smoke", "--name", "x" * 300, "--dry-run")
     assert result.returncode == 2 and "up to 100 letters" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_a_store_of_ones_own_reaches_tables_documents_figures_and_scenes(tmp_path):
+    """``make reproduce ROOT=dir`` step by step on a one-trial `quick` store with short episodes: every step exits 0,
+    report finds the trials where a ROOT store keeps them and skips the sections the store has no table for, and
+    nothing committed changes."""
+    from harness_helpers import TINY
+
+    root = tmp_path / "mine"
+    watched = [*sorted((ROOT / "results" / "tables").iterdir()), *sorted((ROOT / "figures").glob("*.png")), ROOT / "README.md"]
+    before = {p: p.stat().st_mtime_ns for p in watched}
+    settings = [a for s in TINY for a in ("--set", s)]
+    steps = [
+        ["run", "--profile", "quick", "--name", "quick", "--algos", "ddpg_single", "--seeds", "0", "--jobs", "1", *settings],
+        ["aggregate", "--profile", "quick"],
+        ["tolerance", "--profile", "quick"],
+        ["report", "--profile", "quick", "--tables", root / "tables", "--out", root],
+        ["figures", "--profile", "quick"],
+    ]
+    for step in steps:
+        result = _cli(*step, "--root", root, *(["--no-progress"] if step[0] == "run" else []))
+        assert result.returncode == 0, (step[0], result.stderr[-2000:])
+        if step[0] == "report":
+            assert "skipped section quick_ablations" in result.stdout and "updated" in result.stdout
+    scenes = _cli("scenes", "--out", root / "figures")
+    assert scenes.returncode == 0, scenes.stderr[-2000:]
+    assert (root / "README.md").exists() and (root / "figures" / "quick_fig5_success_rate.png").exists()
+    assert (root / "tables" / "quick_claims.csv").exists() and (root / "figures" / "fig3_scene_front.png").exists()
+    assert {p: p.stat().st_mtime_ns for p in watched} == before

@@ -280,10 +280,10 @@ def bench_section(bench_dir: Path) -> str:
     return f"From `results/bench/{runs[-1].name}` (`make bench`):\n\n" + summary
 
 
-def tolerance_section(tables_dir: Path, profile: str) -> str:
+def tolerance_section(tables_dir: Path, profile: str, runs_root: Path) -> str:
     """Final-policy success at the profile's thresholds and with each threshold doubled (from the tolerance table)."""
     table = pd.read_csv(tables_dir / f"{profile}_tolerance.csv")
-    base = thresholds_of(profile_config(tables_dir.parent / "runs", profile)["env"])
+    base = thresholds_of(profile_config(runs_root, profile)["env"])
 
     def rate(algo: str, criterion: str, value: float) -> str:
         rows = table[(table.algo == algo) & (table.criterion == criterion) & np.isclose(table.threshold, value)]
@@ -366,8 +366,10 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
 RUNTIME_PROFILES = ["smoke", "quick", "quick_dense", "quick_maddpg_schedule", "paper"]
 
 
-def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], str]]:
-    """Name -> builder of every generated section that ``profile``'s tables (and the shared ones) can fill."""
+def section_builders(tables_dir: Path, profile: str, runs_root: Path | None = None) -> dict[str, Callable[[], str]]:
+    """Name -> builder of every generated section that ``profile``'s tables (and the shared ones) can fill, from the
+    tables in ``tables_dir`` and the trials under ``runs_root`` (default: the committed store beside the tables)."""
+    runs = tables_dir.parent / "runs" if runs_root is None else runs_root
 
     def table(name: str, **kwargs) -> pd.DataFrame:
         return pd.read_csv(tables_dir / f"{name}.csv", **kwargs)
@@ -379,15 +381,15 @@ def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], s
         f"{profile}_claims": lambda: claims_markdown(table(f"{profile}_claims", keep_default_na=False), profile),
         f"{profile}_ablations": lambda: ablation_markdown(table(f"{profile}_ablations"), profile),
         f"{profile}_figures": lambda: figures_section(tables_dir, profile),
-        f"{profile}_tolerance": lambda: tolerance_section(tables_dir, profile),
+        f"{profile}_tolerance": lambda: tolerance_section(tables_dir, profile, runs),
         f"{profile}_animations": lambda: animations_section(tables_dir, profile),
         "sensitivity": lambda: sensitivity_markdown(table("sensitivity")),
         "runtime": lambda: runtime_section(tables_dir, RUNTIME_PROFILES),
         "paper_estimate": lambda: paper_estimate_section(tables_dir),
         "bench": lambda: bench_section(tables_dir.parent / "bench"),
-        "paper_status": lambda: sweep_status_section(tables_dir.parent / "runs", "paper"),
+        "paper_status": lambda: sweep_status_section(runs, "paper"),
         "tuning_preregistration": tuning.preregistration_section,
-        "tuning_estimate": lambda: tuning.estimate_section(tables_dir.parent / "runs"),
+        "tuning_estimate": lambda: tuning.estimate_section(runs),
         "tuning_results": lambda: tuning.results_section(tables_dir),
         "tuning_heldout": lambda: heldout.heldout_section(tables_dir),
         "paper_tuned_preregistration": lambda: verdict.preregistration_section(tables_dir),
@@ -398,22 +400,36 @@ def section_builders(tables_dir: Path, profile: str) -> dict[str, Callable[[], s
 DOCUMENTS = (ROOT / "README.md", ROOT / "paper_repro.md")
 
 
-def update_documents(tables_dir: Path, profile: str, documents: tuple[Path, ...] = DOCUMENTS, shared: bool = True) -> list[Path]:
-    """Rewrites the generated sections for ``profile`` wherever the documents have them (with ``shared``, also the
-    sections built from several profiles and the committed store: run time, estimates, bench, sweep status). Every
-    section is built before any document is written, so missing tables change nothing (FileNotFoundError naming the
-    table)."""
+def update_documents(
+    tables_dir: Path,
+    profile: str,
+    documents: tuple[Path, ...] = DOCUMENTS,
+    shared: bool = True,
+    runs_root: Path | None = None,
+    say: Callable[[str], None] = print,
+) -> list[Path]:
+    """Rewrites the generated sections for ``profile`` wherever the documents have them (with ``shared``, the
+    committed documents: also the sections built from several profiles and the committed store, run time,
+    estimates, bench, sweep status). Every section is built before any document is written: for the committed
+    documents a missing table changes nothing (FileNotFoundError naming it); for a store of one's own
+    (``shared`` False) a section whose table the store lacks is left as it was, with one line through ``say``."""
     if not (tables_dir / f"{profile}_final.csv").exists():
         raise FileNotFoundError(f"no tables of profile {profile!r} in {tables_dir}: run make tables PROFILE={profile} first")
-    sections = section_builders(tables_dir, profile)
+    sections = section_builders(tables_dir, profile, runs_root)
     if not shared:
         sections = {name: build for name, build in sections.items() if name.startswith(f"{profile}_")}
     filled = {}
     for path in documents:
         text = original = path.read_text()
         for name, build in sections.items():
-            if f"<!-- BEGIN generated:{name} -->" in text:
+            if f"<!-- BEGIN generated:{name} -->" not in text:
+                continue
+            try:
                 text = replace_section(text, name, build())
+            except FileNotFoundError as missing:
+                if shared:
+                    raise
+                say(f"skipped section {name} of {path.name}: {missing}")
         if text != original:
             filled[path] = text
     for path, text in filled.items():
