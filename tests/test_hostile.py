@@ -411,3 +411,61 @@ def test_verify_checks_the_committed_trials_against_the_profile_as_it_is_now():
     assert ok.returncode == 0 and "15 complete trial(s) of 'smoke' verified" in ok.stdout
     changed = _cli("verify", "--profile", "smoke", "--set", "learner.gamma=0.9", "--name", "smoke")
     assert changed.returncode == 1 and "ran with another config than the profile's now" in changed.stderr
+
+
+@pytest.mark.slow
+def test_random_kills_of_workers_and_parent_leave_every_trial_as_an_uninterrupted_run(tmp_path):
+    """The chaos loop: a stacked sweep (2 learners x 3 seeds, ``--stack 3``, ``--jobs 2``) killed again and again at
+    random moments (SIGKILL or SIGTERM, a worker or the parent, now and then twice), each time resumed by running the
+    same command, ends with every trial's rows and policy equal to an uninterrupted run's (run time aside) and no
+    process left holding a trial."""
+    import contextlib
+    import os
+    import random
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    import torch
+    from harness_helpers import TINY
+
+    from harness.store import is_complete, trial_dir
+
+    repo = Path(__file__).resolve().parents[1]
+    settings = [s for s in TINY if not s.startswith(("train.episodes", "train.checkpoint_every"))]
+    settings += ["train.episodes=24", "train.checkpoint_every=3"]
+
+    def command(root):
+        args = ["run", "--profile", "smoke", "--name", "smoke", "--algos", "ddpg,maddpg", "--seeds", "0-2"]
+        args += ["--stack", "3", "--jobs", "2", "--no-progress", "--root", str(root)]
+        return [sys.executable, "-m", "harness", *args, *[a for s in settings for a in ("--set", s)]]
+
+    whole, chaos = tmp_path / "whole", tmp_path / "chaos"
+    assert subprocess.run(command(whole), cwd=repo, capture_output=True).returncode == 0
+    rng, kills = random.Random(20261218), 0
+    trials = [trial_dir(chaos, "smoke", a, s) for a in ("ddpg", "maddpg") for s in range(3)]
+    while not all(is_complete(t) for t in trials) and kills < 40:
+        process = subprocess.Popen(command(chaos), cwd=repo, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(rng.uniform(1.0, 6.0))
+        if process.poll() is None:
+            workers = [p for p in _children(process.pid) if b"popen_loky" in Path(f"/proc/{p}/cmdline").read_bytes()]
+            targets = [process.pid, *workers]
+            for _ in range(2 if rng.random() < 0.25 else 1):
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(rng.choice(targets), rng.choice([signal.SIGKILL, signal.SIGTERM]))
+                kills += 1
+        try:
+            process.wait(timeout=120)
+        except subprocess.TimeoutExpired:  # a worker was killed and the parent goes on: let it finish or kill it
+            process.kill()
+            process.wait()
+        assert _wait_for(lambda: _free(trials), 60), "a process outlived its sweep (it still holds a trial's lock)"
+    assert subprocess.run(command(chaos), cwd=repo, capture_output=True).returncode == 0
+    assert kills >= 5, "the sweep finished before it was killed often enough to test anything"
+    for a, b in zip([trial_dir(whole, "smoke", al, s) for al in ("ddpg", "maddpg") for s in range(3)], trials):
+        for name in ("episodes", "evals", "eval_targets", "diagnostics"):
+            assert tables_equal_but_wall_time(pd.read_parquet(a / f"{name}.parquet"), pd.read_parquet(b / f"{name}.parquet"))
+        pa, pb = torch.load(a / "policy.pt", weights_only=True), torch.load(b / "policy.pt", weights_only=True)
+        assert all(torch.equal(pa[k][n], pb[k][n]) for k in pa for n in pa[k])
