@@ -13,7 +13,17 @@ from pathlib import Path
 from typing import Any
 
 from ..cast import REFERENCES, label
-from ..store import RUNS_DIR, StoreError, config_hash, load_meta, load_tables, profile_config, read_json, write_json
+from ..store import (
+    RUNS_DIR,
+    StoreError,
+    completed_trials,
+    config_hash,
+    load_meta,
+    load_tables,
+    profile_config,
+    read_json,
+    write_json,
+)
 from .finals import per_seed_final
 
 MIN_TOLERANCE = 0.15
@@ -81,8 +91,9 @@ def run_check(root: Path, profile: str, baseline_path: Path, write: bool = False
     cpu = trials_cpu(root, profile)
     stored = read_json(baseline_path)
     if write:
-        own = config_hash(profile_config(RUNS_DIR, profile))  # the committed trials: the profile's own configuration
-        if config_hash(profile_config(root, profile)) != own:
+        committed = completed_trials(RUNS_DIR, profile)  # the committed trials hold the profile's own configuration
+        own = config_hash(profile_config(RUNS_DIR, profile)) if committed else None
+        if own is not None and config_hash(profile_config(root, profile)) != own:
             print(
                 f"error: the {profile!r} trials under {root} are not of the profile's own configuration (that of "
                 f"{RUNS_DIR / profile}): a baseline is written only from those",
