@@ -393,6 +393,7 @@ def section_builders(tables_dir: Path, profile: str, runs_root: Path | None = No
         "tuning_results": lambda: tuning.results_section(tables_dir),
         "tuning_heldout": lambda: heldout.heldout_section(tables_dir),
         "paper_tuned_preregistration": lambda: verdict.preregistration_section(tables_dir),
+        "paper_tuned_progress": lambda: verdict.progress_section(tables_dir, runs),
         "tuned_ablations_preregistration": ablations.preregistration_section,
     }
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from .. import paper_tuned as plan
@@ -197,3 +198,37 @@ def preregistration_section(tables_dir: Path) -> str:
 
 def _spread(row, column: str) -> str:
     return f"{100 * getattr(row, column):.1f}" + (" cm" if row.question == "P2" else " points")
+
+
+PROGRESS = """\
+Trials in (each run's complete trials; a stacked group's time shared by its seeds), against the pre-registered \
+estimate above:
+
+| learner | run | seeds in | diverged | core-hours per seed, measured (median) | estimated | seeds left |
+|---|---|---|---|---|---|---|
+{rows}
+
+{left}
+"""
+
+
+def progress_section(tables_dir: Path, runs_root: Path) -> str:
+    """How far the `paper_tuned` runs are, and what each seed cost against the pre-registered estimate."""
+    estimate = cost_table(runs_root, tables_dir).set_index("algo")["core_hours_per_seed"]
+    runs = {algo: run_name(plan.NAME, algo, trial) for algo, trial in selected_trials(tables_dir).items()}
+    metas = {a: load_meta(runs_root, run) for a, run in runs.items() if any((runs_root / run).glob("*/seed_*/manifest.json"))}
+    measured = {algo: float(trial_cost_s(meta).median()) / 3600 for algo, meta in metas.items()}
+    ratio = float(np.median([measured[a] / estimate[a] for a in measured])) if measured else 1.0
+    rows, left_hours = [], 0.0
+    for algo, run in runs.items():
+        meta = metas.get(algo)
+        done, diverged = (0, 0) if meta is None else (len(meta), int((meta["status"] == "diverged").sum()))
+        left = len(plan.SEEDS) - done
+        left_hours += left * measured.get(algo, ratio * estimate[algo])
+        cost = f"{measured[algo]:.2f}" if algo in measured else "-"
+        rows.append(f"| {label(algo)} | `{run}` | {done} | {diverged} | {cost} | {estimate[algo]:.2f} | {left} |")
+    left = (
+        f"Left: about {left_hours:.0f} core-hours: a run's measured cost per seed where it has trials, else its estimate "
+        f"times the median ratio of measured to estimated cost so far ({ratio:.1f})."
+    )
+    return PROGRESS.format(rows="\n".join(rows), left=left)
