@@ -305,22 +305,14 @@ def build_parser() -> argparse.ArgumentParser:
         "ablate", help="the ablation arms at the tuning budget (harness/tuned_ablations.py), on the held-out seeds"
     )
     ablate.add_argument("--arms", type=_arms, required=True, help="all, or comma-separated of: " + ", ".join(ARM_NAMES))
-    ablate.add_argument("--seeds", type=parse_seeds, default=None, help="of 2000-2009 (default: all ten)")
-    ablate.add_argument("--jobs", type=int, default=1)
-    ablate.add_argument("--stack", type=int, default=5, help="seeds per process")
-    ablate.add_argument("--no-progress", action="store_true")
-    _root_arg(ablate)
+    _preregistered_run_args(ablate, "of 2000-2009 (default: all ten)", stack=5)
 
     tuned = commands.add_parser(
         "paper-tuned",
         help="the paper_tuned runs (harness/paper_tuned.py): each learner's selected configuration at the paper's budget",
     )
     tuned.add_argument("--algos", type=_tuned_algos, required=True, help="comma-separated, of: " + ", ".join(PAPER_ALGORITHMS))
-    tuned.add_argument("--seeds", type=parse_seeds, default=None, help="of 0-9, e.g. 0-3 (default: all ten)")
-    tuned.add_argument("--jobs", type=int, default=1)
-    tuned.add_argument("--stack", type=int, default=10, help="seeds per process")
-    tuned.add_argument("--no-progress", action="store_true")
-    _root_arg(tuned)
+    _preregistered_run_args(tuned, "of 0-9, e.g. 0-3 (default: all ten)", stack=10)
 
     tuning = commands.add_parser(
         "tuning", help="the tuning study as data: results/tables/tuning_*.csv, figures/tuning_search and its doc section"
@@ -334,6 +326,15 @@ def build_parser() -> argparse.ArgumentParser:
     listing = commands.add_parser("list", help="profiles, algorithms and complete trials")
     _root_arg(listing)
     return parser
+
+
+def _preregistered_run_args(parser: argparse.ArgumentParser, seeds: str, stack: int) -> None:
+    """The options of a command that trains pre-registered runs: which seeds, how many processes and seeds each."""
+    parser.add_argument("--seeds", type=parse_seeds, default=None, help=seeds)
+    parser.add_argument("--jobs", type=int, default=1)
+    parser.add_argument("--stack", type=int, default=stack, help="seeds per process")
+    parser.add_argument("--no-progress", action="store_true")
+    _root_arg(parser)
 
 
 def _learner_arg(parser: argparse.ArgumentParser) -> None:

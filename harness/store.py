@@ -113,28 +113,21 @@ def claim_trial(run_dir: Path) -> Iterator[bool]:
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     refuse_links(run_dir)
-    try:  # never through a link, never truncating: a planted .lock cannot reach or empty a file elsewhere
-        fd = os.open(run_dir / ".lock", os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
-    except OSError as error:
-        raise StoreError(f"{run_dir / '.lock'}: cannot be opened as a plain file ({error.strerror}): delete it") from None
+    lock = contextlib.ExitStack()
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            yield False
-            return
-        try:
-            yield True
-        finally:
-            fcntl.flock(fd, fcntl.LOCK_UN)
-    finally:
-        os.close(fd)
+        lock.enter_context(exclusive(run_dir / ".lock", f"the trial {run_dir}"))
+    except Busy:
+        yield False
+        return
+    with lock:
+        yield True
 
 
 @contextlib.contextmanager
 def exclusive(path: Path, what: str) -> Iterator[None]:
-    """Holds an exclusive lock on ``path`` (a plain file, opened without following links) with this process's id in
-    it, or raises a :class:`StoreError` naming ``what`` and the process that holds it."""
+    """Holds an exclusive lock on ``path`` (an ``flock``: the OS releases it when its process dies) with this
+    process's id in it, or raises :class:`Busy` naming ``what`` and the process that holds it. The file is opened
+    without following links and without truncating, so a planted link can neither reach nor empty a file elsewhere."""
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
@@ -145,7 +138,7 @@ def exclusive(path: Path, what: str) -> Iterator[None]:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
-            raise StoreError(f"{what} is in use by process {holder}: wait for it to finish or stop it") from None
+            raise Busy(f"{what} is in use by process {holder}: wait for it to finish or stop it") from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, str(os.getpid()).encode(), 0)
         try:
@@ -210,6 +203,10 @@ def write_torch(path: Path, payload: Any) -> None:
 
 class StoreError(ValueError):
     """A trial folder whose files do not match their manifest, or trials that may not be averaged together."""
+
+
+class Busy(StoreError):
+    """Another process holds the lock (a trial it trains, a study it runs)."""
 
 
 def read_json(path: Path) -> dict[str, Any] | None:

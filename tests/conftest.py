@@ -16,6 +16,19 @@ def env():
     environment.close()
 
 
+@pytest.fixture(scope="module")
+def small_store(tmp_path_factory):
+    """Two complete ddpg_single trials of one configuration, in the store's layout."""
+    from harness_helpers import tiny_config
+
+    from harness.run.sweep import plan, run_sweep
+
+    root = tmp_path_factory.mktemp("store")
+    config = tiny_config("train.episodes=4")
+    assert run_sweep(config, plan(config, ["ddpg_single"], [0, 1], root), jobs=1, show_progress=False).ok
+    return root
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)

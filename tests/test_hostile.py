@@ -130,17 +130,6 @@ def test_every_entrant_resumes_bit_identically(tmp_path, algo):
         assert tables_equal_but_wall_time(a, b), f"{algo}: {name} differ after resuming"
 
 
-@pytest.fixture(scope="module")
-def small_store(tmp_path_factory):
-    """Two complete ddpg_single trials of one configuration, in the store's layout."""
-    from harness.run.sweep import plan, run_sweep
-
-    root = tmp_path_factory.mktemp("store")
-    config = tiny_config("train.episodes=4")
-    assert run_sweep(config, plan(config, ["ddpg_single"], [0, 1], root), jobs=1, show_progress=False).ok
-    return root
-
-
 def _copy(store, tmp_path):
     import shutil
 

@@ -17,20 +17,9 @@ from harness.store import StoreError, load_tables, verify_trial
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="module")
-def store(tmp_path_factory):
-    """Two complete ddpg_single trials of one tiny configuration."""
-    from harness.run.sweep import plan, run_sweep
-
-    root = tmp_path_factory.mktemp("store")
-    config = tiny_config("train.episodes=4")
-    assert run_sweep(config, plan(config, ["ddpg_single"], [0, 1], root), jobs=1, show_progress=False).ok
-    return root
-
-
 @pytest.fixture
-def copy(store, tmp_path):
-    shutil.copytree(store, tmp_path / "copy")
+def copy(small_store, tmp_path):
+    shutil.copytree(small_store, tmp_path / "copy")
     return tmp_path / "copy", tmp_path / "copy" / "smoke" / "ddpg_single" / "seed_0"
 
 
