@@ -507,12 +507,13 @@ def _paper_tuned(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Runs one command; a damaged or inconsistent store is one line on stderr and exit status 2, not a traceback."""
+    """Runs one command; a damaged or inconsistent store, or a path the file system refuses (an --out that is a file,
+    a full disk), is one line on stderr and exit status 2, not a traceback."""
     from .store import StoreError
 
     try:
         return _main(argv)
-    except (StoreError, FileNotFoundError) as error:
+    except (StoreError, OSError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
 

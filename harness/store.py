@@ -111,8 +111,8 @@ def claim_trial(run_dir: Path) -> Iterator[bool]:
     when its process dies, so a killed trial leaves nothing to clean up.
     """
     run_dir = Path(run_dir)
+    refuse_links(run_dir)  # before mkdir: a dangling link is refused, not followed or tripped over
     run_dir.mkdir(parents=True, exist_ok=True)
-    refuse_links(run_dir)
     lock = contextlib.ExitStack()
     try:
         lock.enter_context(exclusive(run_dir / ".lock", f"the trial {run_dir}"))

@@ -300,3 +300,18 @@ def test_a_store_of_ones_own_reaches_tables_documents_figures_and_scenes(tmp_pat
     assert (root / "README.md").exists() and (root / "figures" / "quick_fig5_success_rate.png").exists()
     assert (root / "tables" / "quick_claims.csv").exists() and (root / "figures" / "fig3_scene_front.png").exists()
     assert {p: p.stat().st_mtime_ns for p in watched} == before
+
+
+def test_a_dangling_trial_link_and_an_out_that_is_a_file_are_one_line(small_store, tmp_path):
+    from harness.store import claim_trial
+
+    folder = tmp_path / "smoke" / "ddpg" / "seed_0"
+    folder.parent.mkdir(parents=True)
+    folder.symlink_to(tmp_path / "gone")
+    with pytest.raises(StoreError, match="is a symbolic link"):
+        with claim_trial(folder):
+            pass
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    result = _cli("aggregate", "--profile", "smoke", "--root", small_store, "--out", blocker)
+    assert result.returncode == 2 and result.stderr.startswith("error:") and "Traceback" not in result.stderr
