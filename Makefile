@@ -45,19 +45,22 @@ bench: $(STAMP)  ## speed benchmarks (pytest-benchmark) -> results/bench/<date>-
 
 ROOT ?=
 ROOT_ARG := $(if $(ROOT),--root $(ROOT))
-reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 STACK=3 [SEEDS=0-4] [ALGOS=all] [ROOT=dir]: run or resume the sweep, then tables and figures (with ROOT: a store of its own, nothing committed is touched)
+comma := ,
+LEARNERS ?= $(foreach algo,$(subst $(comma), ,$(ALGOS)),$(if $(findstring :,$(algo)),$(algo)))
+LEARNER_ARGS := $(foreach learner,$(LEARNERS),--learner $(learner))
+reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 STACK=3 [SEEDS=0-4] [ALGOS=all] [ROOT=dir] [LEARNERS=pkg.mod:factory]: run or resume the sweep, then tables and figures (with ROOT: a store of its own, nothing committed is touched)
 	$(PY) -m envs.report --out $(if $(ROOT),$(ROOT)/env_report.json,results/reference/env_report.json)
 	$(PY) -m harness run --profile $(PROFILE) --algos $(ALGOS) --jobs $(JOBS) --stack $(STACK) $(if $(SEEDS),--seeds $(SEEDS)) $(ROOT_ARG)
 	$(PY) -m harness aggregate --profile $(PROFILE) $(ROOT_ARG)
-	$(PY) -m harness tolerance --profile $(PROFILE) $(ROOT_ARG)
+	$(PY) -m harness tolerance --profile $(PROFILE) $(ROOT_ARG) $(LEARNER_ARGS)
 	$(PY) -m harness report --profile $(PROFILE) $(if $(ROOT),--tables $(ROOT)/tables --out $(ROOT) --root $(ROOT))
 	$(PY) -m harness figures --profile $(PROFILE) $(ROOT_ARG)
 	$(PY) -m harness scenes $(if $(ROOT),--out $(ROOT)/figures)
 
-tables: $(STAMP)  ## results/tables/<PROFILE>_*.csv and .md from the results store, and the generated sections of the docs [ROOT=dir: <dir>/tables]
+tables: $(STAMP)  ## results/tables/<PROFILE>_*.csv and .md from the results store, and the generated sections of the docs [ROOT=dir: <dir>/tables] [LEARNERS=pkg.mod:factory: outside learners whose policies may be rolled out]
 	$(PY) -m harness verify --profile $(PROFILE) $(ROOT_ARG)
 	$(PY) -m harness aggregate --profile $(PROFILE) $(ROOT_ARG)
-	$(PY) -m harness tolerance --profile $(PROFILE) $(ROOT_ARG)
+	$(PY) -m harness tolerance --profile $(PROFILE) $(ROOT_ARG) $(LEARNER_ARGS)
 	$(PY) -m harness report --profile $(PROFILE) $(if $(ROOT),--tables $(ROOT)/tables --out $(ROOT) --root $(ROOT))
 
 STUDY_SEEDS ?= 0-2
@@ -83,7 +86,7 @@ figures: $(STAMP)  ## figures/<PROFILE>_fig5..9 and the tolerance figure (from f
 	$(PY) -m harness scenes
 
 animations: $(STAMP)  ## figures/animations/<PROFILE>_<algo>.gif (each learner's median seed, rendered) and the README section
-	$(PY) -m harness animations --profile $(PROFILE)
+	$(PY) -m harness animations --profile $(PROFILE) $(LEARNER_ARGS)
 	$(PY) -m harness report --profile $(PROFILE)
 
 check: $(STAMP)  ## train the smoke profile afresh and compare with results/baselines/smoke.json

@@ -70,7 +70,10 @@ def test_an_outside_learner_trains_and_appears_in_the_tables_and_figures_under_i
     assert meta["algo"] == "hill_climber" and meta["entry_point"] == "outside_learner:hill_climber"
     env = {**os.environ, "PYTHONPATH": str(ROOT / "tests")}
     tables = subprocess.run(
-        ["make", "-s", "tables", "PROFILE=byo", f"ROOT={outside_store}"], cwd=ROOT, env=env, capture_output=True
+        ["make", "-s", "tables", "PROFILE=byo", f"ROOT={outside_store}", "LEARNERS=outside_learner:hill_climber"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
     )
     assert tables.returncode == 0, tables.stderr  # as README says: verify, aggregate, tolerance, report into ROOT
     final = pd.read_csv(outside_store / "tables" / "byo_final.csv")
