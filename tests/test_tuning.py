@@ -175,7 +175,7 @@ def test_the_search_as_data_selects_by_the_preregistered_rule(tiny, tmp_path):
     trials = _study("ddpg_single", 3, tmp_path, tiny)
     tables = tmp_path / "tables"
     tables.mkdir()
-    analysis.write_tuning(tmp_path / "study", tables, tmp_path / "figures")
+    analysis.write_tuning(tmp_path / "study", tables, tmp_path / "figures", tmp_path / "runs")  # no held-out runs
     table = pd.read_csv(tables / "tuning_trials.csv")
     assert list(table.trial) == [0, 1, 2] and list(table.score) == pytest.approx([t[3] for t in trials], rel=1e-5)  # 6 digits
     best = max(range(3), key=lambda i: (trials[i][3], -i))
@@ -307,7 +307,11 @@ def test_the_readme_sentence_gives_each_learners_heldout_success_under_both_conf
         ("maddpg", "today", "maddpg", 0.1),
     ]
     table = pd.DataFrame(
-        [{"algo": a, "config": c, "entrant": e, "metric": m, "mean": v} for a, c, e, v in rows for m in heldout.HELDOUT_METRICS]
+        [
+            {"algo": a, "config": c, "entrant": e, "metric": m, "mean": v, "n": 5}
+            for a, c, e, v in rows
+            for m in heldout.HELDOUT_METRICS
+        ]
     )
     table.to_csv(tmp_path / "tuning_heldout.csv", index=False)
     sentence = heldout.heldout_sentence(tmp_path)
@@ -323,8 +327,8 @@ def test_the_readme_sentence_gives_each_learners_heldout_success_under_both_conf
     ).to_csv(tmp_path / "tuning_gains.csv", index=False)
     sentence = heldout.heldout_sentence(tmp_path)  # the paper's comparison only, in success
     assert sentence.endswith(
-        "Between the selected configurations, success: CD-MADDPG minus DDPG-Single -60 [-80, -40] points (larger than "
-        "the 50 points these seeds detect)."
+        "Between the selected configurations (a reading the pre-registration did not list), success: CD-MADDPG minus "
+        "DDPG-Single -60 [-80, -40] points (larger than the 50 points these seeds detect)."
     )
 
 

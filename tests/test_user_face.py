@@ -131,15 +131,17 @@ def test_a_replay_shows_exactly_the_final_evaluation(outside_store, tmp_path):
     from harness.run.replay import replay_frames
 
     folder = outside_store / "byo" / "hill_climber" / "seed_0"
-    frames, rows = replay_frames(folder, targets=2, width=64, height=48)
+    frames, rows = replay_frames(folder, targets=2, width=64, height=48, trusted=("outside_learner:hill_climber",))
     final = pd.read_parquet(folder / "eval_targets.parquet").query("episode == episode.max()").sort_values("target")
     for row, (_, stored) in zip(rows, final.iterrows(), strict=True):
         assert row["final_horizontal_distance_m"] == stored["final_horizontal_distance_m"]
         assert row["success"] == stored["success"] and row["length"] == stored["length"]
     assert len(frames) == final["length"].sum() + 2 * 5 and frames[0].shape == (48, 64, 3)
-    gif = _harness("replay", folder, "--targets", "1", "--out", tmp_path / "r.gif")
+    refused = _harness("replay", folder, "--targets", "1", "--out", tmp_path / "r.gif")  # its code runs only when named
+    assert refused.returncode == 2 and "--learner outside_learner:hill_climber" in refused.stderr
+    gif = _harness("replay", folder, "--targets", "1", "--out", tmp_path / "r.gif", "--learner", "outside_learner:hill_climber")
     assert gif.returncode == 0 and "target 0:" in gif.stdout and (tmp_path / "r.gif").stat().st_size > 1000
-    bad = _harness("replay", folder, "--out", tmp_path / "r.avi")
+    bad = _harness("replay", folder, "--out", tmp_path / "r.avi", "--learner", "outside_learner:hill_climber")
     assert bad.returncode == 2 and ".gif or .mp4" in bad.stderr
 
 
