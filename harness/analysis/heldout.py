@@ -189,7 +189,9 @@ def heldout_sentence(tables_dir: Path) -> str:
         f"{label(p)} {success[('ddpg_single', 'selected', p)]:.0%}" for p in PEERS if ("ddpg_single", "selected", p) in success
     ]
     complete = all((algo, which, algo) in success for algo in protocol.ALGORITHMS for which in ("today", "selected"))
-    seeds = int(table.loc[table["metric"] == "success", "n"].max())
+    learners = table[(table["metric"] == "success") & (table["entrant"] == table["algo"])]["n"]
+    low, high = int(learners.min()), int(learners.max())
+    seeds = f"{low}" if low == high else f"{low} to {high}"
     return (
         f"Its held-out check{'' if complete else ' so far'} ({protocol.EPISODES:,} episodes, {seeds} test seeds and "
         f"{protocol.TEST_TARGETS} targets selection never saw; mean final success): "
