@@ -67,6 +67,11 @@ SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
 """A profile, algorithm or seed as the store's folders name them (no separator, no leading dot: never a path)."""
 
 
+def run_name(prefix: str, algo: str, trial: int) -> str:
+    """``<prefix>-<algo>-<NNN>``: a selected configuration's run (``tune_test``: the held-out check; `paper_tuned`)."""
+    return f"{prefix}-{algo}-{trial:03d}"
+
+
 def trial_dir(root: Path, profile: str, algo: str, seed: int) -> Path:
     return Path(root) / profile / algo / f"seed_{seed}"
 

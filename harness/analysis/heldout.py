@@ -13,14 +13,9 @@ import pandas as pd
 
 from .. import protocol
 from ..cast import PEERS, label
-from ..store import is_complete, load_meta, load_tables
+from ..store import is_complete, load_meta, load_tables, run_name
 from .finals import per_seed_final, seed_values, trial_cost_s
 from .stats import detectable_difference, difference_ci, format_ci, summarize
-
-
-def run_name(prefix: str, algo: str, trial: int) -> str:
-    """``<prefix>-<algo>-<NNN>``: a selected configuration's run (``tune_test``: the held-out check; `paper_tuned`)."""
-    return f"{prefix}-{algo}-{trial:03d}"
 
 
 def heldout_runs(runs_root: Path, algo: str, selected: int | None) -> dict[str, str]:

@@ -30,7 +30,7 @@ from algorithms.learner import DivergenceError
 from .. import protocol, tuned_ablations
 from ..analysis.tuning import EVAL_COLUMNS, TUNING_ROOT, intermediate_scores, journal_path, selected_trial, trials_table
 from ..config import RunConfig, load_run_config, named_run
-from ..store import exclusive, is_complete, trial_dir, verify_trial
+from ..store import exclusive, is_complete, run_name, trial_dir, verify_trial
 from .group import run_group
 from .trial import trial_clock_s
 
@@ -214,7 +214,7 @@ def heldout_config(
     number, params = selected_params(algo, root)
     base = load_run_config(profile)
     overrides = protocol.knob_overrides(params, base.train.episodes, base.env.max_episode_steps, base.env.max_step_penalty)
-    return named_run(load_run_config(profile, overrides), name=f"{prefix or base.profile}-{algo}-{number:03d}")
+    return named_run(load_run_config(profile, overrides), name=run_name(prefix or base.profile, algo, number))
 
 
 def selected_params(algo: str, root: Path = TUNING_ROOT) -> tuple[int, dict[str, Any]]:
