@@ -2,8 +2,12 @@
 what runs or where anything is written, every check checks what it claims, commands write only where told. Each
 test failed on the code before the fix."""
 
+import contextlib
 import json
+import os
+import resource
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -197,6 +201,70 @@ def test_documents_are_written_atomically(tmp_path, monkeypatch):
         write_text(doc, "new text")
     monkeypatch.undo()
     assert doc.read_text() == "the old text" and [p.name for p in tmp_path.iterdir()] == ["README.md"]
+
+
+@contextlib.contextmanager
+def _file_size_limit(limit: int):
+    """This process may write no file beyond ``limit`` bytes (a full disk, as a writer sees it): an over-long write
+    fails with EFBIG instead of SIGXFSZ killing the process, as it would kill a trial or ``harness report``."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    previous = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, previous)
+
+
+def test_a_document_written_under_a_real_file_size_limit_keeps_its_old_text(tmp_path):
+    from harness.store import write_csv, write_text
+
+    doc, table, naive = tmp_path / "README.md", tmp_path / "final.csv", tmp_path / "naive.md"
+    for path in (doc, table, naive):
+        path.write_text("the old text, kept")
+    with _file_size_limit(16 * 1024):
+        with pytest.raises(OSError):
+            naive.write_text("x" * 40_000)  # the limit bites: a plain write leaves 16 KB of a 40 KB text
+        with pytest.raises(OSError):
+            write_text(doc, "x" * 40_000)
+        with pytest.raises(OSError):
+            write_csv(table, pd.DataFrame({"value": range(10_000)}))
+    assert naive.stat().st_size == 16 * 1024
+    assert doc.read_text() == table.read_text() == "the old text, kept"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["README.md", "final.csv", "naive.md"]  # no temporary left
+
+
+def test_provenance_under_a_real_file_size_limit_leaves_no_git_index_lock(tmp_path, monkeypatch):
+    from harness.run import provenance
+
+    repo = tmp_path / "repo"
+    (repo / "harness").mkdir(parents=True)
+    (repo / "harness" / "code.py").write_text("x = 1\n")
+    git = ["git", "-C", str(repo), "-c", "user.email=t@t", "-c", "user.name=t"]
+    for args in (["init", "-q"], ["add", "."], ["commit", "-qm", "code"]):
+        subprocess.run([*git, *args], check=True, capture_output=True)
+
+    def limited(*args, **kwargs):  # git itself under the limit; SIGXFSZ kills it mid-write, as it would a trial's
+        return real_run(*args, preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (1, 1)), **kwargs)
+
+    real_run, stale = subprocess.run, lambda: os.utime(repo / "harness" / "code.py", (0, 0))  # git status refreshes
+    stale()
+    limited(["git", "status", "--porcelain"], cwd=repo, capture_output=True)
+    assert (repo / ".git" / "index.lock").exists()  # the limit bites: a plain git status leaves its lock behind
+    (repo / ".git" / "index.lock").unlink()
+    stale()
+    monkeypatch.setattr(provenance, "REPOSITORY", repo)
+    monkeypatch.setattr(provenance.subprocess, "run", limited)
+    provenance.code_commit.cache_clear()
+    try:
+        commit = provenance.code_commit()
+        assert commit != "unknown" and not commit.endswith("-dirty")
+    finally:
+        provenance.code_commit.cache_clear()
+    assert not (repo / ".git" / "index.lock").exists()
+    monkeypatch.undo()
+    subprocess.run([*git, "commit", "-qm", "next", "--allow-empty"], check=True, capture_output=True)
 
 
 def test_provenance_reads_git_without_its_index_lock(monkeypatch):
