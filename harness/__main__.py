@@ -593,7 +593,8 @@ def _main(argv: list[str] | None) -> int:
 
     if args.command == "tuning":
         from .analysis.report import update_documents
-        from .analysis.tuning import TUNING_ROOT, write_tuning
+        from .analysis.tuning import write_tuning
+        from .study import TUNING_ROOT
 
         root = args.root or TUNING_ROOT
         own = args.root is not None and Path(args.root).resolve() != TUNING_ROOT.resolve()  # a study of one's own

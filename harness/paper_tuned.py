@@ -43,7 +43,7 @@ class Question:
     better: str
     baseline: str
     metric: str
-    """A per-seed quantity of :func:`harness.analysis.finals.per_seed_final`: (source, metric)."""
+    """A per-seed quantity of :func:`harness.finals.per_seed_final`: (source, metric)."""
     source: str
     relative: bool
     """The paper's relative form: (baseline - better) / baseline of a distance (smaller is better)."""

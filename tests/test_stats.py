@@ -6,7 +6,6 @@ import pytest
 from harness_helpers import fake_trial
 
 from harness.analysis import paper
-from harness.analysis.finals import per_seed_final
 from harness.analysis.stats import (
     bootstrap_ci,
     difference_ci,
@@ -16,9 +15,9 @@ from harness.analysis.stats import (
     mean_and_band,
     smooth,
     summarize,
-    tail_mean,
 )
 from harness.analysis.tables import episodes_to_threshold, final_table, headline_table, write_tables
+from harness.finals import per_seed_final, tail_mean
 from harness.store import write_json, write_table
 
 

@@ -142,7 +142,7 @@ def test_the_ci_gate_fails_on_a_non_finite_success():
 
 
 def test_an_edited_journal_score_selects_nothing(tmp_path):
-    from harness.analysis.tuning import TUNING_ROOT, trials_table
+    from harness.study import TUNING_ROOT, trials_table
 
     shutil.copytree(TUNING_ROOT, tmp_path / "tuning")
     journal = tmp_path / "tuning" / "ddpg_single" / "journal.log"
@@ -159,7 +159,7 @@ def test_an_edited_journal_score_selects_nothing(tmp_path):
 
 
 def test_tuning_with_a_root_of_ones_own_writes_only_under_it(tmp_path):
-    from harness.analysis.tuning import TUNING_ROOT
+    from harness.study import TUNING_ROOT
 
     watched = [
         *(ROOT / "results" / "tables").glob("tuning_*"),

@@ -15,10 +15,10 @@ import pytest
 from harness import protocol
 from harness.__main__ import main
 from harness.analysis import heldout
-from harness.analysis.tuning import TUNING_ROOT, intermediate_scores, load_evaluations
 from harness.config import load_run_config
 from harness.run import tune
 from harness.run.checkpoint import load_checkpoint_file, save_checkpoint_file
+from harness.study import TUNING_ROOT, intermediate_scores, late_means, load_evaluations
 
 TINY = """
 extends = "tune"
@@ -184,7 +184,7 @@ def test_the_search_as_data_selects_by_the_preregistered_rule(tiny, tmp_path):
     assert float(chosen.loc["actor_lr", "today"]) == load_run_config(tiny).learner.actor_lr
     section = analysis.results_section(tables)
     assert "| DDPG-Single | 3 of 20 (3 / 0 / 0) |" in section and f"cm), trial {best} |" in section
-    late = analysis.late_means(analysis.load_evaluations(tmp_path / "study", "ddpg_single"))
+    late = late_means(load_evaluations(tmp_path / "study", "ddpg_single"))
     assert list(table.late_success) == pytest.approx(list(late["success_rate"]), rel=1e-5)
     assert (tmp_path / "figures" / "tuning_search.png").exists()
 
@@ -383,7 +383,6 @@ def test_the_compute_spent_adds_each_learners_heldout_runs_to_its_search_and_cou
 
 
 def test_a_trials_late_success_and_distance_are_its_last_evaluations_that_every_seed_reached():
-    from harness.analysis.tuning import late_means
 
     rows = [
         (0, seed, episode, 0, success, distance)
@@ -437,7 +436,7 @@ def test_the_committed_study_follows_the_preregistration(algo):
     path = tune.journal_path(TUNING_ROOT, algo)
     if not path.exists():
         pytest.skip(f"no committed tuning study of {algo} yet")
-    from harness.analysis.tuning import load_study
+    from harness.study import load_study
 
     before = path.read_bytes()
     everything = load_study(TUNING_ROOT, algo).trials  # a study in progress was committed with its trial running
@@ -478,7 +477,8 @@ def _drop_last_trial(source: Path, target: Path) -> int:
 
 def test_a_study_with_a_dropped_trial_is_not_whole(tmp_path):
     """The audit's case: a trial removed with its journal entries and its CSV, so journal and CSVs still agree."""
-    from harness.analysis.tuning import load_study, study_problems
+    from harness.analysis.tuning import study_problems
+    from harness.study import load_study
 
     number = _drop_last_trial(TUNING_ROOT / "ddpg_single", tmp_path / "ddpg_single")
     assert len(load_study(tmp_path, "ddpg_single").trials) == number  # the copy loads: only the count is wrong

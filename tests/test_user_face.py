@@ -165,7 +165,7 @@ def test_a_running_trial_can_be_watched_from_its_files(tmp_path):
 
 
 def test_the_median_seed_is_chosen_by_rule():
-    from harness.analysis.finals import median_seed
+    from harness.finals import median_seed
 
     finals = pd.DataFrame(
         {"algo": "a", "seed": [0, 1, 2, 3], "source": "final_eval", "metric": "success", "value": [0.9, 0.1, 0.5, 0.5]}
@@ -177,7 +177,7 @@ def test_the_median_seed_is_chosen_by_rule():
 
 
 def test_the_readme_animations_are_those_of_the_committed_median_seeds():
-    from harness.analysis.finals import median_seed
+    from harness.finals import median_seed
 
     table = pd.read_csv(ROOT / "results" / "tables" / "paper_animations.csv")
     final = pd.read_csv(ROOT / "results" / "tables" / "paper_final.csv")
@@ -185,7 +185,7 @@ def test_the_readme_animations_are_those_of_the_committed_median_seeds():
     for algo, rows in table.groupby("algo"):
         assert (ROOT / rows["animation"].iloc[0]).stat().st_size > 10_000 and rows["animation"].iloc[0] in readme
         assert rows["seeds"].iloc[0] == final[(final.algo == algo) & (final.metric == "success")]["n"].iloc[0]
-    from harness.analysis.finals import per_seed_final
+    from harness.finals import per_seed_final
     from harness.store import RUNS_DIR, load_tables
 
     finals = per_seed_final(load_tables(RUNS_DIR, "paper", "episodes"), load_tables(RUNS_DIR, "paper", "evals"))

@@ -42,6 +42,18 @@ def test_analysis_imports_neither_the_running_wing_nor_torch_pybullet_learners_o
         assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
 
 
+def test_the_running_wing_and_the_shared_modules_import_nothing_from_analysis():
+    """The wings stand side by side: what both need (the tuning score and selection rule, the per-seed finals, the
+    success thresholds, the image writer) lives in shared modules under ``harness/``, which import no wing either."""
+    shared = [p for p in HARNESS.glob("*.py") if p.name != "__main__.py"]
+    for path in sorted([*(HARNESS / "run").glob("*.py"), *shared]):
+        bad = sorted(m for m in _imports(path) if m.startswith("harness.analysis"))
+        assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
+    for path in shared:
+        bad = sorted(m for m in _imports(path) if m.startswith("harness.run"))
+        assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
+
+
 def test_the_harness_import_graph_has_no_circle():
     modules = {_module_name(p): p for p in HARNESS.rglob("*.py")}
     graph = {name: {m for m in _imports(path) if m in modules and m != name} for name, path in modules.items()}

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..cast import REFERENCES, label
+from ..finals import per_seed_final
 from ..store import (
     RUNS_DIR,
     StoreError,
@@ -24,7 +25,6 @@ from ..store import (
     read_json,
     write_json,
 )
-from .finals import per_seed_final
 
 MIN_TOLERANCE = 0.15
 

@@ -23,11 +23,10 @@ import numpy as np
 import pandas as pd
 
 from ..cast import RANDOM, label
+from ..finals import per_seed_final, seed_values, smoothing_window
 from ..store import load_tables, profile_config
 from . import paper
-from .finals import per_seed_final, seed_values, smoothing_window
 from .stats import DETECT_ALPHA, DETECT_POWER, detectable_difference, difference_ci, format_ci, smooth, summarize
-from .thresholds import task_description, task_differences
 
 PAPER_ORDER = paper.DESCENT_ORDER
 PEAK_EPISODE, PEAK_BAND = paper.PEAK_EPISODE, paper.PEAK_BAND
@@ -109,7 +108,7 @@ def _detectable(*groups: np.ndarray, scale: float, unit: str) -> str:
 def claims_table(root: Path, profile: str) -> pd.DataFrame:
     """One row per claim: the paper's statement and value, ours with interval and n, the verdict, a note and the task."""
     env = profile_config(root, profile)["env"]
-    differences = task_differences(env)
+    differences = paper.task_differences(env)
     episodes, evals = load_tables(root, profile, "episodes"), load_tables(root, profile, "evals")
     finals = per_seed_final(episodes, evals)
     budget = int(episodes["episode"].max())
@@ -296,7 +295,7 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
                 "converged = no change between the last two tenths of training: the claim is the value 0, so at best within CI",
                 _detectable(late_trend(episodes, "cd_maddpg", column), scale=scale, unit=unit),
             )
-    return pd.DataFrame(rows).assign(task=task_description(env), task_differences="; ".join(differences))
+    return pd.DataFrame(rows).assign(task=paper.task_description(env), task_differences="; ".join(differences))
 
 
 def claims_markdown(table: pd.DataFrame, profile: str) -> str:

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..finals import per_seed_final
 from ..store import TABLES, TIDY_COLUMNS, atomic_write_bytes, completed_trials, load_tables, write_table, write_text
-from .finals import per_seed_final
 
 
 def long_table(root: Path, profile: str, name: str) -> pd.DataFrame:

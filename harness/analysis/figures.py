@@ -8,19 +8,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from ..cast import REFERENCES, colour, label  # noqa: E402
-from ..store import TABLES_DIR, load_tables, profile_config  # noqa: E402
-from . import paper  # noqa: E402
-from .finals import smoothing_window  # noqa: E402
-from .stats import mean_and_band, smooth  # noqa: E402
-from .thresholds import thresholds_of  # noqa: E402
+from ..cast import REFERENCES, colour, label
+from ..finals import smoothing_window
+from ..images import plt, save_figure
+from ..store import TABLES_DIR, load_tables, profile_config
+from ..thresholds import thresholds_of
+from . import paper
+from .stats import mean_and_band, smooth
 
 X_AXES = {"episode": "training episode", "env_steps": "env steps"}
 ENV_STEP_POINTS = 200  # the common grid seeds' curves are interpolated on when plotted against env steps
@@ -135,15 +132,6 @@ def diagnostics_figure(diagnostics: pd.DataFrame, clip_norm: float, title: str):
 
 # The paper's own values of what a convergence figure plots (figures 5 and 7), drawn as reference lines.
 PAPER_VALUES = {"success": paper.SUCCESS_RATE, "min_horizontal_distance_m": paper.MIN_DISTANCE_M}
-
-
-def save_figure(fig, out_dir: Path, stem: str) -> list[Path]:
-    """Writes ``fig`` as PNG and PDF (without a creation date, so regenerating it changes no byte) and closes it."""
-    paths = [out_dir / f"{stem}.png", out_dir / f"{stem}.pdf"]
-    for path in paths:
-        fig.savefig(path, dpi=150, metadata={"CreationDate": None} if path.suffix == ".pdf" else None)
-    plt.close(fig)
-    return paths
 
 
 def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = TABLES_DIR, x_axis: str = "episode") -> list[Path]:

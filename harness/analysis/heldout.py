@@ -13,8 +13,8 @@ import pandas as pd
 
 from .. import protocol
 from ..cast import PEERS, label
+from ..finals import per_seed_final, seed_values, trial_cost_s
 from ..store import is_complete, load_meta, load_tables, run_name
-from .finals import per_seed_final, seed_values, trial_cost_s
 from .stats import detectable_difference, difference_ci, format_ci, summarize
 
 

@@ -1,8 +1,10 @@
-"""What the paper reports, in one place: the claims, figures and docs read their values from here."""
+"""What the paper reports, in one place (the claims, figures and docs read their values from here), and how a result's
+task differs from the paper's."""
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Mapping
+from typing import Any, NamedTuple
 
 SUCCESS_RATE = 0.96
 """CD-MADDPG's final success rate."""
@@ -91,3 +93,25 @@ TASK = {
 }
 """The paper's task as this project reads it (paper_repro.md, "Measurement assumptions"): the success thresholds,
 the target region and the episode length. A claim is judged only on results of this task."""
+
+
+def task_description(env: Mapping[str, Any]) -> str:
+    """The thresholds and target region in words, as every claims table states them."""
+    low, high = env["target_xy_low"], env["target_xy_high"]
+    region = "the reachable part of" if env["target_sampling"] == "reachable" else "the literal box"
+    return (
+        f"success = horizontal distance <= {env['success_horizontal_m'] * 100:g} cm, height "
+        f"{env['success_height_min_m'] * 100:g}-{env['success_height_max_m'] * 100:g} cm above the target, cup within "
+        f"{env['success_angle_deg']:g} deg of vertical; targets from {region} [{low[0]:g}, {high[0]:g}] x [{low[1]:g}, "
+        f"{high[1]:g}] m; "
+        f"{env['max_episode_steps']}-step episodes"
+    )
+
+
+def task_differences(env: Mapping[str, Any]) -> list[str]:
+    """Where a result's task differs from :data:`TASK`, one ``key = ours (paper's task: value)`` per key."""
+    return [f"{key} = {env[key]!r} (paper's task: {value!r})" for key, value in TASK.items() if _listed(env[key]) != value]
+
+
+def _listed(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value

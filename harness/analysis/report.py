@@ -15,14 +15,14 @@ import numpy as np
 import pandas as pd
 
 from ..cast import RANDOM, label
+from ..finals import trial_cost_s
 from ..store import load_meta, profile_config, write_text
+from ..thresholds import thresholds_of
 from . import ablations, heldout, paper, tuning, verdict
 from .bench import summarize as summarize_bench
 from .claims import claims_markdown
-from .finals import trial_cost_s
 from .stats import format_ci
 from .studies import ablation_markdown, sensitivity_markdown
-from .thresholds import thresholds_of
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER_ORDER = paper.DESCENT_ORDER

@@ -192,13 +192,6 @@ def improvement_ci(
     return float(low), float(high)
 
 
-def tail_mean(values: np.ndarray, fraction: float = 0.1) -> float:
-    """Mean of the last ``fraction`` of a per-episode series (at least one element)."""
-    values = np.asarray(values, np.float64)
-    k = max(1, int(round(fraction * values.size)))
-    return float(values[-k:].mean())
-
-
 def smooth(values: np.ndarray, window: int) -> np.ndarray:
     """Trailing moving average over the last axis; the first points average what is there so far."""
     values = np.asarray(values, np.float64)

@@ -11,8 +11,8 @@ from pathlib import Path
 import pandas as pd
 
 from ..cast import label
+from ..finals import per_seed_final, seed_values
 from ..store import load_tables, write_csv, write_text
-from .finals import per_seed_final, seed_values
 from .stats import difference_ci, format_ci, summarize
 
 # (what the contrast isolates, algorithm, the algorithm it is measured against)

@@ -12,10 +12,10 @@ import numpy as np
 import pandas as pd
 
 from ..cast import REFERENCES, label
+from ..finals import per_seed_final, seed_values, smoothing_window
 from ..store import load_meta, load_tables, write_csv, write_text
 from . import paper
 from .claims import claims_markdown, claims_table
-from .finals import per_seed_final, seed_values, smoothing_window
 from .stats import difference_ci, first_crossing, smooth, summarize
 from .studies import ablation_markdown, ablation_table
 

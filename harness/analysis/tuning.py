@@ -1,10 +1,5 @@
-"""The tuning study read from its committed files: the score of a trial, the pre-registration text, and the search
-(its held-out check, read from the results store, is :mod:`harness.analysis.heldout`).
-
-Files, per algorithm, under ``results/tuning/<algo>/``: ``journal.log`` (Optuna's journal: every trial's knob values,
-intermediate and final scores, state) and ``trial_NNN.csv`` (every evaluation of every tuning seed of trial NNN),
-from which a test recomputes each score the journal holds. Pure statistics over files: no torch, no simulator.
-"""
+"""The tuning study's report: the pre-registration text, the search's tables, sections and figure (the study's files,
+score and selection rule are :mod:`harness.study`; its held-out check is :mod:`harness.analysis.heldout`)."""
 
 from __future__ import annotations
 
@@ -13,59 +8,20 @@ from pathlib import Path
 import numpy as np
 import optuna
 import pandas as pd
-from optuna.storages import JournalStorage
-from optuna.storages.journal import JournalFileBackend
 from optuna.trial import TrialState
 
 from .. import protocol
 from ..cast import colour, label
-from ..store import RUNS_DIR, StoreError, load_meta, profile_config, write_csv
+from ..store import RUNS_DIR, load_meta, profile_config, write_csv
+from ..study import (
+    intermediate_scores,
+    load_evaluations,
+    load_study,
+    selected_trial,
+    trial_files,
+    trials_table,
+)
 from . import heldout
-
-TUNING_ROOT = Path(__file__).resolve().parents[2] / "results" / "tuning"
-EVAL_COLUMNS = ["trial", "seed", "episode", "env_steps", "success_rate", "min_horizontal_distance_m"]
-
-
-def evaluation_score(success_rate: pd.Series, min_horizontal_distance_m: pd.Series) -> pd.Series:
-    """The pre-registered score of single evaluations (see :mod:`harness.protocol`)."""
-    closeness = (1 - min_horizontal_distance_m / protocol.SCORE_DISTANCE_SCALE_M).clip(0, 1)
-    return success_rate + protocol.SCORE_DISTANCE_WEIGHT * closeness
-
-
-def intermediate_scores(evals: pd.DataFrame) -> pd.Series:
-    """A trial's score at each evaluation episode (its index): per seed the mean of the last
-    ``SCORE_LAST_EVALUATIONS`` evaluation scores up to that episode, then the mean over the seeds. Episodes that not
-    every seed has reached are left out."""
-    frame = evals.sort_values(["seed", "episode"])
-    scores = evaluation_score(frame["success_rate"], frame["min_horizontal_distance_m"])
-    smoothed = scores.groupby(frame["seed"]).transform(lambda s: s.rolling(protocol.SCORE_LAST_EVALUATIONS, min_periods=1).mean())
-    table = pd.DataFrame({"seed": frame["seed"], "episode": frame["episode"], "score": smoothed})
-    seeds = table["seed"].nunique()
-    by_episode = table.groupby("episode")["score"]
-    return by_episode.mean()[by_episode.count() == seeds]
-
-
-def trial_files(root: Path, algo: str) -> list[Path]:
-    return sorted((Path(root) / algo).glob("trial_*.csv"))
-
-
-def load_evaluations(root: Path, algo: str) -> pd.DataFrame:
-    """Every committed evaluation of one algorithm's tuning trials (empty when none)."""
-    files = trial_files(root, algo)
-    if not files:
-        return pd.DataFrame(columns=EVAL_COLUMNS)
-    return pd.concat([pd.read_csv(f) for f in files], ignore_index=True)
-
-
-def late_means(evals: pd.DataFrame) -> pd.DataFrame:
-    """Per trial, what its last score is made of: success rate and minimum horizontal distance averaged over each
-    seed's last ``SCORE_LAST_EVALUATIONS`` evaluations that every seed reached, then over the seeds."""
-    if evals.empty:
-        return pd.DataFrame(columns=["success_rate", "min_horizontal_distance_m"], index=pd.Index([], name="trial"))
-    reached = evals.groupby(["trial", "seed"])["episode"].max().groupby("trial").min().rename("reached")
-    shared = evals.join(reached, on="trial").query("episode <= reached")
-    last = shared.sort_values("episode").groupby(["trial", "seed"]).tail(protocol.SCORE_LAST_EVALUATIONS)
-    return last.groupby(["trial", "seed"])[["success_rate", "min_horizontal_distance_m"]].mean().groupby("trial").mean()
 
 
 def preregistration_section() -> str:
@@ -151,21 +107,6 @@ def estimate_section(runs_root: Path, measured: str = "paper") -> str:
     return "\n".join(lines) + "\n"
 
 
-def journal_path(root: Path, algo: str) -> Path:
-    """Where one algorithm's Optuna journal lives."""
-    return Path(root) / algo / "journal.log"
-
-
-def load_study(root: Path, algo: str) -> optuna.Study | None:
-    """One algorithm's committed study, read from its journal (None when it has none yet)."""
-    path = journal_path(root, algo)
-    if not path.exists():
-        return None
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = JournalStorage(JournalFileBackend(str(path)))
-    return optuna.load_study(study_name=f"{protocol.PROFILE}-{algo}", storage=storage)
-
-
 def replayed_outcomes(scores: dict[int, pd.Series]) -> dict[int, tuple[str, int]]:
     """Each trial's outcome under the pre-registered pruner, replayed in trial order from its scores at each
     evaluation episode (a :func:`intermediate_scores` series per trial number), as Optuna's MedianPruner applies it:
@@ -223,66 +164,6 @@ def study_problems(root: Path, algo: str) -> list[str]:
         if (state, episode) != recorded:
             problems.append(f"{algo} trial {trial.number}: {recorded[0]} at {recorded[1]}, the pruner gives {state} at {episode}")
     return problems
-
-
-def trials_table(root: Path) -> pd.DataFrame:
-    """One row per finished trial of every committed study: its state, score (and the late success and distance it is
-    made of), how far it trained, its cost and its knob values (the trial's number is its order in the study)."""
-    rows = []
-    for algo in protocol.ALGORITHMS:
-        study = load_study(root, algo)
-        evals = load_evaluations(root, algo)
-        late = late_means(evals)
-        for trial in [] if study is None else study.get_trials(deepcopy=False):
-            if not trial.state.is_finished():
-                continue
-            check_scores(trial, evals[evals.trial == trial.number], journal_path(root, algo))
-            rows.append(
-                {
-                    "algo": algo,
-                    "trial": trial.number,
-                    "state": trial.state.name.lower(),
-                    "score": trial.value,
-                    "last_episode": max(trial.intermediate_values, default=0),
-                    "core_hours": trial.user_attrs.get("core_seconds", 0.0) / 3600,
-                    "env_steps": trial.user_attrs.get("env_steps", 0),
-                    "late_success": late["success_rate"].get(trial.number),
-                    "late_distance_m": late["min_horizontal_distance_m"].get(trial.number),
-                    **{f"knob_{name}": value for name, value in trial.params.items()},
-                }
-            )
-    return pd.DataFrame(rows, columns=TRIAL_COLUMNS if not rows else None)
-
-
-SCORE_TOLERANCE = 1e-12
-
-
-def check_scores(trial: optuna.trial.FrozenTrial, evals: pd.DataFrame, journal: Path) -> None:
-    """A :class:`StoreError` unless the scores the journal holds for a finished trial (each evaluation's, and the
-    final one) are those its evaluations CSV gives (within 1e-12): an edited journal or CSV never selects a trial,
-    trains a held-out run or reaches a report."""
-    scores = intermediate_scores(evals) if len(evals) else pd.Series(dtype=float)
-    recorded = trial.intermediate_values
-    computed = {int(episode): float(value) for episode, value in scores.items()}
-    same = set(recorded) == set(computed) and all(abs(recorded[e] - computed[e]) <= SCORE_TOLERANCE for e in recorded)
-    if same and trial.state == TrialState.COMPLETE:
-        same = trial.value is not None and abs(trial.value - computed[max(computed)]) <= SCORE_TOLERANCE
-    if not same:
-        raise StoreError(
-            f"{journal}: trial {trial.number}'s scores differ from those of its evaluations CSV "
-            f"({journal.parent / f'trial_{trial.number:03d}.csv'}): restore both from git"
-        )
-
-
-TRIAL_COLUMNS = ["algo", "trial", "state", "score", "last_episode", "core_hours", "env_steps", "late_success", "late_distance_m"]
-
-
-def selected_trial(trials: pd.DataFrame, algo: str) -> pd.Series | None:
-    """The pre-registered selection: the complete trial with the highest final score, ties to the lower number."""
-    complete = trials[(trials["algo"] == algo) & (trials["state"] == "complete")]
-    if complete.empty:
-        return None
-    return complete.sort_values(["score", "trial"], ascending=[False, True]).iloc[0]
 
 
 def selected_table(trials: pd.DataFrame) -> pd.DataFrame:
@@ -487,7 +368,7 @@ def paired_lines(trials: pd.DataFrame) -> str:
 def search_figure(trials: pd.DataFrame, importance: pd.DataFrame):
     """Per algorithm, above: every finished trial's score (pruned ones at their last score; today's is trial 0) and
     the best so far; below: which knobs mattered (PED-ANOVA importance), once the study has enough complete trials."""
-    from .figures import plt
+    from ..images import plt
 
     columns = len(protocol.ALGORITHMS)
     high = 1.1 * max(trials["score"].max() if trials["score"].notna().any() else 0.0, 0.1)  # one scale for all four
@@ -524,7 +405,7 @@ def search_figure(trials: pd.DataFrame, importance: pd.DataFrame):
 def write_tuning(root: Path, tables_dir: Path, figures_dir: Path, runs_root: Path = RUNS_DIR) -> list[Path]:
     """The search as data: tuning_trials.csv, tuning_selected.csv, tuning_importance.csv, the held-out check's
     tuning_heldout.csv and tuning_gains.csv (from the held-out runs in ``runs_root``) and the search figure."""
-    from .figures import save_figure
+    from ..images import save_figure
 
     trials = trials_table(root)
     selected = {algo: int(row["trial"]) for algo in protocol.ALGORITHMS if (row := selected_trial(trials, algo)) is not None}

@@ -14,8 +14,8 @@ import pandas as pd
 from .. import paper_tuned as plan
 from .. import protocol
 from ..cast import label
+from ..finals import TAIL_FRACTION, per_seed_final, seed_values, trial_cost_s
 from ..store import load_meta, load_tables, profile_config, run_name
-from .finals import TAIL_FRACTION, per_seed_final, seed_values, trial_cost_s
 from .stats import smallest_detectable
 
 SESSION_H, MARGIN = 2.5, 1.3

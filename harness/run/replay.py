@@ -12,9 +12,9 @@ import torch
 
 from envs import UR5SuctionEnv
 
-from ..analysis.finals import median_seed, per_seed_final
 from ..cast import REFERENCES, label
 from ..config import RunConfig
+from ..finals import median_seed, per_seed_final
 from ..store import StoreError, completed_trials, load_tables, trial_dir, verify_trial, write_csv
 from .agents import build_agent, stored_agent
 from .rollout import evaluation_targets, run_episode

@@ -9,7 +9,7 @@ import numpy as np
 from envs import EnvConfig, ScriptedIKPolicy, UR5SuctionEnv
 from envs.rollout import run_episode
 
-from ..analysis.figures import plt, save_figure
+from ..images import plt, save_figure
 
 
 def scene_images(width: int = 960, height: int = 720, target_xy: tuple[float, float] = (0.55, 0.35)) -> dict[str, np.ndarray]:

@@ -19,10 +19,10 @@ from envs.parallel import agent_observations
 from envs.rollout import run_episode
 from envs.task import Metrics, meets_thresholds
 
-from ..analysis.thresholds import thresholds_of
 from ..cast import REFERENCES
 from ..config import RunConfig
 from ..store import completed_trials, read_json, write_csv
+from ..thresholds import thresholds_of
 from .replay import final_policy
 from .rollout import evaluation_targets
 

@@ -28,9 +28,9 @@ from optuna.trial import FrozenTrial, TrialState
 from algorithms.learner import DivergenceError
 
 from .. import protocol, tuned_ablations
-from ..analysis.tuning import EVAL_COLUMNS, TUNING_ROOT, intermediate_scores, journal_path, selected_trial, trials_table
 from ..config import RunConfig, load_run_config, named_run
 from ..store import exclusive, is_complete, run_name, trial_dir, verify_trial
+from ..study import EVAL_COLUMNS, TUNING_ROOT, intermediate_scores, journal_path, selected_trial, trials_table
 from .group import run_group
 from .trial import trial_clock_s
 

@@ -1,11 +1,10 @@
-"""Per-seed final values: what every table, claim and study reduces a trial to (pure functions of the episode rows)."""
+"""Per-seed final values: what every table, claim and study reduces a trial to, and what a replay picks its median seed
+by (pure functions of the stored rows, shared by both wings)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-
-from .stats import tail_mean
 
 TRAIN_METRICS = (
     "success",
@@ -24,6 +23,13 @@ EVAL_METRICS = (
     "final_height_m",
 )
 TAIL_FRACTION = 0.1
+
+
+def tail_mean(values: np.ndarray, fraction: float = 0.1) -> float:
+    """Mean of the last ``fraction`` of a per-episode series (at least one element)."""
+    values = np.asarray(values, np.float64)
+    k = max(1, int(round(fraction * values.size)))
+    return float(values[-k:].mean())
 
 
 def smoothing_window(episodes: int) -> int:
