@@ -1,10 +1,36 @@
-"""Off-policy learners: one small core (stacked networks, replay, prioritized replay, forward model) and its variants."""
+"""Off-policy learners: one small core (stacked networks, replay, prioritized replay, forward model) and its variants.
 
-from .buffers import Batch, PrioritizedReplayBuffer, ReplayBuffer, SumTree, Transition
-from .config import LearnerConfig
-from .learner import Dims, DivergenceError, OffPolicyLearner
-from .registry import ALGORITHMS, PAPER_ALGORITHMS, AlgorithmSpec, get_spec, make_learner
+The package's names load on first use (PEP 562), so ``algorithms.config`` (``LearnerConfig``) imports without torch:
+the analysis wing reads typed learner configs from it.
+"""
 
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .buffers import Batch, PrioritizedReplayBuffer, ReplayBuffer, SumTree, Transition
+    from .config import LearnerConfig
+    from .learner import Dims, DivergenceError, OffPolicyLearner
+    from .registry import ALGORITHMS, PAPER_ALGORITHMS, AlgorithmSpec, get_spec, make_learner
+
+_HOMES = {
+    "Batch": "buffers",
+    "PrioritizedReplayBuffer": "buffers",
+    "ReplayBuffer": "buffers",
+    "SumTree": "buffers",
+    "Transition": "buffers",
+    "LearnerConfig": "config",
+    "Dims": "learner",
+    "DivergenceError": "learner",
+    "OffPolicyLearner": "learner",
+    "ALGORITHMS": "registry",
+    "PAPER_ALGORITHMS": "registry",
+    "AlgorithmSpec": "registry",
+    "get_spec": "registry",
+    "make_learner": "registry",
+}
 __all__ = [
     "ALGORITHMS",
     "PAPER_ALGORITHMS",
@@ -21,3 +47,16 @@ __all__ = [
     "get_spec",
     "make_learner",
 ]
+
+
+def __getattr__(name: str):
+    """Imports a name's module the first time the name is used (PEP 562)."""
+    if name not in _HOMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_HOMES[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_HOMES])

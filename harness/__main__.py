@@ -27,7 +27,7 @@ from pathlib import Path
 
 from . import tuned_ablations
 from .cast import ABLATIONS, DESCRIPTIONS, ENTRANTS, PAPER_ALGORITHMS, PEER_ENTRY_POINTS, PEERS
-from .profiles import available_profiles, check_name
+from .config import available_profiles, check_name
 from .store import RESULTS_DIR, RUNS_DIR, TABLES_DIR
 
 ARM_NAMES = tuple(arm.name for arm in tuned_ablations.ARMS)

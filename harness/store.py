@@ -29,22 +29,14 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
+from envs.rollout import ROW_KEYS
+
 RESULTS_DIR = Path(__file__).resolve().parents[1] / "results"
 RUNS_DIR = RESULTS_DIR / "runs"
 TABLES_DIR = RESULTS_DIR / "tables"
 # The columns of a trial's tables: one row per training episode, one per evaluation (means over the fixed targets)
-# and one per evaluation and target. An episode's own values (envs.rollout.ROW_KEYS, which this torch- and
-# pybullet-free module cannot import) come in the same order in each.
-EPISODE_VALUES = [
-    "return",
-    "success",
-    "collision",
-    "min_horizontal_distance_m",
-    "final_horizontal_distance_m",
-    "final_height_m",
-    "final_angle_deg",
-    "length",
-]
+# and one per evaluation and target; an episode's own values (envs.rollout.ROW_KEYS) come in the same order in each.
+EPISODE_VALUES = list(ROW_KEYS)
 EPISODE_COLUMNS = ["episode", "env_steps", "updates", *EPISODE_VALUES, "wall_time_s"]
 EVAL_TARGET_COLUMNS = ["episode", "env_steps", "target", "target_x_m", "target_y_m", *EPISODE_VALUES]
 TIDY_COLUMNS = ["profile", "algo", "seed"]  # first in every row a trial writes

@@ -1,5 +1,7 @@
 """Verdicts: one stated rule for every claim, checked on hand-made intervals and on a synthetic store."""
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 from harness_helpers import fake_trial
@@ -24,7 +26,7 @@ def test_ordering_verdict_needs_every_pair():
     assert ordering_verdict({("a", "b"): (0.1, 0.3), ("b", "c"): (-0.3, -0.1)}) == "not reproduced"
 
 
-def _store(root, seeds, profile="unit", env=paper.TASK):
+def _store(root, seeds, profile="unit", env=dataclasses.asdict(paper.TASK)):
     """The four algorithms + random; CD-MADDPG's distance falls fastest and it succeeds on every evaluation."""
     drop = {"cd_maddpg": 0.15, "ddpg_single": 0.10, "maddpg": 0.05, "ddpg": 0.0, "random": 0.0}
     for algo, fall in drop.items():
@@ -104,7 +106,9 @@ def test_every_claim_has_a_row_while_algorithms_are_missing(tmp_path):
 
 def test_a_claim_on_another_task_gets_no_verdict_and_every_table_states_its_task(tmp_path):
     same = claims_table(_store(tmp_path / "paper", seeds=4), "unit")
-    eased = claims_table(_store(tmp_path / "eased", seeds=4, env={**paper.TASK, "success_horizontal_m": 0.1}), "unit")
+    eased = claims_table(
+        _store(tmp_path / "eased", seeds=4, env={**dataclasses.asdict(paper.TASK), "success_horizontal_m": 0.1}), "unit"
+    )
     judged = same["verdict"] != "not testable"
     assert judged.sum() >= 5 and set(same["verdict"]) != {"not the paper's task"}
     assert (eased.loc[judged, "verdict"] == "not the paper's task").all()

@@ -55,9 +55,9 @@ def test_unknown_profile_is_refused():
 
 
 def test_a_profile_extends_another_and_cycles_are_refused(tmp_path, monkeypatch):
-    import harness.profiles
+    import harness.config
 
-    monkeypatch.setattr(harness.profiles, "CONFIG_DIR", tmp_path)
+    monkeypatch.setattr(harness.config, "CONFIG_DIR", tmp_path)
     (tmp_path / "base.toml").write_text("[train]\nepisodes = 7\nseeds = 2\n[learner]\ngamma = 0.9\n")
     (tmp_path / "child.toml").write_text('extends = "base"\n[train]\nseeds = 3\n[env]\nmax_episode_steps = 20\n')
     child = load_run_config("child")
@@ -102,7 +102,7 @@ def test_every_committed_profile_states_every_env_and_learner_value_it_ran_with(
 
     from algorithms import LearnerConfig
     from envs import EnvConfig
-    from harness.profiles import CONFIG_DIR, available_profiles
+    from harness.config import CONFIG_DIR, available_profiles
 
     def tables(name: str) -> dict:
         raw = tomllib.loads((CONFIG_DIR / f"{name}.toml").read_text())
@@ -142,6 +142,24 @@ def test_the_collision_reward_is_a_knob_of_its_own_and_a_crash_never_pays():
         EnvConfig(collision_reward_value=5.0)
 
 
+def test_the_papers_task_is_a_typed_subset_of_the_env_configs_fields_and_the_paper_profile_runs_it():
+    import dataclasses
+
+    from envs.config import EnvConfig
+    from harness.analysis import paper as paper_numbers
+
+    env_fields = {f.name: f.type for f in dataclasses.fields(EnvConfig)}
+    for field in dataclasses.fields(paper_numbers.TASK):
+        assert env_fields.get(field.name) == field.type, field.name
+    env = load_run_config("paper").to_dict()["env"]
+    assert paper_numbers.task_differences(env) == []
+    eased = paper_numbers.task_differences({**env, "success_horizontal_m": 0.1, "target_xy_low": [0.3, 0.2]})
+    assert eased == [
+        "success_horizontal_m = 0.1 (paper's task: 0.025)",
+        "target_xy_low = [0.3, 0.2] (paper's task: [0.2, 0.2])",
+    ]
+
+
 def test_the_tuning_profiles_are_the_papers_task_on_seeds_and_targets_of_their_own():
     from envs import UR5SuctionEnv
     from harness.analysis import paper as paper_numbers
@@ -151,9 +169,7 @@ def test_the_tuning_profiles_are_the_papers_task_on_seeds_and_targets_of_their_o
     tune, test, paper = load_run_config("tune"), load_run_config("tune_test"), load_run_config("paper")
     for config in (tune, test):
         env = config.to_dict()["env"]
-        assert {
-            key: (list(env[key]) if isinstance(env[key], tuple) else env[key]) for key in paper_numbers.TASK
-        } == paper_numbers.TASK
+        assert paper_numbers.task_differences(env) == []
         assert config.env == paper.env and config.train.episodes == 3000
     # the paper's learner settings, its schedules as the same fractions of the (nominal) budget
     paper_steps, tune_steps = 20_000 * 100, 3000 * 100

@@ -1,5 +1,7 @@
 """Statistics against hand-computed values, and the aggregate tables on a synthetic results store."""
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -104,7 +106,7 @@ def _synthetic_store(root, profile="unit", algos=("cd_maddpg", "ddpg_single")):
                 "env_steps": 100,
                 "cpu": "unit CPU",
                 "torch_threads": 1,
-                "config": {"env": paper.TASK},
+                "config": {"env": dataclasses.asdict(paper.TASK)},
                 "profile": "unit",
             }
             fake_trial(folder, meta)

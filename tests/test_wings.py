@@ -11,7 +11,15 @@ from harness.cast import DESCRIPTIONS, ENTRANTS, PEER_ENTRY_POINTS, PEERS, REFER
 
 ROOT = Path(__file__).resolve().parents[1]
 HARNESS = ROOT / "harness"
-HEAVY = ("torch", "pybullet", "numba", "algorithms", "envs")
+HEAVY = ("torch", "pybullet", "numba")
+LIGHT = ("envs", "envs.config", "envs.rollout", "algorithms", "algorithms.config")
+"""The modules of envs/ and algorithms/ the analysis wing may import: the lazy package inits and the typed configs."""
+
+
+def _heavy(module: str) -> bool:
+    """torch, pybullet, numba, or a module of envs/ or algorithms/ other than the light ones."""
+    top = module.split(".")[0]
+    return top in HEAVY or (top in ("envs", "algorithms") and module not in LIGHT)
 
 
 def _module_name(path: Path) -> str:
@@ -38,7 +46,7 @@ def _imports(path: Path) -> set[str]:
 
 def test_analysis_imports_neither_the_running_wing_nor_torch_pybullet_learners_or_envs():
     for path in sorted((HARNESS / "analysis").glob("*.py")):
-        bad = sorted(m for m in _imports(path) if m.split(".")[0] in HEAVY or m.startswith(("harness.run", "harness.config")))
+        bad = sorted(m for m in _imports(path) if _heavy(m) or m.startswith(("harness.run", "harness.config")))
         assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
 
 
@@ -52,6 +60,20 @@ def test_the_running_wing_and_the_shared_modules_import_nothing_from_analysis():
     for path in shared:
         bad = sorted(m for m in _imports(path) if m.startswith("harness.run"))
         assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
+
+
+def test_the_package_inits_are_lazy_and_every_name_they_list_resolves():
+    script = textwrap.dedent("""
+        import sys
+        import algorithms, algorithms.config, envs, envs.config, envs.rollout
+        assert not [m for m in sys.modules if m.split(".")[0] in ("torch", "pybullet")], "a light import loaded torch"
+        for package, extra in ((algorithms, []), (envs, ["ENV_ID"])):
+            assert sorted(package.__all__) == sorted([*package._HOMES, *extra])
+            assert all(getattr(package, name) is not None for name in package.__all__)
+        assert "torch" in sys.modules and "pybullet" in sys.modules
+    """)
+    result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr[-3000:]
 
 
 def test_the_harness_import_graph_has_no_circle():
@@ -82,9 +104,13 @@ def test_tables_claims_figures_report_and_check_run_with_torch_and_pybullet_unim
         import sys
         from pathlib import Path
 
+        def heavy(module):
+            top = module.split(".")[0]
+            return top in {HEAVY!r} or (top in ("envs", "algorithms") and module not in {LIGHT!r})
+
         class Block:
             def find_spec(self, name, path=None, target=None):
-                if name.split(".")[0] in {HEAVY!r}:
+                if heavy(name):
                     raise ImportError(f"{{name}} is blocked")
 
         sys.meta_path.insert(0, Block())
@@ -101,7 +127,7 @@ def test_tables_claims_figures_report_and_check_run_with_torch_and_pybullet_unim
         assert write_figures(RUNS_DIR, "smoke", out / "figures")
         assert current_success(RUNS_DIR, "smoke")
         update_documents(TABLES_DIR, "paper", (out / "README.md", out / "paper_repro.md"))
-        loaded = sorted(m for m in sys.modules if m.split(".")[0] in {HEAVY!r} or m.startswith("harness.run"))
+        loaded = sorted(m for m in sys.modules if heavy(m) or m.startswith("harness.run"))
         assert not loaded, loaded
         print("analysis ran without", {HEAVY!r})
     """)

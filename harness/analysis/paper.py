@@ -3,8 +3,12 @@ task differs from the paper's."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, NamedTuple
+
+from envs.config import TargetSampling
 
 SUCCESS_RATE = 0.96
 """CD-MADDPG's final success rate."""
@@ -81,18 +85,26 @@ FIGURES = (
     ),
 )
 
-TASK = {
-    "success_horizontal_m": 0.025,
-    "success_height_min_m": 0.0,
-    "success_height_max_m": 0.02,
-    "success_angle_deg": 10.0,
-    "target_sampling": "reachable",
-    "target_xy_low": [0.2, 0.2],
-    "target_xy_high": [0.8, 0.8],
-    "max_episode_steps": 100,
-}
-"""The paper's task as this project reads it (paper_repro.md, "Measurement assumptions"): the success thresholds,
-the target region and the episode length. A claim is judged only on results of this task."""
+
+@dataclass(frozen=True)
+class PaperTask:
+    """The paper's task as this project reads it (paper_repro.md, "Measurement assumptions"): the success thresholds,
+    the target region and the episode length, as a typed subset of :class:`envs.config.EnvConfig`'s fields (a test
+    keeps their names and types equal). Its values are the paper's, written here on purpose rather than taken from
+    the code's defaults: a change of default shows up as a result no longer on the paper's task."""
+
+    success_horizontal_m: float = 0.025
+    success_height_min_m: float = 0.0
+    success_height_max_m: float = 0.02
+    success_angle_deg: float = 10.0
+    target_sampling: TargetSampling = "reachable"
+    target_xy_low: tuple[float, float] = (0.2, 0.2)
+    target_xy_high: tuple[float, float] = (0.8, 0.8)
+    max_episode_steps: int = 100
+
+
+TASK = PaperTask()
+"""A claim is judged only on results of this task."""
 
 
 def task_description(env: Mapping[str, Any]) -> str:
@@ -109,9 +121,16 @@ def task_description(env: Mapping[str, Any]) -> str:
 
 
 def task_differences(env: Mapping[str, Any]) -> list[str]:
-    """Where a result's task differs from :data:`TASK`, one ``key = ours (paper's task: value)`` per key."""
-    return [f"{key} = {env[key]!r} (paper's task: {value!r})" for key, value in TASK.items() if _listed(env[key]) != value]
+    """Where a result's task (its stored env config) differs from :data:`TASK`, field by field, one
+    ``field = ours (paper's task: value)`` per field."""
+    differences = []
+    for field in dataclasses.fields(TASK):
+        ours, papers = env[field.name], getattr(TASK, field.name)
+        if _listed(ours) != _listed(papers):
+            differences.append(f"{field.name} = {ours!r} (paper's task: {_listed(papers)!r})")
+    return differences
 
 
 def _listed(value: Any) -> Any:
+    """A pair as JSON stores it (a list), so a stored config and a tuple compare equal."""
     return list(value) if isinstance(value, tuple) else value
