@@ -47,3 +47,19 @@ def test_only_trials_with_a_manifest_count(tmp_path):
     assert list(table.columns) == ["episode", "success", "algo", "seed"] and len(table) == 1
     with pytest.raises(FileNotFoundError, match="no complete trials"):
         load_tables(tmp_path, "quick", "episodes")
+
+
+def test_one_aggregate_of_the_paper_store_hashes_each_of_its_files_once(tmp_path, monkeypatch):
+    """Every reader verifies the trials it opens, so one ``aggregate`` opens each trial several times: the manifest's
+    hashes are computed once per file and process (a trial is verified again only if a file of it changed)."""
+    import harness.store as store
+    from harness.__main__ import main
+
+    hashed = []
+    sha256 = store._sha256
+    monkeypatch.setattr(store, "_VERIFIED", {})
+    monkeypatch.setattr(store, "_sha256", lambda path: hashed.append(path) or sha256(path))
+    assert main(["aggregate", "--profile", "paper", "--out", str(tmp_path)]) == 0
+    manifests = sorted((store.RUNS_DIR / "paper").glob(f"*/seed_*/{store.MANIFEST}"))
+    listed = [m.parent / name for m in manifests for name in json.loads(m.read_text())["files"]]
+    assert len(manifests) >= 50 and sorted(hashed) == sorted(listed)
