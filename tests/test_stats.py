@@ -267,6 +267,13 @@ def test_permutation_p_value_is_scipys_exact_test_and_a_hand_worked_case():
         (a, b), lambda x, y, axis: x.mean(axis=axis) - y.mean(axis=axis), n_resamples=np.inf, vectorized=True
     ).pvalue
     assert permutation_p_value(a, b) == pytest.approx(exact, rel=1e-12) and exact < 0.05
+    for seed, (n, m) in enumerate([(5, 5), (10, 10), (3, 7), (6, 4)]):  # scipy's exact path, on uneven and tied data
+        rng = np.random.default_rng(seed)
+        a, b = rng.integers(0, 4, n) / 4, rng.integers(0, 4, m) / 4 + 0.1 * seed
+        exact = scipy_stats.permutation_test(
+            (a, b), lambda x, y, axis: x.mean(axis=axis) - y.mean(axis=axis), n_resamples=np.inf, vectorized=True
+        ).pvalue
+        assert permutation_p_value(a, b) == pytest.approx(exact, rel=1e-12), (n, m)
     assert np.isnan(permutation_p_value([], [1.0]))
 
 

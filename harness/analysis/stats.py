@@ -6,6 +6,8 @@ bootstrap over seeds; every function takes an explicit generator seed so tables 
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
 from collections.abc import Callable
 
@@ -108,23 +110,45 @@ many drawn at random with a fixed seed."""
 
 
 def permutation_p_value(a: np.ndarray, b: np.ndarray, seed: int = 0) -> float:
-    """Two-sided permutation test of mean(a) - mean(b) for two independent groups of seeds (scipy's
-    ``permutation_test``, exact over all splits of the pooled seeds where they are at most :data:`PERMUTATIONS`).
-    NaN when a group has no seed."""
+    """Two-sided permutation test of mean(a) - mean(b) for two independent groups of seeds: exact over every split of
+    the pooled seeds where they are at most :data:`PERMUTATIONS`, else scipy's ``permutation_test`` on that many
+    random splits. NaN when a group has no seed.
+
+    The exact path enumerates the splits itself, with scipy's p-value convention (the observed split among them, ties
+    within 100 ulp of the observed difference counted as reached, twice the smaller tail, at most 1): scipy's own
+    exact path takes seconds for 10 and 10 seeds, this one milliseconds, and a test keeps the two equal."""
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
     if a.size == 0 or b.size == 0:
         return float("nan")
-    splits = math.comb(a.size + b.size, a.size)
-    result = scipy_stats.permutation_test(
-        (a, b),
-        lambda x, y, axis: np.mean(x, axis=axis) - np.mean(y, axis=axis),
-        permutation_type="independent",
-        alternative="two-sided",
-        vectorized=True,
-        n_resamples=np.inf if splits <= PERMUTATIONS else PERMUTATIONS,
-        rng=np.random.default_rng(seed),
-    )
-    return float(result.pvalue)
+    pooled, k = np.concatenate([a, b]), a.size
+    splits = math.comb(pooled.size, k)
+    if splits > PERMUTATIONS:
+        result = scipy_stats.permutation_test(
+            (a, b),
+            lambda x, y, axis: np.mean(x, axis=axis) - np.mean(y, axis=axis),
+            permutation_type="independent",
+            alternative="two-sided",
+            vectorized=True,
+            n_resamples=PERMUTATIONS,
+            rng=np.random.default_rng(seed),
+        )
+        return float(result.pvalue)
+    first = pooled[_splits(pooled.size, k)]
+    null = first.mean(axis=1) - (pooled.sum() - first.sum(axis=1)) / b.size
+    observed = a.mean() - b.mean()
+    gamma = abs(observed) * 100 * np.finfo(np.float64).eps
+    less, greater = np.mean(null <= observed + gamma), np.mean(null >= observed - gamma)
+    return float(min(1.0, 2 * min(less, greater)))
+
+
+@functools.lru_cache(maxsize=8)
+def _splits(n: int, k: int) -> np.ndarray:
+    """Every choice of ``k`` of ``n`` pooled seeds as rows of indices ``[comb(n, k), k]`` (kept: a report tests many
+    pairs of the same sizes)."""
+    flat = itertools.chain.from_iterable(itertools.combinations(range(n), k))
+    chosen = np.fromiter(flat, np.intp, math.comb(n, k) * k).reshape(-1, k)
+    chosen.flags.writeable = False
+    return chosen
 
 
 def welch_interval(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> tuple[float, float]:
