@@ -23,6 +23,8 @@ EVAL_METRICS = (
     "final_height_m",
 )
 TAIL_FRACTION = 0.1
+FINAL_SOURCES = ("train_last_10pct", "final_eval", "eval_last_10pct")
+"""The sources of :func:`per_seed_final`: the training tail, the final evaluation, the evaluations' tail."""
 
 
 def tail_mean(values: np.ndarray, fraction: float = 0.1) -> float:

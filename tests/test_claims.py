@@ -7,7 +7,8 @@ import pandas as pd
 from harness_helpers import fake_trial
 
 from harness.analysis import paper
-from harness.analysis.claims import MIN_SEEDS, claims_markdown, claims_table, initial_descent, ordering_verdict, verdict
+from harness.analysis.claims import MIN_SEEDS, claims_markdown, claims_table, ordering_verdict, verdict
+from harness.analysis.results import Results, initial_descent
 from harness.store import load_tables, write_table
 
 
@@ -71,7 +72,7 @@ def test_claims_on_a_synthetic_store(tmp_path):
     episodes = load_tables(root, "unit", "episodes")
     drops = [initial_descent(episodes, algo).mean() for algo in ("cd_maddpg", "ddpg_single", "maddpg", "ddpg")]
     assert drops == sorted(drops, reverse=True) and abs(drops[-1]) < 1e-12
-    table = claims_table(root, "unit").set_index("claim")
+    table = claims_table(Results.open(root, "unit")).set_index("claim")
     assert table.loc["CD-MADDPG final success rate", "verdict"] == "reproduced"  # 100% >= 96% on every seed
     assert table.loc["CD-MADDPG converged minimum distance", "verdict"] == "not reproduced"  # 5 cm > 1.45 cm
     assert table.loc["success rate: CD-MADDPG over DDPG-Single (absolute points)", "verdict"] == "reproduced"  # +50 points
@@ -83,17 +84,17 @@ def test_claims_on_a_synthetic_store(tmp_path):
 
 
 def test_too_few_seeds_are_not_judged(tmp_path):
-    table = claims_table(_store(tmp_path, seeds=MIN_SEEDS - 1), "unit")
+    table = claims_table(Results.open(_store(tmp_path, seeds=MIN_SEEDS - 1), "unit"))
     assert set(table["verdict"]) == {"not testable"}
 
 
 def test_every_claim_has_a_row_while_algorithms_are_missing(tmp_path):
-    full = claims_table(_store(tmp_path / "full", seeds=MIN_SEEDS), "unit")
+    full = claims_table(Results.open(_store(tmp_path / "full", seeds=MIN_SEEDS), "unit"))
     partial_root = _store(tmp_path / "partial", seeds=MIN_SEEDS)
     for algo in ("maddpg", "random"):
         for manifest in (partial_root / "unit" / algo).glob("seed_*/manifest.json"):
             manifest.unlink()  # no longer a complete trial
-    partial = claims_table(partial_root, "unit").set_index("claim")
+    partial = claims_table(Results.open(partial_root, "unit")).set_index("claim")
     assert list(partial.index) == list(full["claim"])
     waiting = partial[partial["note"].str.startswith("no complete trial of")]
     assert set(waiting["verdict"]) == {"not testable"}
@@ -105,10 +106,9 @@ def test_every_claim_has_a_row_while_algorithms_are_missing(tmp_path):
 
 
 def test_a_claim_on_another_task_gets_no_verdict_and_every_table_states_its_task(tmp_path):
-    same = claims_table(_store(tmp_path / "paper", seeds=4), "unit")
-    eased = claims_table(
-        _store(tmp_path / "eased", seeds=4, env={**dataclasses.asdict(paper.TASK), "success_horizontal_m": 0.1}), "unit"
-    )
+    same = claims_table(Results.open(_store(tmp_path / "paper", seeds=4), "unit"))
+    eased_env = {**dataclasses.asdict(paper.TASK), "success_horizontal_m": 0.1}
+    eased = claims_table(Results.open(_store(tmp_path / "eased", seeds=4, env=eased_env), "unit"))
     judged = same["verdict"] != "not testable"
     assert judged.sum() >= 5 and set(same["verdict"]) != {"not the paper's task"}
     assert (eased.loc[judged, "verdict"] == "not the paper's task").all()

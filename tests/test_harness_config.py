@@ -151,9 +151,9 @@ def test_the_papers_task_is_a_typed_subset_of_the_env_configs_fields_and_the_pap
     env_fields = {f.name: f.type for f in dataclasses.fields(EnvConfig)}
     for field in dataclasses.fields(paper_numbers.TASK):
         assert env_fields.get(field.name) == field.type, field.name
-    env = load_run_config("paper").to_dict()["env"]
+    env = load_run_config("paper").env
     assert paper_numbers.task_differences(env) == []
-    eased = paper_numbers.task_differences({**env, "success_horizontal_m": 0.1, "target_xy_low": [0.3, 0.2]})
+    eased = paper_numbers.task_differences(dataclasses.replace(env, success_horizontal_m=0.1, target_xy_low=(0.3, 0.2)))
     assert eased == [
         "success_horizontal_m = 0.1 (paper's task: 0.025)",
         "target_xy_low = [0.3, 0.2] (paper's task: [0.2, 0.2])",
@@ -168,8 +168,7 @@ def test_the_tuning_profiles_are_the_papers_task_on_seeds_and_targets_of_their_o
 
     tune, test, paper = load_run_config("tune"), load_run_config("tune_test"), load_run_config("paper")
     for config in (tune, test):
-        env = config.to_dict()["env"]
-        assert paper_numbers.task_differences(env) == []
+        assert paper_numbers.task_differences(config.env) == []
         assert config.env == paper.env and config.train.episodes == 3000
     # the paper's learner settings, its schedules as the same fractions of the (nominal) budget
     paper_steps, tune_steps = 20_000 * 100, 3000 * 100

@@ -124,7 +124,10 @@ def test_aggregate_tables_match_hand_computed_values(tmp_path):
     assert table.loc[("ddpg_single", "final_eval", "success"), "mean"] == pytest.approx(0.65)
     assert table.loc[("cd_maddpg", "train_last_10pct", "min_horizontal_distance_m"), "mean"] == pytest.approx(0.03)
     assert table.loc[("ddpg_single", "train_last_10pct", "min_horizontal_distance_m"), "mean"] == pytest.approx(0.05)
-    head = headline_table(finals).set_index(["source", "metric"])
+    from harness.analysis.comparisons import HEADLINE, evaluate
+    from harness.analysis.results import Results
+
+    head = headline_table(evaluate(Results.open(root, "unit"), HEADLINE)).set_index(["source", "metric"])
     assert head.loc[("train_last_10pct", "success"), "improvement_abs"] == pytest.approx(0.5)
     assert head.loc[("train_last_10pct", "success"), "improvement_rel"] == pytest.approx(1.0)
     assert head.loc[("train_last_10pct", "min_horizontal_distance_m"), "improvement_abs"] == pytest.approx(0.02)

@@ -18,8 +18,9 @@ LIGHT = ("envs", "envs.config", "envs.rollout", "algorithms", "algorithms.config
 
 def _heavy(module: str) -> bool:
     """torch, pybullet, numba, or a module of envs/ or algorithms/ other than the light ones."""
-    top = module.split(".")[0]
-    return top in HEAVY or (top in ("envs", "algorithms") and module not in LIGHT)
+    top, parent = module.split(".")[0], module.rsplit(".", 1)[0]
+    light = module in LIGHT or (parent in LIGHT and "." in parent)  # a light module, or a name imported from one
+    return top in HEAVY or (top in ("envs", "algorithms") and not light)
 
 
 def _module_name(path: Path) -> str:
@@ -45,8 +46,9 @@ def _imports(path: Path) -> set[str]:
 
 
 def test_analysis_imports_neither_the_running_wing_nor_torch_pybullet_learners_or_envs():
+    """It may import the shared modules, the typed run config (harness.config) among them, and the light configs."""
     for path in sorted((HARNESS / "analysis").glob("*.py")):
-        bad = sorted(m for m in _imports(path) if _heavy(m) or m.startswith(("harness.run", "harness.config")))
+        bad = sorted(m for m in _imports(path) if _heavy(m) or m.startswith("harness.run"))
         assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
 
 
@@ -116,6 +118,7 @@ def test_tables_claims_figures_report_and_check_run_with_torch_and_pybullet_unim
         sys.meta_path.insert(0, Block())
         from harness.analysis.check import current_success
         from harness.analysis.claims import claims_table
+        from harness.analysis.results import Results
         from harness.analysis.figures import write_figures
         from harness.analysis.report import update_documents
         from harness.analysis.tables import write_tables
@@ -123,7 +126,7 @@ def test_tables_claims_figures_report_and_check_run_with_torch_and_pybullet_unim
 
         out = Path({str(tmp_path)!r})
         assert write_tables(RUNS_DIR, "smoke", out / "tables")
-        assert len(claims_table(RUNS_DIR, "smoke"))
+        assert len(claims_table(Results.open(RUNS_DIR, "smoke")))
         assert write_figures(RUNS_DIR, "smoke", out / "figures")
         assert current_success(RUNS_DIR, "smoke")
         update_documents(TABLES_DIR, "paper", (out / "README.md", out / "paper_repro.md"))

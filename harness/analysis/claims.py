@@ -17,23 +17,19 @@ Every table states the task its rows rest on (column ``task``).
 from __future__ import annotations
 
 import itertools
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from ..cast import RANDOM, label
-from ..finals import per_seed_final, seed_values, smoothing_window
-from ..store import load_tables, profile_config
+from ..finals import seed_values
 from . import paper
-from .stats import DETECT_ALPHA, DETECT_POWER, detectable_difference, difference_ci, format_ci, smooth, summarize
+from .comparisons import MIN_SEEDS, NOT_THE_PAPERS_TASK, verdict
+from .results import CONVERGENCE_FRACTION, DESCENT_FRACTION, Results, curves, initial_descent, late_trend
+from .stats import DETECT_ALPHA, DETECT_POWER, detectable_difference, difference_ci, format_ci, summarize
 
 PAPER_ORDER = paper.DESCENT_ORDER
 PEAK_EPISODE, PEAK_BAND = paper.PEAK_EPISODE, paper.PEAK_BAND
-DESCENT_FRACTION = 0.1  # "initial descent": the drop of the distance curve over the first 10% of training
-CONVERGENCE_FRACTION = 0.1  # "converges": last 10% of training against the 10% before it
-NOT_THE_PAPERS_TASK = "not the paper's task"
-MIN_SEEDS = 3  # below this a bootstrap over seeds only spans the seeds' own values: the verdict is "not testable"
 # The claims' wording, shared by their rows and by the rows that say a claim cannot be judged yet.
 CLAIM_SUCCESS = "CD-MADDPG final success rate"
 CLAIM_DISTANCE = "CD-MADDPG converged minimum distance"
@@ -43,18 +39,6 @@ CLAIM_BEST = "CD-MADDPG has the best success rate of the four (figure 5)"
 CLAIM_PEAK = "CD-MADDPG's success peaks near 13,000 episodes, then stays within 80-100%"
 CLAIM_CONVERGES = "CD-MADDPG's {} converges (figures 6, 8, 9)"  # reward, angular error, height
 ORDER_TEXT, PEAK_TEXT = " > ".join(label(a) for a in PAPER_ORDER), "peak ~13,000; 80-100% after"
-
-
-def verdict(ci_low: float, ci_high: float, claimed: float, higher_is_better: bool) -> str:
-    """The verdict of an interval against the paper's value (module docstring)."""
-    if not (np.isfinite(ci_low) and np.isfinite(ci_high)):
-        return "not testable"
-    low, high, target = (ci_low, ci_high, claimed) if higher_is_better else (-ci_high, -ci_low, -claimed)
-    if low >= target:
-        return "reproduced"
-    if high < target:
-        return "not reproduced"
-    return "within CI"
 
 
 def ordering_verdict(pair_intervals: dict[tuple[str, str], tuple[float, float]]) -> str:
@@ -73,46 +57,17 @@ def _interval(s: dict, scale: float = 1.0, unit: str = "") -> str:
     return format_ci(s["mean"], s["ci_low"], s["ci_high"], scale, ".3g", unit)
 
 
-def _curves(episodes: pd.DataFrame, algo: str, column: str) -> tuple[np.ndarray, np.ndarray]:
-    """Episode numbers and the per-seed smoothed curves ``[seeds, episodes]`` of one algorithm (episodes all seeds have)."""
-    pivot = episodes[episodes.algo == algo].pivot_table(index="seed", columns="episode", values=column).dropna(axis=1)
-    return pivot.columns.to_numpy(), smooth(pivot.to_numpy(np.float64), smoothing_window(pivot.shape[1]))
-
-
-def initial_descent(episodes: pd.DataFrame, algo: str) -> np.ndarray:
-    """Per seed: how far the smoothed minimum-distance curve falls (m) from its first full window to
-    ``DESCENT_FRACTION`` of training."""
-    x, curves = _curves(episodes, algo, "min_horizontal_distance_m")
-    k = max(1, int(DESCENT_FRACTION * len(x))) - 1
-    return curves[:, min(smoothing_window(len(x)), k + 1) - 1] - curves[:, k]
-
-
-def late_trend(episodes: pd.DataFrame, algo: str, column: str) -> np.ndarray:
-    """Per seed: mean of ``column`` over the last ``CONVERGENCE_FRACTION`` of training minus its mean over the window before."""
-    values = (
-        episodes[episodes.algo == algo]
-        .pivot_table(index="seed", columns="episode", values=column)
-        .dropna(axis=1)
-        .to_numpy(np.float64)
-    )
-    k = max(1, int(CONVERGENCE_FRACTION * values.shape[1]))
-    return values[:, -k:].mean(axis=1) - values[:, -2 * k : -k].mean(axis=1)
-
-
 def _detectable(*groups: np.ndarray, scale: float, unit: str) -> str:
     """The smallest difference these seeds can detect (:func:`stats.detectable_difference`), in the claim's units."""
     value = detectable_difference(*groups)
     return "-" if not np.isfinite(value) else f"{value * scale:.3g}{unit}"
 
 
-def claims_table(root: Path, profile: str) -> pd.DataFrame:
+def claims_table(results: Results) -> pd.DataFrame:
     """One row per claim: the paper's statement and value, ours with interval and n, the verdict, a note and the task."""
-    env = profile_config(root, profile)["env"]
+    env, profile = results.env, results.name
     differences = paper.task_differences(env)
-    episodes, evals = load_tables(root, profile, "episodes"), load_tables(root, profile, "evals")
-    finals = per_seed_final(episodes, evals)
-    budget = int(episodes["episode"].max())
-    present = set(episodes["algo"])
+    episodes, finals, budget, present = results.episodes, results.finals, results.budget, set(results.arms)
     rows: list[dict] = []
 
     def add(claim: str, claimed: str, ours: str, n: str, result: str, note: str, detectable: str = "-") -> None:
@@ -269,8 +224,8 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
         if budget < PEAK_EPISODE:
             add(CLAIM_PEAK, PEAK_TEXT, "-", "-", "not testable", f"profile `{profile}` trains {budget:,} episodes")
         else:
-            x, curves = _curves(episodes, "cd_maddpg", "success")
-            mean_curve = curves.mean(axis=0)
+            x, success_curves = curves(episodes, "cd_maddpg", "success")
+            mean_curve = success_curves.mean(axis=0)
             peak = int(x[int(np.argmax(mean_curve))])
             after = mean_curve[x >= peak]
             inside = PEAK_BAND[0] <= after.min() and after.max() <= PEAK_BAND[1]
@@ -279,7 +234,7 @@ def claims_table(root: Path, profile: str) -> pd.DataFrame:
                 CLAIM_PEAK,
                 PEAK_TEXT,
                 f"peak at episode {peak:,} ({mean_curve.max():.2f}); after it {after.min():.2f}-{after.max():.2f}",
-                str(curves.shape[0]),
+                str(success_curves.shape[0]),
                 "reproduced" if inside and near else "not reproduced",
                 "seed-mean of the smoothed training success; 'near' = within 20% of 13,000 episodes",
             )

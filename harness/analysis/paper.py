@@ -4,11 +4,10 @@ task differs from the paper's."""
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
-from envs.config import TargetSampling
+from envs.config import EnvConfig, TargetSampling
 
 SUCCESS_RATE = 0.96
 """CD-MADDPG's final success rate."""
@@ -107,30 +106,29 @@ TASK = PaperTask()
 """A claim is judged only on results of this task."""
 
 
-def task_description(env: Mapping[str, Any]) -> str:
+def task_description(env: EnvConfig) -> str:
     """The thresholds and target region in words, as every claims table states them."""
-    low, high = env["target_xy_low"], env["target_xy_high"]
-    region = "the reachable part of" if env["target_sampling"] == "reachable" else "the literal box"
+    low, high = env.target_xy_low, env.target_xy_high
+    region = "the reachable part of" if env.target_sampling == "reachable" else "the literal box"
     return (
-        f"success = horizontal distance <= {env['success_horizontal_m'] * 100:g} cm, height "
-        f"{env['success_height_min_m'] * 100:g}-{env['success_height_max_m'] * 100:g} cm above the target, cup within "
-        f"{env['success_angle_deg']:g} deg of vertical; targets from {region} [{low[0]:g}, {high[0]:g}] x [{low[1]:g}, "
+        f"success = horizontal distance <= {env.success_horizontal_m * 100:g} cm, height "
+        f"{env.success_height_min_m * 100:g}-{env.success_height_max_m * 100:g} cm above the target, cup within "
+        f"{env.success_angle_deg:g} deg of vertical; targets from {region} [{low[0]:g}, {high[0]:g}] x [{low[1]:g}, "
         f"{high[1]:g}] m; "
-        f"{env['max_episode_steps']}-step episodes"
+        f"{env.max_episode_steps}-step episodes"
     )
 
 
-def task_differences(env: Mapping[str, Any]) -> list[str]:
-    """Where a result's task (its stored env config) differs from :data:`TASK`, field by field, one
-    ``field = ours (paper's task: value)`` per field."""
+def task_differences(env: EnvConfig) -> list[str]:
+    """Where a result's task differs from :data:`TASK`, field by field, one ``field = ours (paper's task: value)`` per
+    field (pairs written as lists, as a stored config holds them)."""
     differences = []
     for field in dataclasses.fields(TASK):
-        ours, papers = env[field.name], getattr(TASK, field.name)
-        if _listed(ours) != _listed(papers):
-            differences.append(f"{field.name} = {ours!r} (paper's task: {_listed(papers)!r})")
+        ours, papers = getattr(env, field.name), getattr(TASK, field.name)
+        if ours != papers:
+            differences.append(f"{field.name} = {_listed(ours)!r} (paper's task: {_listed(papers)!r})")
     return differences
 
 
 def _listed(value: Any) -> Any:
-    """A pair as JSON stores it (a list), so a stored config and a tuple compare equal."""
     return list(value) if isinstance(value, tuple) else value

@@ -13,17 +13,11 @@ import pandas as pd
 from ..cast import label
 from ..finals import per_seed_final, seed_values
 from ..store import load_tables, write_csv, write_text
+from .comparisons import ABLATIONS, MEASURES
 from .stats import difference_ci, format_ci, summarize
 
-# (what the contrast isolates, algorithm, the algorithm it is measured against)
-ABLATION_CONTRASTS = (
-    ("decoupling, both with curiosity replay", "cd_maddpg", "ddpg_single_cd_per"),
-    ("decoupling, both with uniform replay", "maddpg", "ddpg_single"),
-    ("curiosity replay, per-joint agents", "cd_maddpg", "maddpg"),
-    ("curiosity replay, single agent", "ddpg_single_cd_per", "ddpg_single"),
-    ("curiosity vs TD-error priorities, per-joint agents", "cd_maddpg", "maddpg_td_per"),
-    ("the paper's comparison (decoupling + curiosity)", "cd_maddpg", "ddpg_single"),
-)
+ABLATIONS_BY_ID = {c.id: c for c in ABLATIONS}
+
 # Variant profile -> (the assumption it changes, its value there). Each extends the base profile `quick`.
 SENSITIVITY_VARIANTS = {
     "quick_dense": ("update schedule", "1 gradient step per 4 env steps"),
@@ -32,30 +26,26 @@ SENSITIVITY_VARIANTS = {
     "quick_episode50": ("episode length", "50 steps"),
 }
 HEADLINE_ALGOS = ("cd_maddpg", "ddpg_single")
-# The measures every study reports: converged minimum distance (training tail) and final evaluation success.
-MEASURES = (("train_last_10pct", "min_horizontal_distance_m", -1), ("final_eval", "success", 1))
 
 
 def _finals(root: Path, profile: str) -> pd.DataFrame:
     return per_seed_final(load_tables(root, profile, "episodes"), load_tables(root, profile, "evals"))
 
 
-def ablation_table(finals: pd.DataFrame) -> pd.DataFrame:
-    """Each contrast of :data:`ABLATION_CONTRASTS` whose two algorithms were run: the difference (positive = the
-    first is better) in converged minimum distance (m) and in final evaluation success, with 95% intervals."""
-    present = set(finals.algo)
-    rows = []
-    for what, a, b in ABLATION_CONTRASTS:
-        if a not in present or b not in present:
-            continue
-        row = {"contrast": what, "algo": a, "against": b}
-        for source, metric, better in MEASURES:
-            x, y = seed_values(finals, a, source, metric), seed_values(finals, b, source, metric)
-            d = difference_ci(better * x, better * y, relative=False)
-            row.update({f"{metric}_gain": d["estimate"], f"{metric}_ci_low": d["ci_low"], f"{metric}_ci_high": d["ci_high"]})
-        row["n"] = f"{len(seed_values(finals, a, *MEASURES[0][:2]))} / {len(seed_values(finals, b, *MEASURES[0][:2]))}"
-        rows.append(row)
-    return pd.DataFrame(rows)
+def ablation_table(comparisons: pd.DataFrame) -> pd.DataFrame:
+    """The :data:`comparisons.ABLATIONS` rows of the evaluated table, one row per contrast whose two arms were run: the
+    difference (positive = the first is better) in converged minimum distance (m) and in final evaluation success,
+    with 95% intervals."""
+    rows = comparisons[comparisons["id"].str.startswith("ablation:")]
+    out = []
+    for _, pair in rows.groupby(["arm", "against"], sort=False):
+        first = pair.iloc[0]
+        row = {"contrast": ABLATIONS_BY_ID[first["id"]].what, "algo": first["arm"], "against": first["against"]}
+        for metric, r in pair.set_index("metric").iterrows():
+            row |= {f"{metric}_gain": r["estimate"], f"{metric}_ci_low": r["ci_low"], f"{metric}_ci_high": r["ci_high"]}
+        row["n"] = f"{first['n']} / {first['n_against']}"
+        out.append(row)
+    return pd.DataFrame(out)
 
 
 def sensitivity_table(root: Path, base: str = "quick", variants: dict = SENSITIVITY_VARIANTS) -> pd.DataFrame:

@@ -12,11 +12,12 @@ import numpy as np
 import pandas as pd
 
 from ..cast import REFERENCES, label
-from ..finals import per_seed_final, seed_values, smoothing_window
-from ..store import load_meta, load_tables, write_csv, write_text
-from . import paper
+from ..finals import smoothing_window
+from ..store import write_csv, write_text
 from .claims import claims_markdown, claims_table
-from .stats import difference_ci, first_crossing, smooth, summarize
+from .comparisons import ABLATIONS, HEADLINE, evaluate
+from .results import Results
+from .stats import first_crossing, smooth, summarize
 from .studies import ablation_markdown, ablation_table
 
 SUCCESS_THRESHOLD = 0.8
@@ -55,53 +56,36 @@ def episodes_to_threshold(episodes: pd.DataFrame, threshold: float = SUCCESS_THR
     return pd.DataFrame(rows)
 
 
-def headline_table(finals: pd.DataFrame, ours: str = "cd_maddpg", baseline: str = "ddpg_single") -> pd.DataFrame:
-    """The paper's two comparisons as improvements of ``ours`` over ``baseline`` (positive = better), absolute and relative."""
-    columns = [
-        "source",
-        "metric",
-        f"{ours}_mean",
-        f"{baseline}_mean",
-        f"n_{ours}",
-        f"n_{baseline}",
-        "improvement_abs",
-        "abs_ci_low",
-        "abs_ci_high",
-        "improvement_rel",
-        "rel_ci_low",
-        "rel_ci_high",
-        "paper_improvement",
-    ]
-    rows = []
-    for source in ("train_last_10pct", "final_eval", "eval_last_10pct"):
-        for metric, better in (("success", +1), ("min_horizontal_distance_m", -1)):
-            a, b = seed_values(finals, ours, source, metric), seed_values(finals, baseline, source, metric)
-            if a.size == 0 or b.size == 0:
-                continue  # the table keeps its columns, so a profile without one of the two still reads back
-            if source == "eval_last_10pct" and all(
-                np.array_equal(v, seed_values(finals, algo, "final_eval", metric)) for v, algo in ((a, ours), (b, baseline))
-            ):
-                continue  # one evaluation in the last 10%: the row would repeat the final evaluation's
-            absolute = difference_ci(better * a, better * b, relative=False)
-            relative = difference_ci(better * a, better * b, relative=True)
-            rows.append(
-                {
-                    "source": source,
-                    "metric": metric,
-                    f"{ours}_mean": a.mean(),
-                    f"{baseline}_mean": b.mean(),
-                    f"n_{ours}": a.size,
-                    f"n_{baseline}": b.size,
-                    "improvement_abs": absolute["estimate"],
-                    "abs_ci_low": absolute["ci_low"],
-                    "abs_ci_high": absolute["ci_high"],
-                    "improvement_rel": relative["estimate"],
-                    "rel_ci_low": relative["ci_low"],
-                    "rel_ci_high": relative["ci_high"],
-                    "paper_improvement": paper.HEADLINE[metric],
-                }
-            )
-    return pd.DataFrame(rows, columns=columns)
+HEADLINE_COLUMNS = [
+    "source",
+    "metric",
+    "cd_maddpg_mean",
+    "ddpg_single_mean",
+    "n_cd_maddpg",
+    "n_ddpg_single",
+    "improvement_abs",
+    "abs_ci_low",
+    "abs_ci_high",
+    "improvement_rel",
+    "rel_ci_low",
+    "rel_ci_high",
+    "paper_improvement",
+]
+
+
+def headline_table(comparisons: pd.DataFrame) -> pd.DataFrame:
+    """The paper's two comparisons (:data:`comparisons.HEADLINE` rows of the evaluated table) as improvements of
+    CD-MADDPG over DDPG-Single (positive = better), absolute and relative side by side."""
+    rows = comparisons[comparisons["id"].str.startswith("headline:")]
+    out = []
+    for (source, metric), pair in rows.groupby(["source", "metric"], sort=False):
+        absolute, relative = (pair[pair["relative"] == form].iloc[0] for form in (False, True))
+        out.append(
+            [source, metric, absolute["arm_mean"], absolute["against_mean"], absolute["n"], absolute["n_against"]]
+            + [absolute["estimate"], absolute["ci_low"], absolute["ci_high"]]
+            + [relative["estimate"], relative["ci_low"], relative["ci_high"], absolute["paper"]]
+        )
+    return pd.DataFrame(out, columns=HEADLINE_COLUMNS)
 
 
 def runtime_table(meta: pd.DataFrame) -> pd.DataFrame:
@@ -134,14 +118,15 @@ def _markdown(frame: pd.DataFrame, title: str, note: str) -> str:
 
 def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
     """Writes the profile's tables as CSV and Markdown; returns the paths."""
-    episodes, evals = load_tables(root, profile, "episodes"), load_tables(root, profile, "evals")
-    finals = per_seed_final(episodes, evals)  # the references, when run, appear as ceiling and floor
+    results = Results.open(root, profile)  # the references, when run, appear as ceiling and floor
+    comparisons = evaluate(results, HEADLINE + ABLATIONS)
+    episodes = results.episodes
     learners = episodes[~episodes.algo.isin(REFERENCES)]
     seeds = episodes.groupby("algo")["seed"].nunique().to_dict()
     seed_note = ", ".join(f"{label(a)} {n}" for a, n in seeds.items())
     tables = {
         "final": (
-            final_table(finals),
+            final_table(results.finals),
             "Final values over seeds",
             f"Profile `{profile}`; seeds per algorithm: {seed_note}. `train_last_10pct`: mean over the last 10% of training "
             "episodes; `final_eval`: the last evaluation of the deterministic policy on the fixed targets; `eval_last_10pct`: "
@@ -155,14 +140,14 @@ def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
             "are counted in n_seeds but not in the episode statistics.",
         ),
         "headline": (
-            headline_table(finals),
+            headline_table(comparisons),
             "CD-MADDPG against DDPG-Single (the paper's headline)",
             f"Profile `{profile}`. Improvement = CD-MADDPG better by (positive): success rate in points (abs) or relative to "
             "DDPG-Single; minimum distance reduction in metres (abs) or relative. The paper reports +19% success and +44% "
             "distance accuracy without saying which definition; both are given, with 95% bootstrap intervals.",
         ),
         "runtime": (
-            runtime_table(load_meta(root, profile)),
+            runtime_table(results.meta),
             "Run time",
             f"Profile `{profile}`. Wall time of each trial (one process, one torch thread); with `--jobs 2` two trials run "
             "at once. Shares of the trial's wall time: inside the learner's update calls (gradient steps; in the `quick_dense` "
@@ -178,8 +163,8 @@ def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
         write_text(md_path, _markdown(frame, title, note))
         paths += [csv_path, md_path]
     # Claims and ablations have their own Markdown layout (.claims, .studies).
-    studies = {"claims": (claims_table(root, profile), claims_markdown, "The paper's claims")}
-    ablations = ablation_table(finals)
+    studies = {"claims": (claims_table(results), claims_markdown, "The paper's claims")}
+    ablations = ablation_table(comparisons)
     if len(ablations):
         studies["ablations"] = (ablations, ablation_markdown, "Ablations: decoupling and curiosity-driven replay")
     for name, (frame, markdown, title) in studies.items():

@@ -1,0 +1,208 @@
+"""What is compared, as data: one frozen :class:`Comparison` per comparison (the arms, the per-seed quantity, which
+direction is better, absolute or relative, the paper's value, the verdict rule), and one function,
+:func:`evaluate`, that turns any list of them into one long tidy table. Every table of comparisons (the headline,
+the ablations, the held-out gains, the sensitivity rows, the claims that compare) is a filter and a format of it.
+
+Every row carries the same measures: the estimate with its 95% percentile bootstrap interval over seeds, a
+permutation test and a Welch interval beside it (with 5-10 seeds a reader should see all three), the smallest
+difference these seeds detect (normal approximation, as the committed tables state it, and with t quantiles), n per
+arm and the verdict. Differences are oriented: positive = ``arm`` better.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy import stats as scipy_stats
+
+from ..finals import FINAL_SOURCES
+from . import paper
+from .results import Results
+from .stats import (
+    bootstrap_ci,
+    detectable_difference,
+    difference_ci,
+    permutation_p_value,
+    smallest_detectable,
+    welch_interval,
+)
+
+MIN_SEEDS = 3
+"""Below this a bootstrap over seeds only spans the seeds' own values: no verdict ("not testable")."""
+NOT_THE_PAPERS_TASK = "not the paper's task"
+RULES = ("interval", "none")
+"""How a row's verdict is read: ``interval`` against the paper's value (:func:`verdict`); ``none``: no verdict."""
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """``arm`` against ``against`` (another arm), or against the paper's value alone when ``against`` is None, on one
+    per-seed quantity (:meth:`Results.scores`: ``source``, ``metric``)."""
+
+    id: str
+    arm: str
+    source: str
+    metric: str
+    higher_is_better: bool
+    against: str | None = None
+    relative: bool = False
+    """The difference over the baseline's mean magnitude (the paper's "+44% distance accuracy")."""
+    paper: float | None = None
+    """The paper's value of the quantity (one arm) or of the difference (two arms); None where it reports none."""
+    rule: str = "interval"
+    what: str = ""
+    """What the comparison isolates, in words (the ablations' first column)."""
+
+    def __post_init__(self) -> None:
+        if self.rule not in RULES:
+            raise ValueError(f"comparison {self.id!r}: rule {self.rule!r} is not one of {', '.join(RULES)}")
+        if self.relative and self.against is None:
+            raise ValueError(f"comparison {self.id!r}: a relative difference needs an arm to compare against")
+
+
+COLUMNS = [
+    "id",
+    "arm",
+    "against",
+    "source",
+    "metric",
+    "relative",
+    "n",
+    "n_against",
+    "arm_mean",
+    "against_mean",
+    "estimate",
+    "ci_low",
+    "ci_high",
+    "p_permutation",
+    "welch_low",
+    "welch_high",
+    "detectable",
+    "detectable_t",
+    "paper",
+    "verdict",
+    "reason",
+]
+
+
+def verdict(ci_low: float, ci_high: float, claimed: float, higher_is_better: bool) -> str:
+    """An interval against the paper's value: ``reproduced`` when all of it is at least as good, ``not reproduced``
+    when all of it is worse, ``within CI`` when the paper's value lies inside; ``not testable`` without an interval."""
+    if not (np.isfinite(ci_low) and np.isfinite(ci_high)):
+        return "not testable"
+    low, high, target = (ci_low, ci_high, claimed) if higher_is_better else (-ci_high, -ci_low, -claimed)
+    if low >= target:
+        return "reproduced"
+    if high < target:
+        return "not reproduced"
+    return "within CI"
+
+
+def evaluate(results: Results, comparisons: Iterable[Comparison]) -> pd.DataFrame:
+    """One row per comparison (:data:`COLUMNS`), leaving out those that would say nothing: one naming an arm
+    ``results`` lacks (a profile that did not run an ablation's arm), and one on the evaluations' tail where, for
+    every arm it names, that tail is the final evaluation itself (one evaluation in the last 10%)."""
+    rows = [_row(results, c) for c in comparisons if _informative(results, c)]
+    return pd.DataFrame(rows, columns=COLUMNS)
+
+
+def _informative(results: Results, c: Comparison) -> bool:
+    arms = [arm for arm in (c.arm, c.against) if arm is not None]
+    if not set(arms) <= set(results.arms):
+        return False
+    if c.source != "eval_last_10pct":
+        return True
+    same = [np.array_equal(results.scores(a, c.source, c.metric), results.scores(a, "final_eval", c.metric)) for a in arms]
+    return not all(same)
+
+
+def _row(results: Results, c: Comparison) -> dict:
+    a = results.scores(c.arm, c.source, c.metric)
+    row = {"id": c.id, "arm": c.arm, "against": c.against, "source": c.source, "metric": c.metric, "relative": c.relative}
+    row |= {"n": a.size, "arm_mean": a.mean() if a.size else np.nan, "paper": c.paper, "reason": ""}
+    if c.against is None:
+        low, high = bootstrap_ci(a)
+        t_low, t_high = _t_interval(a)
+        row |= {"n_against": 0, "against_mean": np.nan, "estimate": row["arm_mean"], "ci_low": low, "ci_high": high}
+        row |= {"p_permutation": np.nan, "welch_low": t_low, "welch_high": t_high}
+        row |= {"detectable": detectable_difference(a), "detectable_t": _t_detectable(a)}
+    else:
+        b = results.scores(c.against, c.source, c.metric)
+        sign = 1.0 if c.higher_is_better else -1.0
+        difference = difference_ci(sign * a, sign * b, relative=c.relative)
+        scale = 1 / abs(b.mean()) if c.relative and b.size and b.mean() != 0 else 1.0
+        welch = welch_interval(sign * a, sign * b)
+        row |= {"n_against": b.size, "against_mean": b.mean() if b.size else np.nan, **difference}
+        row |= {"p_permutation": permutation_p_value(a, b), "welch_low": welch[0] * scale, "welch_high": welch[1] * scale}
+        row |= {"detectable": detectable_difference(a, b) * scale, "detectable_t": _t_detectable(a, b) * scale}
+        if c.relative and (not b.size or b.mean() == 0):
+            row["reason"] = "the baseline's mean is 0: a relative change is undefined"
+    row["verdict"] = _verdict(results, c, row)
+    return row
+
+
+def _verdict(results: Results, c: Comparison, row: dict) -> str:
+    """The rule's verdict, after the two reasons no verdict is read: too few seeds, or a task other than the paper's."""
+    if c.rule == "none" or c.paper is None:
+        return ""
+    if row["reason"]:
+        return "not testable"
+    if min([row["n"]] + ([row["n_against"]] if c.against is not None else [])) < MIN_SEEDS:
+        row["reason"] = f"fewer than {MIN_SEEDS} seeds: too few to judge by"
+        return "not testable"
+    if any(paper.task_differences(results.config(arm).env) for arm in {c.arm, c.against} - {None}):
+        return NOT_THE_PAPERS_TASK
+    return verdict(row["ci_low"], row["ci_high"], c.paper, True if c.against is not None else c.higher_is_better)
+
+
+def _t_interval(a: np.ndarray) -> tuple[float, float]:
+    """Student's t interval of one arm's mean (NaN with fewer than two seeds or no spread)."""
+    if a.size < 2 or a.var() == 0:
+        return (np.nan, np.nan)
+    interval = scipy_stats.ttest_1samp(a, 0.0).confidence_interval(0.95)
+    return float(interval.low), float(interval.high)
+
+
+def _t_detectable(*groups: np.ndarray) -> float:
+    """:func:`stats.smallest_detectable` of the groups' own spreads and sizes."""
+    return smallest_detectable([(float(g.std(ddof=1)) if g.size > 1 else np.nan, g.size) for g in groups])
+
+
+HEADLINE = tuple(
+    Comparison(
+        f"headline:{source}:{metric}:{'relative' if relative else 'absolute'}",
+        "cd_maddpg",
+        source,
+        metric,
+        higher_is_better,
+        against="ddpg_single",
+        relative=relative,
+        paper=paper.HEADLINE[metric],
+        rule="none",
+    )
+    for source in FINAL_SOURCES
+    for metric, higher_is_better in (("success", True), ("min_horizontal_distance_m", False))
+    for relative in (False, True)
+)
+"""The paper's headline, CD-MADDPG over DDPG-Single, in every source and both forms (the paper does not say which)."""
+
+
+ABLATION_CONTRASTS = (  # (what the contrast isolates, arm, the arm it is measured against)
+    ("decoupling, both with curiosity replay", "cd_maddpg", "ddpg_single_cd_per"),
+    ("decoupling, both with uniform replay", "maddpg", "ddpg_single"),
+    ("curiosity replay, per-joint agents", "cd_maddpg", "maddpg"),
+    ("curiosity replay, single agent", "ddpg_single_cd_per", "ddpg_single"),
+    ("curiosity vs TD-error priorities, per-joint agents", "cd_maddpg", "maddpg_td_per"),
+    ("the paper's comparison (decoupling + curiosity)", "cd_maddpg", "ddpg_single"),
+)
+MEASURES = (("train_last_10pct", "min_horizontal_distance_m", False), ("final_eval", "success", True))
+"""The measures every study reports: converged minimum distance (training tail) and final evaluation success."""
+ABLATIONS = tuple(
+    Comparison(f"ablation:{arm}-{against}:{metric}", arm, source, metric, higher, against=against, rule="none", what=what)
+    for what, arm, against in ABLATION_CONTRASTS
+    for source, metric, higher in MEASURES
+)
+"""The ablations that separate the paper's two ideas, each in both measures (no paper value: no verdict)."""

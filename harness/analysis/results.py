@@ -1,0 +1,163 @@
+"""A set of results opened once: a profile's complete trials, or arms drawn from several stored runs (one learner of
+each, as ``paper_tuned`` joins four runs and ``paper``'s random floor), each trial verified against its manifest and
+its values checked once (:func:`harness.store.load_tables`). It hands out each arm's typed configuration, the episode
+and evaluation tables, the per-seed finals and :meth:`Results.scores`, the per-seed arrays every statistic reads.
+
+An arm is what a comparison names: in a profile, a learner (``cd_maddpg``); in a joined set, any name for one learner
+of one run (``today`` and ``selected`` DDPG-Single are two arms). Tables keep the arm in their ``algo`` column.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from envs.config import EnvConfig
+
+from ..config import RunConfig
+from ..finals import FINAL_SOURCES, per_seed_final, seed_values, smoothing_window
+from ..store import StoreError, completed_trials, load_meta, load_tables, read_json
+from .stats import smooth
+
+DESCENT_FRACTION = 0.1
+"""The "initial descent" of a distance curve: its drop over the first 10% of training."""
+CONVERGENCE_FRACTION = 0.1
+""""Converges": the last 10% of training against the 10% before it."""
+DERIVED_SOURCES = ("initial_descent", "late_trend")
+"""Per-seed quantities of the training curves beside the finals' sources (:func:`Results.scores`)."""
+
+
+@dataclass(frozen=True)
+class Arm:
+    """One learner of one stored run: ``run`` is the folder under the store's root a profile or named run keeps its
+    trials in, ``algo`` the learner's id there."""
+
+    run: str
+    algo: str
+
+
+@dataclass(frozen=True, eq=False)
+class Results:
+    """Arms' tables, opened and checked once; build with :meth:`open` (a profile) or :meth:`join` (arms of runs)."""
+
+    name: str
+    arms: Mapping[str, Arm]
+    configs: Mapping[str, RunConfig]
+    episodes: pd.DataFrame
+    evals: pd.DataFrame
+    meta: pd.DataFrame
+    root: Path
+
+    @classmethod
+    def open(cls, root: Path, profile: str) -> Results:
+        """Every complete trial of one profile (or named run); each learner is an arm of its own name."""
+        episodes, evals = load_tables(root, profile, "episodes"), load_tables(root, profile, "evals")
+        arms = {algo: Arm(profile, algo) for algo in sorted(set(episodes["algo"]))}
+        return cls(profile, arms, _configs(root, arms), episodes, evals, load_meta(root, profile), Path(root))
+
+    @classmethod
+    def join(cls, root: Path, name: str, arms: Mapping[str, Arm]) -> Results:
+        """The named arms, each one learner of one run (a run's files are read once however many arms it gives)."""
+        runs = sorted({arm.run for arm in arms.values()})
+        tables = {
+            run: (load_tables(root, run, "episodes"), load_tables(root, run, "evals"), load_meta(root, run)) for run in runs
+        }
+        parts: list[list[pd.DataFrame]] = [[], [], []]
+        for arm_name, arm in arms.items():
+            for part, frame in zip(parts, tables[arm.run]):
+                picked = frame[frame["algo"] == arm.algo]
+                if picked.empty:
+                    raise FileNotFoundError(
+                        f"no complete trial of {arm.algo!r} in run {arm.run!r} under {root} (arm {arm_name!r})"
+                    )
+                part.append(picked.assign(algo=arm_name))
+        episodes, evals, meta = (pd.concat(part, ignore_index=True) for part in parts)
+        return cls(name, dict(arms), _configs(root, arms), episodes, evals, meta, Path(root))
+
+    def config(self, arm: str | None = None) -> RunConfig:
+        """An arm's resolved configuration; without ``arm``, the one every arm shares (a ValueError when they differ)."""
+        if arm is not None:
+            return self.configs[arm]
+        first, *others = self.configs.values()
+        if any(other != first for other in others):
+            raise ValueError(f"the arms of {self.name!r} ran with different configurations: name the arm")
+        return first
+
+    @property
+    def env(self) -> EnvConfig:
+        """The task every arm ran (a ValueError when the arms' tasks differ)."""
+        first, *others = (config.env for config in self.configs.values())
+        if any(other != first for other in others):
+            raise ValueError(f"the arms of {self.name!r} ran different tasks")
+        return first
+
+    @property
+    def budget(self) -> int:
+        """Training episodes of the longest trial."""
+        return int(self.episodes["episode"].max())
+
+    @functools.cached_property
+    def finals(self) -> pd.DataFrame:
+        """Per arm, seed, source and metric: the final value (:func:`harness.finals.per_seed_final`)."""
+        return per_seed_final(self.episodes, self.evals)
+
+    def table(self, name: str) -> pd.DataFrame:
+        """An optional per-trial table (``eval_targets``, ``diagnostics``) of the arms' trials that have it."""
+        frames = []
+        for run in sorted({arm.run for arm in self.arms.values()}):
+            frame = load_tables(self.root, run, name, optional=True)
+            for arm_name, arm in self.arms.items():
+                if arm.run == run:
+                    frames.append(frame[frame["algo"] == arm.algo].assign(algo=arm_name))
+        return pd.concat(frames, ignore_index=True)
+
+    def scores(self, arm: str, source: str, metric: str) -> np.ndarray:
+        """The per-seed values ``[n_seeds]`` (seed order) of one arm's ``metric``: a final (``source`` one of
+        :data:`harness.finals.FINAL_SOURCES`) or a quantity of its training curves (:data:`DERIVED_SOURCES`)."""
+        if source == "initial_descent":
+            return initial_descent(self.episodes, arm)
+        if source == "late_trend":
+            return late_trend(self.episodes, arm, metric)
+        if source not in FINAL_SOURCES:
+            raise ValueError(f"unknown source {source!r}: one of {', '.join((*FINAL_SOURCES, *DERIVED_SOURCES))}")
+        return seed_values(self.finals, arm, source, metric)
+
+
+def _configs(root: Path, arms: Mapping[str, Arm]) -> dict[str, RunConfig]:
+    """Each arm's configuration, typed, from the meta.json its trials recorded (verified by the store)."""
+    configs = {}
+    for arm_name, arm in arms.items():
+        folder = next(folder for algo, _, folder in completed_trials(root, arm.run) if algo == arm.algo)
+        try:
+            stored = read_json(folder / "meta.json")["config"]
+            configs[arm_name] = RunConfig.from_dict({"profile": arm.run, **stored})  # the folder names the profile
+        except (KeyError, TypeError, ValueError) as error:
+            raise StoreError(f"{folder / 'meta.json'}: its config is not one this harness can read: {error}") from error
+    return configs
+
+
+def curves(episodes: pd.DataFrame, arm: str, column: str) -> tuple[np.ndarray, np.ndarray]:
+    """Episode numbers and the per-seed smoothed curves ``[seeds, episodes]`` of one arm (episodes all seeds have)."""
+    pivot = episodes[episodes.algo == arm].pivot_table(index="seed", columns="episode", values=column).dropna(axis=1)
+    return pivot.columns.to_numpy(), smooth(pivot.to_numpy(np.float64), smoothing_window(pivot.shape[1]))
+
+
+def initial_descent(episodes: pd.DataFrame, arm: str) -> np.ndarray:
+    """Per seed: how far the smoothed minimum-distance curve falls (m) from its first full window to
+    ``DESCENT_FRACTION`` of training."""
+    x, smoothed = curves(episodes, arm, "min_horizontal_distance_m")
+    k = max(1, int(DESCENT_FRACTION * len(x))) - 1
+    return smoothed[:, min(smoothing_window(len(x)), k + 1) - 1] - smoothed[:, k]
+
+
+def late_trend(episodes: pd.DataFrame, arm: str, column: str) -> np.ndarray:
+    """Per seed: mean of ``column`` over the last ``CONVERGENCE_FRACTION`` of training minus its mean over the window before."""
+    values = episodes[episodes.algo == arm].pivot_table(index="seed", columns="episode", values=column).dropna(axis=1)
+    values = values.to_numpy(np.float64)
+    k = max(1, int(CONVERGENCE_FRACTION * values.shape[1]))
+    return values[:, -k:].mean(axis=1) - values[:, -2 * k : -k].mean(axis=1)
