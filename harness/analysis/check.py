@@ -13,25 +13,24 @@ from pathlib import Path
 from typing import Any
 
 from ..cast import REFERENCES, label
-from ..finals import per_seed_final
 from ..store import (
     RUNS_DIR,
     StoreError,
     completed_trials,
     config_hash,
     load_meta,
-    load_tables,
     profile_config,
     read_json,
     write_json,
 )
+from .results import Results
 
 MIN_TOLERANCE = 0.15
 
 
 def current_success(root: Path, profile: str) -> dict[str, float]:
     """Mean over seeds of each learner's final evaluation success rate (the scripted and random references are not checked)."""
-    finals = per_seed_final(load_tables(root, profile, "episodes"), load_tables(root, profile, "evals"))
+    finals = Results.open(root, profile).finals
     pick = finals[(finals.source == "final_eval") & (finals.metric == "success")]
     return {algo: float(group["value"].mean()) for algo, group in pick.groupby("algo", sort=True) if algo not in REFERENCES}
 

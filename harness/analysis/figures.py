@@ -14,9 +14,10 @@ import pandas as pd
 from ..cast import REFERENCES, colour, label
 from ..finals import smoothing_window
 from ..images import plt, save_figure
-from ..store import TABLES_DIR, load_tables, profile_config
+from ..store import TABLES_DIR
 from ..thresholds import thresholds_of
 from . import paper
+from .results import Results
 from .stats import mean_and_band, smooth
 
 X_AXES = {"episode": "training episode", "env_steps": "env steps"}
@@ -139,9 +140,9 @@ def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = TA
     tolerance figure when its table exists; returns the paths. With ``x_axis="env_steps"`` figures 5-9 are drawn
     against env steps instead, as ``<profile>_<figure>_env_steps``."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    episodes = load_tables(root, profile, "episodes")
-    budget = int(episodes["episode"].max())
-    window = smoothing_window(budget)
+    results = Results.open(root, profile)
+    episodes, config = results.episodes, results.config()
+    window = smoothing_window(results.budget)
     paths = []
     for figure in paper.FIGURES:
         title = (
@@ -152,15 +153,15 @@ def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = TA
         paper_value = claimed * figure.plot_scale if claimed is not None else None
         fig, _ = convergence_figure(episodes, figure.column, figure.ylabel, figure.plot_scale, title, window, paper_value, x_axis)
         paths += save_figure(fig, out_dir, f"{profile}_{figure.stem}" + ("" if x_axis == "episode" else f"_{x_axis}"))
-    diagnostics = load_tables(root, profile, "diagnostics", optional=True)
+    diagnostics = results.table("diagnostics")
     if len(diagnostics):
-        clip = profile_config(root, profile)["learner"]["grad_clip_norm"]
+        clip = config.learner.grad_clip_norm
         title = f"Training diagnostics, profile {profile}: mean over seeds of each evaluation interval's update means"
         fig, _ = diagnostics_figure(diagnostics, clip, title)
         paths += save_figure(fig, out_dir, f"{profile}_diagnostics")
     tolerance_csv = tables_dir / f"{profile}_tolerance.csv"
     if tolerance_csv.exists():
-        defaults = thresholds_of(profile_config(root, profile)["env"])
+        defaults = thresholds_of(config.env)
         title = (
             f"Success tolerance, profile {profile}: final policies on the evaluation targets, one threshold varied "
             "(dotted: the profile's value)\nmean over seeds, 95% bootstrap band"

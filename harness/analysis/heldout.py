@@ -13,8 +13,9 @@ import pandas as pd
 
 from .. import protocol
 from ..cast import PEERS, label
-from ..finals import per_seed_final, seed_values, trial_cost_s
-from ..store import is_complete, load_meta, load_tables, run_name
+from ..finals import trial_cost_s
+from ..store import is_complete, load_meta, run_name
+from .results import Results
 from .stats import detectable_difference, difference_ci, format_ci, summarize
 
 
@@ -49,15 +50,14 @@ def heldout_values(runs_root: Path, selected: dict[str, int]) -> dict[HeldoutKey
     evaluation success and minimum horizontal distance, read from the held-out runs' files (``selected``: each
     algorithm's selected trial)."""
     values: dict[HeldoutKey, dict[str, np.ndarray]] = {}
-    finals_of: dict[str, pd.DataFrame] = {}  # per run, read once: today's run holds every learner's seeds
+    opened: dict[str, Results] = {}  # per run, read once: today's run holds every learner's seeds
     for algo in protocol.ALGORITHMS:
         for which, run in heldout_runs(runs_root, algo, selected.get(algo)).items():
             entrants = [algo] + (list(PEERS) if algo == "ddpg_single" and which == "selected" else [])
-            if run not in finals_of:
-                finals_of[run] = per_seed_final(load_tables(runs_root, run, "episodes"), load_tables(runs_root, run, "evals"))
-            finals = finals_of[run]
+            if run not in opened:
+                opened[run] = Results.open(runs_root, run)
             for entrant in entrants:
-                metrics = {metric: seed_values(finals, entrant, "final_eval", metric) for metric in HELDOUT_METRICS}
+                metrics = {metric: opened[run].scores(entrant, "final_eval", metric) for metric in HELDOUT_METRICS}
                 if all(v.size for v in metrics.values()):
                     values[(algo, which, run, entrant)] = metrics
     return values

@@ -16,11 +16,12 @@ import pandas as pd
 
 from ..cast import RANDOM, label
 from ..finals import trial_cost_s
-from ..store import load_meta, profile_config, write_text
+from ..store import load_meta, write_text
 from ..thresholds import thresholds_of
 from . import ablations, heldout, paper, tuning, verdict
 from .bench import summarize as summarize_bench
 from .claims import claims_markdown
+from .results import stored_config
 from .stats import format_ci
 from .studies import ablation_markdown, sensitivity_markdown
 
@@ -237,14 +238,14 @@ def paper_estimate_section(
     """Wall time of one ``target`` trial per algorithm and of the whole sweep under each measured profile's update
     schedule, from the seconds per env step that profile's trials took (run with ``--jobs 2``), at the target's budget."""
     runs = tables_dir.parent / "runs"
-    goal = profile_config(runs, target)
-    episodes, steps, seeds = goal["train"]["episodes"], goal["env"]["max_episode_steps"], goal["train"]["seeds"]
+    goal = stored_config(runs, target)
+    episodes, steps, seeds = goal.train.episodes, goal.env.max_episode_steps, goal.train.seeds
     train_steps = episodes * steps
     lines = [
         f"From each profile's measured wall time per training env step (`--jobs 2`, evaluation included), scaled to "
         f"`{target}`'s budget: {episodes:,} episodes of at most {steps} steps "
         f"({train_steps / 1e6:.1f} M steps, an upper bound: successes end episodes early), {seeds} seeds, "
-        f"--jobs {jobs}. `{target}` itself uses one gradient step per {goal['learner']['train_every']} env steps.",
+        f"--jobs {jobs}. `{target}` itself uses one gradient step per {goal.learner.train_every} env steps.",
         "",
         "| update schedule (measured on) | " + " | ".join(f"{label(a)} trial (h)" for a in PAPER_ORDER) + " | whole sweep (h) |",
         "|---|" + "---|" * (len(PAPER_ORDER) + 1),
@@ -256,14 +257,14 @@ def paper_estimate_section(
         runtime = pd.read_csv(path).set_index("algo")
         if not set(PAPER_ORDER) <= set(runtime.index):
             continue
-        learner = profile_config(runs, profile)["learner"]
+        learner = stored_config(runs, profile).learner
         hours = {
             a: runtime.loc[a, "median_trial_wall_s"] / runtime.loc[a, "median_env_steps"] * train_steps / 3600
             for a in PAPER_ORDER
         }
         sweep = sum(hours.values()) * seeds / jobs
         lines.append(
-            f"| 1 step of {learner['batch_size']} per {learner['train_every']} (`{profile}`) | "
+            f"| 1 step of {learner.batch_size} per {learner.train_every} (`{profile}`) | "
             + " | ".join(f"{hours[a]:.2f}" for a in PAPER_ORDER)
             + f" | **{sweep:.1f}** |"
         )
@@ -283,7 +284,7 @@ def bench_section(bench_dir: Path) -> str:
 def tolerance_section(tables_dir: Path, profile: str, runs_root: Path) -> str:
     """Final-policy success at the profile's thresholds and with each threshold doubled (from the tolerance table)."""
     table = pd.read_csv(tables_dir / f"{profile}_tolerance.csv")
-    base = thresholds_of(profile_config(runs_root, profile)["env"])
+    base = thresholds_of(stored_config(runs_root, profile).env)
 
     def rate(algo: str, criterion: str, value: float) -> str:
         rows = table[(table.algo == algo) & (table.criterion == criterion) & np.isclose(table.threshold, value)]
@@ -310,7 +311,7 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
     default the number its trials recorded), the compute left at the median wall time of each algorithm's complete
     trials, and what a whole sweep costs at those medians (once every algorithm has one)."""
     if seeds is None:
-        seeds = int(profile_config(runs_dir, profile)["train"]["seeds"])
+        seeds = stored_config(runs_dir, profile).train.seeds
     try:
         meta = load_meta(runs_dir, profile)
     except FileNotFoundError:

@@ -130,15 +130,20 @@ class Results:
 
 def _configs(root: Path, arms: Mapping[str, Arm]) -> dict[str, RunConfig]:
     """Each arm's configuration, typed, from the meta.json its trials recorded (verified by the store)."""
-    configs = {}
-    for arm_name, arm in arms.items():
-        folder = next(folder for algo, _, folder in completed_trials(root, arm.run) if algo == arm.algo)
-        try:
-            stored = read_json(folder / "meta.json")["config"]
-            configs[arm_name] = RunConfig.from_dict({"profile": arm.run, **stored})  # the folder names the profile
-        except (KeyError, TypeError, ValueError) as error:
-            raise StoreError(f"{folder / 'meta.json'}: its config is not one this harness can read: {error}") from error
-    return configs
+    return {name: stored_config(root, arm.run, arm.algo) for name, arm in arms.items()}
+
+
+def stored_config(root: Path, run: str, algo: str | None = None) -> RunConfig:
+    """The resolved configuration a run's complete trials (of ``algo``, or its first) recorded, typed: what a
+    section that needs no table reads; a :class:`StoreError` naming the file when this harness cannot read it."""
+    trials = [folder for name, _, folder in completed_trials(root, run) if algo in (None, name)]
+    if not trials:
+        raise FileNotFoundError(f"no complete trials of {algo or 'any learner'} in run {run!r} under {root}")
+    try:
+        stored = read_json(trials[0] / "meta.json")["config"]
+        return RunConfig.from_dict({"profile": run, **stored})  # the folder names the profile
+    except (KeyError, TypeError, ValueError) as error:
+        raise StoreError(f"{trials[0] / 'meta.json'}: its config is not one this harness can read: {error}") from error
 
 
 def curves(episodes: pd.DataFrame, arm: str, column: str) -> tuple[np.ndarray, np.ndarray]:

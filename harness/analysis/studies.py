@@ -11,10 +11,10 @@ from pathlib import Path
 import pandas as pd
 
 from ..cast import label
-from ..finals import per_seed_final, seed_values
-from ..store import load_tables, write_csv, write_text
-from .comparisons import ABLATIONS, MEASURES
-from .stats import difference_ci, format_ci, summarize
+from ..store import write_csv, write_text
+from .comparisons import ABLATIONS, MEASURES, Comparison, evaluate
+from .results import Results
+from .stats import format_ci, summarize
 
 ABLATIONS_BY_ID = {c.id: c for c in ABLATIONS}
 
@@ -26,10 +26,10 @@ SENSITIVITY_VARIANTS = {
     "quick_episode50": ("episode length", "50 steps"),
 }
 HEADLINE_ALGOS = ("cd_maddpg", "ddpg_single")
-
-
-def _finals(root: Path, profile: str) -> pd.DataFrame:
-    return per_seed_final(load_tables(root, profile, "episodes"), load_tables(root, profile, "evals"))
+DISTANCE_IMPROVEMENT = Comparison(
+    "sensitivity:distance", "cd_maddpg", "train_last_10pct", "min_horizontal_distance_m", False, "ddpg_single", True, rule="none"
+)
+"""The paper's +44% (CD-MADDPG's relative distance improvement over DDPG-Single) under each variant."""
 
 
 def ablation_table(comparisons: pd.DataFrame) -> pd.DataFrame:
@@ -50,17 +50,18 @@ def ablation_table(comparisons: pd.DataFrame) -> pd.DataFrame:
 
 def sensitivity_table(root: Path, base: str = "quick", variants: dict = SENSITIVITY_VARIANTS) -> pd.DataFrame:
     """For the base profile and each variant that has results: the headline algorithms' converged minimum distance
-    and final success, and CD-MADDPG's relative distance improvement over DDPG-Single, with 95% intervals."""
+    and final success, and CD-MADDPG's relative distance improvement over DDPG-Single (:data:`DISTANCE_IMPROVEMENT`),
+    with 95% intervals."""
     rows = []
     for profile, (assumption, value) in {base: ("(base)", "as in paper_repro.md"), **variants}.items():
         try:
-            finals = _finals(root, profile)
+            results = Results.open(root, profile)
         except FileNotFoundError:
             continue
         row = {"profile": profile, "assumption": assumption, "value": value}
         for algo in HEADLINE_ALGOS:
             for source, metric, _ in MEASURES:
-                s = summarize(seed_values(finals, algo, source, metric))
+                s = summarize(results.scores(algo, source, metric))
                 row.update(
                     {
                         f"{algo}_{metric}": s["mean"],
@@ -69,8 +70,7 @@ def sensitivity_table(root: Path, base: str = "quick", variants: dict = SENSITIV
                         f"{algo}_n": s["n"],
                     }
                 )
-        a, b = (seed_values(finals, algo, "train_last_10pct", "min_horizontal_distance_m") for algo in HEADLINE_ALGOS)
-        d = difference_ci(-a, -b, relative=True)
+        d = evaluate(results, [DISTANCE_IMPROVEMENT]).reindex([0]).iloc[0]  # NaN where an arm is missing
         row.update(
             distance_improvement=d["estimate"], distance_improvement_ci_low=d["ci_low"], distance_improvement_ci_high=d["ci_high"]
         )

@@ -12,7 +12,7 @@ from optuna.trial import TrialState
 
 from .. import protocol
 from ..cast import colour, label
-from ..store import RUNS_DIR, load_meta, profile_config, write_csv
+from ..store import RUNS_DIR, load_meta, write_csv
 from ..study import (
     intermediate_scores,
     load_evaluations,
@@ -22,6 +22,7 @@ from ..study import (
     trials_table,
 )
 from . import heldout
+from .results import stored_config
 
 
 def preregistration_section() -> str:
@@ -75,7 +76,7 @@ def estimate_section(runs_root: Path, measured: str = "paper") -> str:
     meta = load_meta(runs_root, measured)
     alone = meta["stack"].isna() if "stack" in meta else True
     meta = meta[meta["algo"].isin(protocol.ALGORITHMS) & alone]
-    steps = protocol.EPISODES * profile_config(runs_root, measured)["env"]["max_episode_steps"]
+    steps = protocol.EPISODES * stored_config(runs_root, measured).env.max_episode_steps
     per_trial = len(protocol.SEEDS) * steps
     choices = next(k for k in protocol.SPACE if k.name == "train_every").choices
     lines = [

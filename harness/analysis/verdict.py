@@ -15,7 +15,8 @@ from .. import paper_tuned as plan
 from .. import protocol
 from ..cast import label
 from ..finals import TAIL_FRACTION, per_seed_final, seed_values, trial_cost_s
-from ..store import load_meta, load_tables, profile_config, run_name
+from ..store import load_meta, load_tables, run_name
+from .results import stored_config
 from .stats import smallest_detectable
 
 SESSION_H, MARGIN = 2.5, 1.3
@@ -67,8 +68,8 @@ def power_table(runs_root: Path, tables_dir: Path) -> pd.DataFrame:
 
 def paper_budget(runs_root: Path) -> tuple[int, int]:
     """`paper`'s episodes and step limit, as its committed trials ran."""
-    config = profile_config(runs_root, plan.BASE_PROFILE)
-    return int(config["train"]["episodes"]), int(config["env"]["max_episode_steps"])
+    config = stored_config(runs_root, plan.BASE_PROFILE)
+    return config.train.episodes, config.env.max_episode_steps
 
 
 def cost_table(runs_root: Path, tables_dir: Path) -> pd.DataFrame:

@@ -70,7 +70,7 @@ def success_under(
 def tolerance_rows(metrics: np.ndarray, config: RunConfig) -> list[dict]:
     """Success rate for every threshold of :data:`GRID`, the other criteria at the profile's values."""
     env = config.env
-    base = thresholds_of(env.to_dict())
+    base = thresholds_of(env)
     rows = []
     for criterion, values in GRID.items():
         for value in values:
