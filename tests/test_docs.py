@@ -69,17 +69,36 @@ def test_committed_sensitivity_table_matches_the_committed_runs(tmp_path):
     assert not stale, f"{stale} differ from results/runs; run python -m harness sensitivity"
 
 
+FIGURED = sorted(p.name.removesuffix("_fig5_success_rate.png") for p in (ROOT / "figures").glob("*_fig5_success_rate.png"))
+"""The profiles with committed figures 5-9; ``paper``'s take minutes to draw (20,000 episodes of bootstrap bands)."""
+
+
+@pytest.mark.parametrize("profile", [pytest.param(p, marks=pytest.mark.slow) if p == "paper" else p for p in FIGURED])
+def test_committed_figures_regenerate_byte_for_byte(tmp_path, profile):
+    """make figures writes the committed files again, byte for byte (PNG and PDF; the scene renders and the
+    animations come from the simulator and are not among these)."""
+    import filecmp
+
+    from harness.analysis.figures import write_figures
+
+    paths = write_figures(ROOT / "results/runs", profile, tmp_path)
+    assert len(paths) >= 10 and {"smoke", "quick", "paper"} <= set(FIGURED)
+    stale = [p.name for p in paths if not filecmp.cmp(p, ROOT / "figures" / p.name, shallow=False)]
+    assert not stale, f"{stale} differ from the committed figures; run make figures PROFILE={profile}"
+
+
 REGENERATING = (
     "tests/test_docs.py::test_generated_sections_of_the_docs_match_the_committed_tables",
     "tests/test_docs.py::test_committed_tables_match_the_committed_runs",
     "tests/test_docs.py::test_committed_sensitivity_table_matches_the_committed_runs",
+    "tests/test_docs.py::test_committed_figures_regenerate_byte_for_byte[smoke]",
     "tests/test_tuning.py::test_the_committed_tuning_tables_are_those_of_the_committed_studies",
 )
 WITHOUT_AVX512 = "X86_V4 AVX512_ICL AVX512_SPR"
 
 
 def test_committed_tables_regenerate_without_numpys_avx512_paths():
-    """The tests that regenerate committed tables and doc sections pass with numpy's AVX-512 kernels turned off (as
+    """The tests that regenerate committed tables, figures and doc sections pass with numpy's AVX-512 kernels turned off (as
     on an AVX2 machine; harmless there): an AVX-512 machine catches a CPU-dependent digit before an AMD user does.
     Tables that roll policies out with torch are keyed by CPU kind instead and are not among these."""
     import os
