@@ -17,6 +17,7 @@ Every table states the task its rows rest on (column ``task``).
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -24,7 +25,7 @@ import pandas as pd
 from ..cast import RANDOM, label
 from ..finals import seed_values
 from . import paper
-from .comparisons import MIN_SEEDS, NOT_THE_PAPERS_TASK, verdict
+from .comparisons import CLAIMED, MIN_SEEDS, NOT_THE_PAPERS_TASK, Comparison, evaluate, verdict
 from .results import CONVERGENCE_FRACTION, DESCENT_FRACTION, Results, curves, initial_descent, late_trend
 from .stats import DETECT_ALPHA, DETECT_POWER, detectable_difference, difference_ci, format_ci, summarize
 
@@ -33,6 +34,10 @@ PEAK_EPISODE, PEAK_BAND = paper.PEAK_EPISODE, paper.PEAK_BAND
 # The claims' wording, shared by their rows and by the rows that say a claim cannot be judged yet.
 CLAIM_SUCCESS = "CD-MADDPG final success rate"
 CLAIM_DISTANCE = "CD-MADDPG converged minimum distance"
+CLAIM_POINTS = "success rate: CD-MADDPG over DDPG-Single (absolute points)"
+CLAIM_SUCCESS_RELATIVE = "success rate: CD-MADDPG over DDPG-Single (relative)"
+CLAIM_DISTANCE_RELATIVE = "distance accuracy: CD-MADDPG over DDPG-Single (relative)"
+EVALUATION_NOTE = "final evaluation of the deterministic policy on the fixed targets"
 CLAIM_DESCENT = "initial descent of the distance curve: CD-MADDPG > DDPG-Single > MADDPG > DDPG"
 CLAIM_DDPG_FAILS = "DDPG fails to learn (its distance does not improve on chance)"
 CLAIM_BEST = "CD-MADDPG has the best success rate of the four (figure 5)"
@@ -55,6 +60,62 @@ def ordering_verdict(pair_intervals: dict[tuple[str, str], tuple[float, float]])
 
 def _interval(s: dict, scale: float = 1.0, unit: str = "") -> str:
     return format_ci(s["mean"], s["ci_low"], s["ci_high"], scale, ".3g", unit)
+
+
+@dataclass(frozen=True)
+class ClaimWording:
+    """How a claim of :data:`comparisons.CLAIMED` reads in the claims table: the claim, the paper's value in words,
+    what our number is, and its unit (points, cm or %)."""
+
+    comparison: Comparison
+    claim: str
+    paper: str
+    note: str
+    unit: str
+
+    @property
+    def arms(self) -> tuple[str, ...]:
+        return tuple(a for a in (self.comparison.arm, self.comparison.against) if a is not None)
+
+
+def _claimed_groups() -> list[list[ClaimWording]]:
+    """The claims of :data:`comparisons.CLAIMED`, in the table's order, grouped by the learners they need."""
+    by_id = {c.id: c for c in CLAIMED}
+    success, distance = f"{paper.SUCCESS_RATE:.0%}", f"{paper.MIN_DISTANCE_M * 100:g} cm"
+    points, relative = f"+{paper.HEADLINE['success']:.0%}", f"+{paper.HEADLINE['min_horizontal_distance_m']:.0%}"
+    tail = "converged minimum distance (last 10% of training)"
+    return [
+        [
+            ClaimWording(by_id["claim:success"], CLAIM_SUCCESS, success, EVALUATION_NOTE, "%"),
+            ClaimWording(by_id["claim:distance"], CLAIM_DISTANCE, distance, "mean over the last 10% of training episodes", " cm"),
+        ],
+        [
+            ClaimWording(by_id["claim:success_points"], CLAIM_POINTS, points, "final evaluation success", " points"),
+            ClaimWording(by_id["claim:success_relative"], CLAIM_SUCCESS_RELATIVE, points, "final evaluation success", "%"),
+            ClaimWording(by_id["claim:distance_relative"], CLAIM_DISTANCE_RELATIVE, relative, tail, "%"),
+        ],
+    ]
+
+
+def _ours(r: pd.Series, unit: str) -> str:
+    """Our estimate with its interval, in percent (a rate, a difference) or cm (a distance); '-' where undefined."""
+    if not r["defined"]:
+        return "-"
+    if pd.isna(r["against"]):
+        return format_ci(r["estimate"], r["ci_low"], r["ci_high"], 100, ".3g", unit)
+    return format_ci(r["estimate"], r["ci_low"], r["ci_high"], 100, "+.3g", "%")
+
+
+def _n(r: pd.Series) -> str:
+    return str(r["n"]) if pd.isna(r["against"]) else f"{r['n']} / {r['n_against']}"
+
+
+def _shown_detectable(r: pd.Series, unit: str) -> str:
+    """The row's detectable difference (normal approximation) in the claim's unit; '-' without one."""
+    if not r["defined"] or not np.isfinite(r["detectable"]):
+        return "-"
+    shown = " points" if unit == "%" and pd.isna(r["against"]) else unit
+    return f"{r['detectable'] * 100:.3g}{shown}"
 
 
 def _detectable(*groups: np.ndarray, scale: float, unit: str) -> str:
@@ -95,68 +156,14 @@ def claims_table(results: Results) -> pd.DataFrame:
             add(claim, claimed, "-", "0", "not testable", f"no complete trial of {', '.join(missing)} in profile `{profile}` yet")
         return not missing
 
-    success_text, distance_text = f"{paper.SUCCESS_RATE:.0%}", f"{paper.MIN_DISTANCE_M * 100:g} cm"
-    if available(((CLAIM_SUCCESS, success_text), (CLAIM_DISTANCE, distance_text)), "cd_maddpg"):
-        success = summarize(seed_values(finals, "cd_maddpg", "final_eval", "success"))
-        add(
-            CLAIM_SUCCESS,
-            success_text,
-            _interval(success, 100, "%"),
-            str(success["n"]),
-            verdict(success["ci_low"], success["ci_high"], paper.SUCCESS_RATE, True),
-            "final evaluation of the deterministic policy on the fixed targets",
-            _detectable(seed_values(finals, "cd_maddpg", "final_eval", "success"), scale=100, unit=" points"),
-        )
-        distance = summarize(seed_values(finals, "cd_maddpg", "train_last_10pct", "min_horizontal_distance_m"))
-        add(
-            CLAIM_DISTANCE,
-            distance_text,
-            _interval(distance, 100, " cm"),
-            str(distance["n"]),
-            verdict(distance["ci_low"], distance["ci_high"], paper.MIN_DISTANCE_M, False),
-            "mean over the last 10% of training episodes",
-            _detectable(seed_values(finals, "cd_maddpg", "train_last_10pct", "min_horizontal_distance_m"), scale=100, unit=" cm"),
-        )
-
-    # The paper's "+19%" success could be points or relative; its "+44%" distance accuracy can only be relative.
-    improvements = (
-        ("success", 1, paper.HEADLINE["success"], False, "success rate: CD-MADDPG over DDPG-Single (absolute points)"),
-        ("success", 1, paper.HEADLINE["success"], True, "success rate: CD-MADDPG over DDPG-Single (relative)"),
-        (
-            "min_horizontal_distance_m",
-            -1,
-            paper.HEADLINE["min_horizontal_distance_m"],
-            True,
-            "distance accuracy: CD-MADDPG over DDPG-Single (relative)",
-        ),
-    )
-    if available(tuple((claim, f"+{claimed:.0%}") for _, _, claimed, _, claim in improvements), "cd_maddpg", "ddpg_single"):
-        for metric, better, claimed, relative, claim in improvements:
-            source = "final_eval" if metric == "success" else "train_last_10pct"
-            a, b = seed_values(finals, "cd_maddpg", source, metric), seed_values(finals, "ddpg_single", source, metric)
-            d = difference_ci(better * a, better * b, relative=relative)
-            ours = format_ci(d["estimate"], d["ci_low"], d["ci_high"], 100, "+.3g", "%")
-            if relative and b.mean() == 0:
-                add(
-                    claim,
-                    f"+{claimed:.0%}",
-                    "-",
-                    f"{a.size} / {b.size}",
-                    "not testable",
-                    "DDPG-Single's rate is 0: a relative change is undefined",
-                )
-            else:
-                what = "final evaluation success" if metric == "success" else "converged minimum distance (last 10% of training)"
-                scale = 100 / abs(b.mean()) if relative else 100  # a relative change: in % of DDPG-Single's mean
-                add(
-                    claim,
-                    f"+{claimed:.0%}",
-                    ours,
-                    f"{a.size} / {b.size}",
-                    verdict(d["ci_low"], d["ci_high"], claimed, True),
-                    what,
-                    _detectable(a, b, scale=scale, unit="%" if relative else " points"),
-                )
+    evaluated = evaluate(results, CLAIMED).set_index("id")
+    for group in _claimed_groups():
+        if available(tuple((w.claim, w.paper) for w in group), *group[0].arms):
+            for w in group:
+                r = evaluated.loc[w.comparison.id]
+                note = w.note if r["verdict"] != "not testable" or not r["reason"] else f"{r['reason']}; {w.note}"
+                note = r["reason"] if not r["defined"] else note  # an undefined quantity: the reason is all there is
+                add(w.claim, w.paper, _ours(r, w.unit), _n(r), r["verdict"], note, _shown_detectable(r, w.unit))
 
     if available(((CLAIM_DESCENT, ORDER_TEXT),), *PAPER_ORDER):
         drops = {algo: initial_descent(episodes, algo) for algo in PAPER_ORDER}

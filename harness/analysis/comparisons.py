@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats as scipy_stats
 
+from ..cast import label
 from ..finals import FINAL_SOURCES
 from . import paper
 from .results import Results
@@ -85,6 +86,7 @@ COLUMNS = [
     "paper",
     "verdict",
     "reason",
+    "defined",
 ]
 
 
@@ -122,7 +124,7 @@ def _informative(results: Results, c: Comparison) -> bool:
 def _row(results: Results, c: Comparison) -> dict:
     a = results.scores(c.arm, c.source, c.metric)
     row = {"id": c.id, "arm": c.arm, "against": c.against, "source": c.source, "metric": c.metric, "relative": c.relative}
-    row |= {"n": a.size, "arm_mean": a.mean() if a.size else np.nan, "paper": c.paper, "reason": ""}
+    row |= {"n": a.size, "arm_mean": a.mean() if a.size else np.nan, "paper": c.paper, "reason": "", "defined": True}
     if c.against is None:
         low, high = bootstrap_ci(a)
         t_low, t_high = _t_interval(a)
@@ -138,24 +140,31 @@ def _row(results: Results, c: Comparison) -> dict:
         row |= {"n_against": b.size, "against_mean": b.mean() if b.size else np.nan, **difference}
         row |= {"p_permutation": permutation_p_value(a, b), "welch_low": welch[0] * scale, "welch_high": welch[1] * scale}
         row |= {"detectable": detectable_difference(a, b) * scale, "detectable_t": _t_detectable(a, b) * scale}
-        if c.relative and (not b.size or b.mean() == 0):
-            row["reason"] = "the baseline's mean is 0: a relative change is undefined"
+        row["defined"] = not (c.relative and (not b.size or b.mean() == 0))
+        if not row["defined"]:
+            what = "rate" if c.metric in ("success", "success_rate", "collision") else "mean"
+            row["reason"] = f"{label(c.against)}'s {what} is 0: a relative change is undefined"
     row["verdict"] = _verdict(results, c, row)
     return row
 
 
 def _verdict(results: Results, c: Comparison, row: dict) -> str:
-    """The rule's verdict, after the two reasons no verdict is read: too few seeds, or a task other than the paper's."""
+    """The rule's verdict, read only where the quantity is defined, has an interval, rests on at least
+    :data:`MIN_SEEDS` seeds per arm, and on the paper's task (each failed condition says why in ``reason``)."""
     if c.rule == "none" or c.paper is None:
         return ""
-    if row["reason"]:
+    if not row["defined"]:
         return "not testable"
+    judged = verdict(row["ci_low"], row["ci_high"], c.paper, True if c.against is not None else c.higher_is_better)
+    if judged == "not testable":  # no interval (one seed)
+        return judged
     if min([row["n"]] + ([row["n_against"]] if c.against is not None else [])) < MIN_SEEDS:
         row["reason"] = f"fewer than {MIN_SEEDS} seeds: too few to judge by"
         return "not testable"
     if any(paper.task_differences(results.config(arm).env) for arm in {c.arm, c.against} - {None}):
+        row["reason"] = "the task differs from the paper's"
         return NOT_THE_PAPERS_TASK
-    return verdict(row["ci_low"], row["ci_high"], c.paper, True if c.against is not None else c.higher_is_better)
+    return judged
 
 
 def _t_interval(a: np.ndarray) -> tuple[float, float]:
@@ -206,3 +215,27 @@ ABLATIONS = tuple(
     for source, metric, higher in MEASURES
 )
 """The ablations that separate the paper's two ideas, each in both measures (no paper value: no verdict)."""
+
+
+CLAIMED = (
+    Comparison("claim:success", "cd_maddpg", "final_eval", "success", True, paper=paper.SUCCESS_RATE),
+    Comparison("claim:distance", "cd_maddpg", "train_last_10pct", "min_horizontal_distance_m", False, paper=paper.MIN_DISTANCE_M),
+    # The paper's "+19%" success could be points or relative; its "+44%" distance accuracy can only be relative.
+    Comparison(
+        "claim:success_points", "cd_maddpg", "final_eval", "success", True, "ddpg_single", paper=paper.HEADLINE["success"]
+    ),
+    Comparison(
+        "claim:success_relative", "cd_maddpg", "final_eval", "success", True, "ddpg_single", True, paper.HEADLINE["success"]
+    ),
+    Comparison(
+        "claim:distance_relative",
+        "cd_maddpg",
+        "train_last_10pct",
+        "min_horizontal_distance_m",
+        False,
+        "ddpg_single",
+        True,
+        paper.HEADLINE["min_horizontal_distance_m"],
+    ),
+)
+"""The paper's claims that are one quantity against its value: CD-MADDPG's success and distance, and its headline."""
