@@ -1,5 +1,12 @@
-"""A tiny run configuration for harness tests: seconds per trial, the real code paths."""
+"""A tiny run configuration for harness tests (seconds per trial, the real code paths), and made-up trials and
+results for the analysis wing."""
 
+import dataclasses
+from pathlib import Path
+
+import pandas as pd
+
+from harness.analysis.results import Arm, Results
 from harness.config import load_run_config
 
 TINY = [
@@ -40,8 +47,6 @@ def fake_trial(folder, meta: dict, episodes=None, evals=None) -> None:
     """Finishes a trial made up for a test as the store checks one: its tables (``episodes`` and ``evals`` when given,
     else those already in the folder, else one zero episode and the two evaluations around it), a policy file, and a
     recorded budget that gives exactly those rows; then its manifest."""
-    import pandas as pd
-
     from harness.store import write_json, write_manifest, write_table
 
     defaults = {
@@ -58,3 +63,24 @@ def fake_trial(folder, meta: dict, episodes=None, evals=None) -> None:
     (folder / "policy.pt").write_bytes(b"made-up weights")
     write_json(folder / "meta.json", {"status": "complete", **meta, "config": config})
     write_manifest(folder)
+
+
+_OTHER = {"return": 0.0, "final_horizontal_distance_m": 0.0, "final_angle_deg": 0.0, "final_height_m": 0.0}
+
+
+def made_up_results(values: dict[str, list[float]], eval_tail_repeats: bool = True, **env) -> Results:
+    """Arms whose per-seed success and distance are ``values[arm]`` in training and at the final evaluation; with
+    ``eval_tail_repeats`` False, 20 evaluations whose last 10% (two) differ from the final one."""
+    config = load_run_config("paper")
+    config = dataclasses.replace(config, env=dataclasses.replace(config.env, **env))
+    episodes, evals = [], []
+    for arm, seeds in values.items():
+        for seed, v in enumerate(seeds):
+            episodes.append({"algo": arm, "seed": seed, "episode": 1, "success": v, "min_horizontal_distance_m": v, **_OTHER})
+            marks = [(0, v), (1, v)] if eval_tail_repeats else [(e, 0.0 if e == 18 else v) for e in range(20)]
+            for episode, value in marks:
+                evals.append({"algo": arm, "seed": seed, "episode": episode, "success_rate": value, **_OTHER})
+                evals[-1]["min_horizontal_distance_m"] = value
+    arms = {arm: Arm("unit", arm) for arm in values}
+    configs = {arm: config for arm in values}
+    return Results("unit", arms, configs, pd.DataFrame(episodes), pd.DataFrame(evals), pd.DataFrame(), Path("."))

@@ -1,43 +1,17 @@
 """The comparison registry's evaluator (harness.analysis.comparisons) on hand-made per-seed values."""
 
-import dataclasses
-from pathlib import Path
-
 import numpy as np
-import pandas as pd
 import pytest
+from harness_helpers import made_up_results
 
 from harness.analysis.comparisons import Comparison, evaluate
-from harness.analysis.results import Arm, Results
 from harness.analysis.stats import difference_ci, permutation_p_value, welch_interval
-from harness.config import load_run_config
-
-OTHER = {"return": 0.0, "final_horizontal_distance_m": 0.0, "final_angle_deg": 0.0, "final_height_m": 0.0}
-
-
-def _results(values: dict[str, list[float]], eval_tail_repeats: bool = True, **env) -> Results:
-    """Arms whose per-seed success and distance are ``values[arm]`` in training and at the final evaluation; with
-    ``eval_tail_repeats`` False, 20 evaluations whose last 10% (two) differ from the final one."""
-    config = load_run_config("paper")
-    config = dataclasses.replace(config, env=dataclasses.replace(config.env, **env))
-    episodes, evals = [], []
-    for arm, seeds in values.items():
-        for seed, v in enumerate(seeds):
-            episodes.append({"algo": arm, "seed": seed, "episode": 1, "success": v, "min_horizontal_distance_m": v, **OTHER})
-            marks = [(0, v), (1, v)] if eval_tail_repeats else [(e, 0.0 if e == 18 else v) for e in range(20)]
-            for episode, value in marks:
-                evals.append({"algo": arm, "seed": seed, "episode": episode, "success_rate": value, **OTHER})
-                evals[-1]["min_horizontal_distance_m"] = value
-    arms = {arm: Arm("unit", arm) for arm in values}
-    configs = {arm: config for arm in values}
-    return Results("unit", arms, configs, pd.DataFrame(episodes), pd.DataFrame(evals), pd.DataFrame(), Path("."))
-
 
 A, B = [0.9, 0.8, 1.0, 0.7], [0.5, 0.6, 0.4, 0.6]
 
 
 def test_one_arm_against_the_papers_value_and_two_arms_oriented_so_that_positive_is_better():
-    results = _results({"a": A, "b": B})
+    results = made_up_results({"a": A, "b": B})
     table = evaluate(
         results,
         [
@@ -60,21 +34,21 @@ def test_one_arm_against_the_papers_value_and_two_arms_oriented_so_that_positive
 
 
 def test_what_a_comparison_cannot_say_is_said_and_what_says_nothing_is_left_out():
-    few = _results({"a": A[:2], "b": B[:2]})
+    few = made_up_results({"a": A[:2], "b": B[:2]})
     row = evaluate(few, [Comparison("x", "a", "final_eval", "success", True, "b", paper=0.19)]).iloc[0]
     assert row["verdict"] == "not testable" and row["reason"].startswith("fewer than 3 seeds")
-    zero = _results({"a": A, "b": [0.0] * 4})
+    zero = made_up_results({"a": A, "b": [0.0] * 4})
     row = evaluate(zero, [Comparison("x", "a", "final_eval", "success", True, "b", True, 0.19)]).iloc[0]
     assert not row["defined"] and row["verdict"] == "not testable" and "rate is 0" in row["reason"]
-    eased = _results({"a": A, "b": B}, success_horizontal_m=0.1)
+    eased = made_up_results({"a": A, "b": B}, success_horizontal_m=0.1)
     row = evaluate(eased, [Comparison("x", "a", "final_eval", "success", True, "b", paper=0.19)]).iloc[0]
     assert row["verdict"] == "not the paper's task"
     left_out = [
         Comparison("missing arm", "a", "final_eval", "success", True, "c"),
         Comparison("tail repeats final", "a", "eval_last_10pct", "success", True, "b"),
     ]
-    assert evaluate(_results({"a": A, "b": B}), left_out).empty
-    assert list(evaluate(_results({"a": A, "b": B}, eval_tail_repeats=False), left_out)["id"]) == ["tail repeats final"]
+    assert evaluate(made_up_results({"a": A, "b": B}), left_out).empty
+    assert list(evaluate(made_up_results({"a": A, "b": B}, eval_tail_repeats=False), left_out)["id"]) == ["tail repeats final"]
 
 
 def test_a_comparison_that_cannot_be_read_is_refused_when_written():

@@ -7,10 +7,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from harness import paper_tuned as plan
 from harness.analysis import verdict
+from harness.analysis.stats import holm
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLES = ROOT / "results" / "tables"
@@ -75,3 +77,45 @@ def test_paper_tuned_refuses_seeds_outside_the_preregistered_ten():
         text=True,
     )
     assert result.returncode == 2 and result.stderr.splitlines()[-1] == "error: --seeds must be of 0-9, not 10, 11"
+
+
+def test_the_primary_questions_are_read_by_the_preregistered_rule():
+    from harness_helpers import made_up_results
+
+    from harness.analysis.tuned_reading import NO_DIFFERENCE, primary_comparisons, primary_table
+
+    assert [c.id for c in primary_comparisons()] == [q.id for q in plan.QUESTIONS]
+    cd = [0.9, 1.0, 0.95, 0.85, 1.0, 0.9, 0.95, 1.0, 0.9, 0.85]  # success and distance take the same values here
+    single = [0.5, 0.6, 0.4, 0.55, 0.45, 0.6, 0.5, 0.4, 0.5, 0.55]
+    maddpg = [0.85, 1.0, 0.95, 0.9, 1.0, 0.85, 0.95, 1.0, 0.9, 0.9]
+    table = primary_table(made_up_results({"cd_maddpg": cd, "ddpg_single": single, "maddpg": maddpg})).set_index("id")
+    p1, p2, p3 = (table.loc[q] for q in ("P1", "P2", "P3"))
+    assert p1["estimate"] == pytest.approx(np.mean(cd) - np.mean(single)) and p1["direction"] == "better"
+    assert p1["magnitude"] == "reproduced"  # the whole interval above +19 points
+    assert p2["estimate"] == pytest.approx((np.mean(single) - np.mean(cd)) / np.mean(single))  # cd farther: worse
+    assert p2["direction"] == "worse" and p2["magnitude"] == "not reproduced" and np.isnan(p2["welch_low"])
+    assert p3["direction"] == NO_DIFFERENCE and p3["magnitude"] == "" and np.isfinite(p3["welch_low"])
+    raw = [p1["p_permutation"], p2["p_permutation"], p3["p_permutation"]]
+    assert list(table["p_holm"]) == pytest.approx(holm(raw)) and p1["p_holm"] >= p1["p_permutation"]
+
+
+def test_the_reading_joins_the_four_runs_and_the_floor_and_waits_for_every_seed(tmp_path):
+    from harness_helpers import fake_trial
+
+    from harness.analysis.tuned_reading import arms, complete
+
+    selected = {"cd_maddpg": 15, "ddpg_single": 13}
+    joined = arms(selected)
+    assert {a: (arm.run, arm.algo) for a, arm in joined.items()} == {
+        "cd_maddpg": ("paper_tuned-cd_maddpg-015", "cd_maddpg"),
+        "ddpg_single": ("paper_tuned-ddpg_single-013", "ddpg_single"),
+        "random": ("paper", "random"),
+    }
+    for arm in joined.values():
+        for seed in plan.SEEDS[:-1]:
+            fake_trial(tmp_path / arm.run / arm.algo / f"seed_{seed}", {"algo": arm.algo, "seed": seed, "profile": arm.run})
+    assert not complete(tmp_path, selected)
+    for arm in joined.values():
+        seed = plan.SEEDS[-1]
+        fake_trial(tmp_path / arm.run / arm.algo / f"seed_{seed}", {"algo": arm.algo, "seed": seed, "profile": arm.run})
+    assert complete(tmp_path, selected)
