@@ -16,18 +16,28 @@ Every table states the task its rows rest on (column ``task``).
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
 from ..cast import RANDOM, label
-from ..finals import seed_values
 from . import paper
-from .comparisons import CLAIMED, MIN_SEEDS, NOT_THE_PAPERS_TASK, Comparison, evaluate, verdict
-from .results import CONVERGENCE_FRACTION, DESCENT_FRACTION, Results, curves, initial_descent, late_trend
-from .stats import DETECT_ALPHA, DETECT_POWER, detectable_difference, difference_ci, format_ci, summarize
+from .comparisons import (
+    BEST_PAIRS,
+    CLAIM_COMPARISONS,
+    CLAIMED,
+    CONVERGES,
+    DDPG_FAILS,
+    DESCENT_PAIRS,
+    MIN_SEEDS,
+    NOT_THE_PAPERS_TASK,
+    Comparison,
+    evaluate,
+    verdict,
+)
+from .results import CONVERGENCE_FRACTION, DESCENT_FRACTION, Results, curves
+from .stats import DETECT_ALPHA, DETECT_POWER, format_ci
 
 PAPER_ORDER = paper.DESCENT_ORDER
 PEAK_EPISODE, PEAK_BAND = paper.PEAK_EPISODE, paper.PEAK_BAND
@@ -38,6 +48,7 @@ CLAIM_POINTS = "success rate: CD-MADDPG over DDPG-Single (absolute points)"
 CLAIM_SUCCESS_RELATIVE = "success rate: CD-MADDPG over DDPG-Single (relative)"
 CLAIM_DISTANCE_RELATIVE = "distance accuracy: CD-MADDPG over DDPG-Single (relative)"
 EVALUATION_NOTE = "final evaluation of the deterministic policy on the fixed targets"
+NO_SUCCESS = "no algorithm succeeds at this budget"
 CLAIM_DESCENT = "initial descent of the distance curve: CD-MADDPG > DDPG-Single > MADDPG > DDPG"
 CLAIM_DDPG_FAILS = "DDPG fails to learn (its distance does not improve on chance)"
 CLAIM_BEST = "CD-MADDPG has the best success rate of the four (figure 5)"
@@ -56,10 +67,6 @@ def ordering_verdict(pair_intervals: dict[tuple[str, str], tuple[float, float]])
     if all(low > 0 for low in lows):
         return "reproduced"
     return "within CI"
-
-
-def _interval(s: dict, scale: float = 1.0, unit: str = "") -> str:
-    return format_ci(s["mean"], s["ci_low"], s["ci_high"], scale, ".3g", unit)
 
 
 @dataclass(frozen=True)
@@ -118,17 +125,22 @@ def _shown_detectable(r: pd.Series, unit: str) -> str:
     return f"{r['detectable'] * 100:.3g}{shown}"
 
 
-def _detectable(*groups: np.ndarray, scale: float, unit: str) -> str:
-    """The smallest difference these seeds can detect (:func:`stats.detectable_difference`), in the claim's units."""
-    value = detectable_difference(*groups)
-    return "-" if not np.isfinite(value) else f"{value * scale:.3g}{unit}"
+def _ordering(pairs: pd.DataFrame) -> str:
+    """The claimed order's verdict from the pairs' intervals (positive = the order as claimed)."""
+    return ordering_verdict({(r["arm"], r["against"]): (r["ci_low"], r["ci_high"]) for _, r in pairs.iterrows()})
+
+
+def _least_detectable(pairs: pd.DataFrame, unit: str) -> str:
+    """The largest of the pairs' detectable differences (the pair these seeds resolve least), in cm or points."""
+    value = max(pairs["detectable"])  # in the registry's order, as Python's max keeps the first of equals
+    return "-" if not np.isfinite(value) else f"{value * 100:.3g}{unit}"
 
 
 def claims_table(results: Results) -> pd.DataFrame:
     """One row per claim: the paper's statement and value, ours with interval and n, the verdict, a note and the task."""
     env, profile = results.env, results.name
     differences = paper.task_differences(env)
-    episodes, finals, budget, present = results.episodes, results.finals, results.budget, set(results.arms)
+    episodes, budget, present = results.episodes, results.budget, set(results.arms)
     rows: list[dict] = []
 
     def add(claim: str, claimed: str, ours: str, n: str, result: str, note: str, detectable: str = "-") -> None:
@@ -156,7 +168,7 @@ def claims_table(results: Results) -> pd.DataFrame:
             add(claim, claimed, "-", "0", "not testable", f"no complete trial of {', '.join(missing)} in profile `{profile}` yet")
         return not missing
 
-    evaluated = evaluate(results, CLAIMED).set_index("id")
+    evaluated = evaluate(results, CLAIM_COMPARISONS).set_index("id")
     for group in _claimed_groups():
         if available(tuple((w.claim, w.paper) for w in group), *group[0].arms):
             for w in group:
@@ -166,60 +178,46 @@ def claims_table(results: Results) -> pd.DataFrame:
                 add(w.claim, w.paper, _ours(r, w.unit), _n(r), r["verdict"], note, _shown_detectable(r, w.unit))
 
     if available(((CLAIM_DESCENT, ORDER_TEXT),), *PAPER_ORDER):
-        drops = {algo: initial_descent(episodes, algo) for algo in PAPER_ORDER}
-        pairs = {(a, b): difference_ci(drops[a], drops[b], relative=False) for a, b in itertools.combinations(PAPER_ORDER, 2)}
-        ours_order = sorted(PAPER_ORDER, key=lambda algo: -drops[algo].mean())
-        ours = " > ".join(f"{label(a)} {drops[a].mean() * 100:.1f} cm" for a in ours_order)
+        pairs = evaluated.loc[[c.id for c in DESCENT_PAIRS]]
+        drop = {algo: results.scores(algo, "initial_descent", "min_horizontal_distance_m") for algo in PAPER_ORDER}
+        ours_order = sorted(PAPER_ORDER, key=lambda algo: -drop[algo].mean())
         add(
             CLAIM_DESCENT,
             ORDER_TEXT,
-            ours,
-            "/".join(str(drops[a].size) for a in ours_order),
-            ordering_verdict({k: (v["ci_low"], v["ci_high"]) for k, v in pairs.items()}),
+            " > ".join(f"{label(a)} {drop[a].mean() * 100:.1f} cm" for a in ours_order),
+            "/".join(str(drop[a].size) for a in ours_order),
+            _ordering(pairs),
             f"drop of the smoothed minimum distance over the first {DESCENT_FRACTION:.0%} of training; verdict from the "
             "six pairwise intervals",
-            _detectable(
-                *max(itertools.combinations([drops[a] for a in PAPER_ORDER], 2), key=lambda p: detectable_difference(*p)),
-                scale=100,
-                unit=" cm (least detectable pair)",
-            ),
+            _least_detectable(pairs, " cm (least detectable pair)"),
         )
 
     if available(((CLAIM_DDPG_FAILS, "no better than random"),), "ddpg", RANDOM):
-        ddpg = seed_values(finals, "ddpg", "train_last_10pct", "min_horizontal_distance_m")
-        rand = seed_values(finals, RANDOM, "train_last_10pct", "min_horizontal_distance_m")
-        d = difference_ci(ddpg, rand, relative=False)  # >= 0: DDPG no closer than random, as claimed
+        r = evaluated.loc[DDPG_FAILS.id]  # positive = DDPG closer; the claim reads DDPG's distance minus random's
+        farther, low, high = -r["estimate"], -r["ci_high"], -r["ci_low"]
         add(
             CLAIM_DDPG_FAILS,
             "no better than random",
-            f"DDPG minus random {format_ci(d['estimate'], d['ci_low'], d['ci_high'], 100, '+.3g', ' cm')}",
-            f"{ddpg.size} / {rand.size}",
-            verdict(d["ci_low"], d["ci_high"], 0.0, True),
+            f"DDPG minus random {format_ci(farther, low, high, 100, '+.3g', ' cm')}",
+            _n(r),
+            verdict(low, high, 0.0, True),
             "converged minimum distance against the uniform random policy run as a trial",
-            _detectable(ddpg, rand, scale=100, unit=" cm"),
+            _shown_detectable(r, " cm"),
         )
 
     if available(((CLAIM_BEST, "best"),), *PAPER_ORDER):
-        others = ("ddpg", "ddpg_single", "maddpg")
-        success = {a: seed_values(finals, a, "final_eval", "success") for a in PAPER_ORDER}
-        pairs = {("cd_maddpg", o): difference_ci(success["cd_maddpg"], success[o], relative=False) for o in others}
-        ours = ", ".join(f"vs {label(o)} {pairs[('cd_maddpg', o)]['estimate'] * 100:+.3g} points" for o in others)
-        anyone = any(np.any(v > 0) for v in success.values())
+        pairs = evaluated.loc[[c.id for c in BEST_PAIRS]]
+        anyone = any(np.any(results.scores(a, "final_eval", "success") > 0) for a in PAPER_ORDER)
         add(
             CLAIM_BEST,
             "best",
-            ours,
-            str(success["cd_maddpg"].size),
-            ordering_verdict({k: (v["ci_low"], v["ci_high"]) for k, v in pairs.items()}) if anyone else "not testable",
+            ", ".join(f"vs {label(r['against'])} {r['estimate'] * 100:+.3g} points" for _, r in pairs.iterrows()),
+            str(pairs["n"].iloc[0]),
+            _ordering(pairs) if anyone else "not testable",
             "final evaluation success, CD-MADDPG minus each other algorithm"
             if anyone
             else "no algorithm succeeds at this budget",
-            _detectable(
-                success["cd_maddpg"],
-                max((success[o] for o in others), key=lambda v: detectable_difference(success["cd_maddpg"], v)),
-                scale=100,
-                unit=" points (least detectable pair)",
-            ),
+            _least_detectable(pairs, " points (least detectable pair)"),
         )
 
     convergence = (("return", "reward"), ("final_angle_deg", "angular error"), ("final_height_m", "height"))
@@ -245,17 +243,18 @@ def claims_table(results: Results) -> pd.DataFrame:
                 "reproduced" if inside and near else "not reproduced",
                 "seed-mean of the smoothed training success; 'near' = within 20% of 13,000 episodes",
             )
-        for column, what in convergence:
-            trend = summarize(late_trend(episodes, "cd_maddpg", column))
+        for (column, what), comparison in zip(convergence, CONVERGES):
+            r = evaluated.loc[comparison.id]
             scale, unit = (100, " cm") if column == "final_height_m" else (1, "")
             add(
                 CLAIM_CONVERGES.format(what),
                 "converges (values lost)",
-                f"change over the last {CONVERGENCE_FRACTION:.0%}: {_interval(trend, scale, unit)}",
-                str(trend["n"]),
-                "within CI" if trend["ci_low"] <= 0 <= trend["ci_high"] else "not reproduced",
+                f"change over the last {CONVERGENCE_FRACTION:.0%}: "
+                + format_ci(r["estimate"], r["ci_low"], r["ci_high"], scale, ".3g", unit),
+                str(r["n"]),
+                "within CI" if r["ci_low"] <= 0 <= r["ci_high"] else "not reproduced",
                 "converged = no change between the last two tenths of training: the claim is the value 0, so at best within CI",
-                _detectable(late_trend(episodes, "cd_maddpg", column), scale=scale, unit=unit),
+                "-" if not np.isfinite(r["detectable"]) else f"{r['detectable'] * scale:.3g}{unit}",
             )
     return pd.DataFrame(rows).assign(task=paper.task_description(env), task_differences="; ".join(differences))
 

@@ -11,12 +11,12 @@ arm and the verdict. Differences are oriented: positive = ``arm`` better.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy import stats as scipy_stats
 
 from ..cast import label
 from ..finals import FINAL_SOURCES
@@ -28,6 +28,7 @@ from .stats import (
     difference_ci,
     permutation_p_value,
     smallest_detectable,
+    t_interval,
     welch_interval,
 )
 
@@ -127,7 +128,7 @@ def _row(results: Results, c: Comparison) -> dict:
     row |= {"n": a.size, "arm_mean": a.mean() if a.size else np.nan, "paper": c.paper, "reason": "", "defined": True}
     if c.against is None:
         low, high = bootstrap_ci(a)
-        t_low, t_high = _t_interval(a)
+        t_low, t_high = t_interval(a)
         row |= {"n_against": 0, "against_mean": np.nan, "estimate": row["arm_mean"], "ci_low": low, "ci_high": high}
         row |= {"p_permutation": np.nan, "welch_low": t_low, "welch_high": t_high}
         row |= {"detectable": detectable_difference(a), "detectable_t": _t_detectable(a)}
@@ -165,14 +166,6 @@ def _verdict(results: Results, c: Comparison, row: dict) -> str:
         row["reason"] = "the task differs from the paper's"
         return NOT_THE_PAPERS_TASK
     return judged
-
-
-def _t_interval(a: np.ndarray) -> tuple[float, float]:
-    """Student's t interval of one arm's mean (NaN with fewer than two seeds or no spread)."""
-    if a.size < 2 or a.var() == 0:
-        return (np.nan, np.nan)
-    interval = scipy_stats.ttest_1samp(a, 0.0).confidence_interval(0.95)
-    return float(interval.low), float(interval.high)
 
 
 def _t_detectable(*groups: np.ndarray) -> float:
@@ -239,3 +232,23 @@ CLAIMED = (
     ),
 )
 """The paper's claims that are one quantity against its value: CD-MADDPG's success and distance, and its headline."""
+DESCENT_PAIRS = tuple(
+    Comparison(f"claim:descent:{a}-{b}", a, "initial_descent", "min_horizontal_distance_m", True, b, rule="none")
+    for a, b in itertools.combinations(paper.DESCENT_ORDER, 2)
+)
+"""The initial descent of the distance curve (figure 7), every pair in the paper's order (positive = the faster drop
+as claimed): the claim's ordering verdict reads all six."""
+BEST_PAIRS = tuple(
+    Comparison(f"claim:best:{other}", "cd_maddpg", "final_eval", "success", True, other, rule="none")
+    for other in ("ddpg", "ddpg_single", "maddpg")
+)
+"""CD-MADDPG's final success against each other learner of the paper (figure 5's "best")."""
+DDPG_FAILS = Comparison("claim:ddpg_fails", "ddpg", "train_last_10pct", "min_horizontal_distance_m", False, "random", rule="none")
+"""DDPG against the random policy run as a trial (the claim: DDPG comes no closer, a difference of at most 0)."""
+CONVERGES = tuple(
+    Comparison(f"claim:converges:{column}", "cd_maddpg", "late_trend", column, True, rule="none")
+    for column in ("return", "final_angle_deg", "final_height_m")
+)
+"""CD-MADDPG's reward, angular error and height over the last tenth of training against the tenth before (the claim:
+a change of 0)."""
+CLAIM_COMPARISONS = CLAIMED + DESCENT_PAIRS + (DDPG_FAILS,) + BEST_PAIRS + CONVERGES

@@ -6,10 +6,12 @@ bootstrap over seeds; every function takes an explicit generator seed so tables 
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import itertools
 import math
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Iterator
 
 import numpy as np
 from scipy import stats as scipy_stats
@@ -157,8 +159,28 @@ def welch_interval(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> tuple[f
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
     if a.size < 2 or b.size < 2 or (a.var() == 0 and b.var() == 0):
         return (float("nan"), float("nan"))
-    interval = scipy_stats.ttest_ind(a, b, equal_var=False).confidence_interval(level)
+    with _nearly_identical_seeds_allowed():
+        interval = scipy_stats.ttest_ind(a, b, equal_var=False).confidence_interval(level)
     return float(interval.low), float(interval.high)
+
+
+def t_interval(a: np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """Student's t interval of one group's mean; NaN with fewer than two seeds or no spread."""
+    a = np.asarray(a, np.float64)
+    if a.size < 2 or a.var() == 0:
+        return (float("nan"), float("nan"))
+    with _nearly_identical_seeds_allowed():
+        interval = scipy_stats.ttest_1samp(a, 0.0).confidence_interval(level)
+    return float(interval.low), float(interval.high)
+
+
+@contextlib.contextmanager
+def _nearly_identical_seeds_allowed() -> Iterator[None]:
+    """scipy warns of precision loss when the seeds are nearly identical; the interval is then nearly zero wide, as it
+    should be, so the warning tells a reader nothing the interval does not."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Precision loss occurred", category=RuntimeWarning)
+        yield
 
 
 def smallest_detectable(spreads: list[tuple[float, int]], alpha: float = 0.05, power: float = 0.8) -> float:
