@@ -70,17 +70,3 @@ def median_seed(finals: pd.DataFrame, algo: str, source: str = "final_eval", met
         raise ValueError(f"no {source} {metric} of {algo!r} to choose a seed from")
     ordered = pick.sort_values(["value", "seed"], kind="stable")
     return int(ordered["seed"].iloc[(len(ordered) - 1) // 2])
-
-
-def trial_cost_s(meta: pd.DataFrame) -> pd.Series:
-    """Core seconds per trial: its wall time alone; in a group of K seeds, the group's (its slowest seed's) wall time
-    over K. A group is known by its seeds (``stack_seeds``) or, for groups recorded before that, by algorithm and K."""
-    stack = meta["stack"].fillna(1) if "stack" in meta else pd.Series(1, index=meta.index)
-    seeds = meta["stack_seeds"] if "stack_seeds" in meta else pd.Series(None, index=meta.index, dtype=object)
-    key = [
-        f"{algo} {group if isinstance(group, tuple) else k}" if k > 1 else None
-        for algo, k, group in zip(meta["algo"], stack, seeds)
-    ]
-    key = pd.Series(key, index=meta.index, dtype=object)
-    slowest = meta["wall_time_s"].groupby(key).transform("max")
-    return (slowest / stack).where(key.notna(), meta["wall_time_s"])

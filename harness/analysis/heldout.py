@@ -13,8 +13,8 @@ import pandas as pd
 
 from .. import protocol
 from ..cast import PEERS, label
-from ..finals import trial_cost_s
 from ..store import is_complete, load_meta, run_name
+from .costs import trial_cost_s
 from .results import Results
 from .stats import detectable_difference, difference_ci, format_ci, summarize
 

@@ -15,12 +15,12 @@ import numpy as np
 import pandas as pd
 
 from ..cast import RANDOM, label
-from ..finals import trial_cost_s
 from ..store import load_meta, write_text
 from ..thresholds import thresholds_of
 from . import ablations, heldout, paper, tuning, verdict
 from .bench import summarize as summarize_bench
 from .claims import claims_markdown
+from .costs import projected_trial_hours, sweep_status
 from .results import stored_config
 from .stats import format_ci
 from .studies import ablation_markdown, sensitivity_markdown
@@ -258,10 +258,7 @@ def paper_estimate_section(
         if not set(PAPER_ORDER) <= set(runtime.index):
             continue
         learner = stored_config(runs, profile).learner
-        hours = {
-            a: runtime.loc[a, "median_trial_wall_s"] / runtime.loc[a, "median_env_steps"] * train_steps / 3600
-            for a in PAPER_ORDER
-        }
+        hours = projected_trial_hours(runtime, PAPER_ORDER, train_steps)
         sweep = sum(hours.values()) * seeds / jobs
         lines.append(
             f"| 1 step of {learner.batch_size} per {learner.train_every} (`{profile}`) | "
@@ -308,38 +305,27 @@ def tolerance_section(tables_dir: Path, profile: str, runs_root: Path) -> str:
 
 def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None, jobs: int = 2) -> str:
     """Complete trials of a profile per algorithm (those in ``runs_dir``), against the ``seeds`` it asks for (by
-    default the number its trials recorded), the compute left at the median wall time of each algorithm's complete
-    trials, and what a whole sweep costs at those medians (once every algorithm has one)."""
+    default the number its trials recorded), the compute left and the whole sweep's cost (:func:`costs.sweep_status`)."""
     if seeds is None:
         seeds = stored_config(runs_dir, profile).train.seeds
     try:
         meta = load_meta(runs_dir, profile)
     except FileNotFoundError:
         meta = pd.DataFrame(columns=["algo", "seed", "wall_time_s"])
-    meta = meta.assign(stack=meta["stack"].fillna(1) if "stack" in meta else 1).assign(cost_s=trial_cost_s)
+    algos = (*PAPER_ORDER, RANDOM)  # the random policy: the floor the claim "DDPG fails to learn" is judged against
+    status = sweep_status(meta, seeds, algos)
     lines = [
         f"| algorithm | complete seeds (of {seeds}) | which | median cost per trial (core-min) | trials left |",
         "|---|---|---|---|---|",
     ]
-    algos = (*PAPER_ORDER, RANDOM)  # the random policy: the floor the claim "DDPG fails to learn" is judged against
-    left_trials, left_s, whole_s, unknown, stacked = 0, 0.0, 0.0, [], []
-    for algo in algos:
-        rows = meta[meta.algo == algo]
-        have = sorted(int(s) for s in rows.seed)
-        grouped = rows["stack"] > 1
-        timed = rows[grouped] if grouped.any() else rows  # stacked trials, once there are any
-        if grouped.any():
-            stacked.append(f"{label(algo)} (K = {int(timed['stack'].max())})")
-        median = float(timed["cost_s"].median()) if len(rows) else float("nan")
-        left = max(0, seeds - len(have))
-        left_trials += left
-        if left and np.isnan(median):
-            unknown.append(label(algo))
-        elif left:
-            left_s += left * median
-        whole_s += seeds * median  # NaN while an algorithm has nothing to time
-        wall = f"{median / 60:.0f}" if not np.isnan(median) else "-"
-        lines.append(f"| {label(algo)} | {len(have)} | {', '.join(map(str, have)) or '-'} | {wall} | {left} |")
+    for r in status.itertuples():
+        wall = f"{r.median_cost_s / 60:.0f}" if not np.isnan(r.median_cost_s) else "-"
+        lines.append(f"| {label(r.algo)} | {len(r.seeds)} | {', '.join(map(str, r.seeds)) or '-'} | {wall} | {r.left} |")
+    left_trials = int(status["left"].sum())
+    unknown = [label(r.algo) for r in status.itertuples() if r.left and np.isnan(r.median_cost_s)]
+    left_s = sum(r.left * r.median_cost_s for r in status.itertuples() if r.left and not np.isnan(r.median_cost_s))
+    whole_s = sum(seeds * r.median_cost_s for r in status.itertuples())  # NaN while an algorithm has nothing to time
+    stacked = [f"{label(r.algo)} (K = {r.stack})" for r in status.itertuples() if r.stack > 1]
     if left_trials and len(unknown) < len(algos):
         lines += [
             "",

@@ -14,8 +14,9 @@ import pandas as pd
 from .. import paper_tuned as plan
 from .. import protocol
 from ..cast import label
-from ..finals import TAIL_FRACTION, per_seed_final, seed_values, trial_cost_s
+from ..finals import TAIL_FRACTION, per_seed_final, seed_values
 from ..store import load_meta, load_tables, run_name
+from .costs import trial_cost_s
 from .results import stored_config
 from .stats import smallest_detectable
 
