@@ -68,14 +68,14 @@ def fake_trial(folder, meta: dict, episodes=None, evals=None) -> None:
 _OTHER = {"return": 0.0, "final_horizontal_distance_m": 0.0, "final_angle_deg": 0.0, "final_height_m": 0.0}
 
 
-def made_up_results(values: dict[str, list[float]], eval_tail_repeats: bool = True, **env) -> Results:
+def made_up_results(values: dict[str, list[float]], eval_tail_repeats: bool = True, first_seed: int = 0, **env) -> Results:
     """Arms whose per-seed success and distance are ``values[arm]`` in training and at the final evaluation; with
     ``eval_tail_repeats`` False, 20 evaluations whose last 10% (two) differ from the final one."""
     config = load_run_config("paper")
     config = dataclasses.replace(config, env=dataclasses.replace(config.env, **env))
     episodes, evals = [], []
     for arm, seeds in values.items():
-        for seed, v in enumerate(seeds):
+        for seed, v in enumerate(seeds, start=first_seed):
             episodes.append({"algo": arm, "seed": seed, "episode": 1, "success": v, "min_horizontal_distance_m": v, **_OTHER})
             marks = [(0, v), (1, v)] if eval_tail_repeats else [(e, 0.0 if e == 18 else v) for e in range(20)]
             for episode, value in marks:

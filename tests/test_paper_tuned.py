@@ -82,7 +82,8 @@ def test_paper_tuned_refuses_seeds_outside_the_preregistered_ten():
 def test_the_primary_questions_are_read_by_the_preregistered_rule():
     from harness_helpers import made_up_results
 
-    from harness.analysis.tuned_reading import NO_DIFFERENCE, primary_comparisons, primary_table
+    from harness.analysis.comparisons import NO_DIFFERENCE
+    from harness.analysis.tuned_reading import primary_comparisons, primary_table
 
     assert [c.id for c in primary_comparisons()] == [q.id for q in plan.QUESTIONS]
     cd = [0.9, 1.0, 0.95, 0.85, 1.0, 0.9, 0.95, 1.0, 0.9, 0.85]  # success and distance take the same values here

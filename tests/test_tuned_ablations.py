@@ -4,6 +4,8 @@ data, its arms change one thing of a parent's selected configuration, and their 
 import re
 from pathlib import Path
 
+import pandas as pd
+
 from harness import protocol
 from harness import tuned_ablations as plan
 from harness.analysis import ablations
@@ -40,3 +42,26 @@ def test_each_arm_is_its_parents_selected_configuration_with_one_thing_changed()
             donor = heldout_config(arm.per_from).learner
             assert changed <= {"per_alpha", "per_beta_start", "per_beta_steps", "forward_normalization"}
             assert all(getattr(config.learner, k) == getattr(donor, k) for k in changed)
+
+
+def test_the_contrasts_are_read_in_their_holm_families_and_the_confirmation_on_the_new_seeds_alone():
+    from harness_helpers import made_up_results
+
+    from harness.analysis.ablation_reading import arms, confirmation_on_new_seeds, contrast_table, contrasts
+    from harness.analysis.stats import holm
+
+    assert [c.id for c in contrasts()] == ["A1", "A2", "A3", "A4", "S1", "S2", "S3", "C1", "C2"]
+    assert arms({"maddpg": 9})["maddpg"].run == "tune_test-maddpg-009"
+    assert (arms({})["arm:cd_uniform"].run, arms({})["arm:cd_uniform"].algo) == ("ablation-cd_uniform", "maddpg")
+    cd = [0.9, 0.95, 0.85, 0.9, 0.8, 0.95, 0.9, 0.85, 0.9, 0.95]
+    values = {"cd_maddpg": cd, "arm:cd_uniform": [v - 0.3 for v in cd], "maddpg": [1.0] * 9 + [0.95]}
+    values["ddpg_single"] = [0.4, 0.5, 0.3, 0.45, 0.5, 0.35, 0.4, 0.5, 0.45, 0.4]
+    results = made_up_results(values, first_seed=2000)
+    table = contrast_table(results).set_index("id")
+    assert list(table.index) == ["A1", "S1", "S3", "C1", "C2"]  # the arms not run leave their contrasts out
+    assert table.loc["A1", "p_holm"] == table.loc["A1", "p_permutation"] and table.loc["A1", "direction"] == "better"
+    assert table.loc["S1", "p_holm"] == table.loc["S1", "p_permutation"] and pd.isna(table.loc["S1", "family"])
+    assert list(table.loc[["C1", "C2"], "p_holm"]) == holm(list(table.loc[["C1", "C2"], "p_permutation"]))
+    assert table.loc["C1", "direction"] == "worse"
+    alone = confirmation_on_new_seeds(results).set_index("id")
+    assert list(alone.index) == ["C1", "C2"] and set(alone["n"]) == {5}

@@ -26,6 +26,7 @@ from .stats import (
     bootstrap_ci,
     detectable_difference,
     difference_ci,
+    holm,
     permutation_p_value,
     smallest_detectable,
     t_interval,
@@ -35,6 +36,8 @@ from .stats import (
 MIN_SEEDS = 3
 """Below this a bootstrap over seeds only spans the seeds' own values: no verdict ("not testable")."""
 NOT_THE_PAPERS_TASK = "not the paper's task"
+NO_DIFFERENCE = "no difference detected"
+"""A direction read where the test does not reach its level: never "no difference"."""
 RULES = ("interval", "none")
 """How a row's verdict is read: ``interval`` against the paper's value (:func:`verdict`); ``none``: no verdict."""
 
@@ -232,6 +235,24 @@ CLAIMED = (
     ),
 )
 """The paper's claims that are one quantity against its value: CD-MADDPG's success and distance, and its headline."""
+
+
+def read_directions(table: pd.DataFrame, families: dict[str, str | None], alpha: float) -> pd.DataFrame:
+    """The pre-registered reading of a direction: ``p_holm``, Holm's adjustment of the permutation p-values within
+    each family (``families``: comparison id -> family, None for a comparison read uncorrected), and ``direction``:
+    "better" or "worse" (the estimate's sign) where it is below ``alpha``, else "no difference detected"."""
+    table = table.copy()
+    table["family"] = [families[i] for i in table["id"]]
+    table["p_holm"] = table["p_permutation"].astype(float)
+    for family, rows in table.groupby("family", dropna=True).groups.items():
+        table.loc[rows, "p_holm"] = holm(list(table.loc[rows, "p_permutation"]))
+    table["direction"] = [
+        NO_DIFFERENCE if not p < alpha else ("better" if estimate > 0 else "worse")
+        for p, estimate in zip(table["p_holm"], table["estimate"])
+    ]
+    return table
+
+
 DESCENT_PAIRS = tuple(
     Comparison(f"claim:descent:{a}-{b}", a, "initial_descent", "min_horizontal_distance_m", True, b, rule="none")
     for a, b in itertools.combinations(paper.DESCENT_ORDER, 2)

@@ -9,8 +9,9 @@ of one run (``today`` and ``selected`` DDPG-Single are two arms). Tables keep th
 
 from __future__ import annotations
 
+import dataclasses
 import functools
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -78,6 +79,15 @@ class Results:
                 part.append(picked.assign(algo=arm_name))
         episodes, evals, meta = (pd.concat(part, ignore_index=True) for part in parts)
         return cls(name, dict(arms), _configs(root, arms), episodes, evals, meta, Path(root))
+
+    def of_seeds(self, seeds: Iterable[int]) -> Results:
+        """The same arms on these seeds only (a confirmation read on new seeds alone)."""
+        keep = set(seeds)
+
+        def pick(frame: pd.DataFrame) -> pd.DataFrame:
+            return frame[frame["seed"].isin(keep)].reset_index(drop=True) if "seed" in frame else frame
+
+        return dataclasses.replace(self, episodes=pick(self.episodes), evals=pick(self.evals), meta=pick(self.meta))
 
     def config(self, arm: str | None = None) -> RunConfig:
         """An arm's resolved configuration; without ``arm``, the one every arm shares (a ValueError when they differ)."""

@@ -15,11 +15,8 @@ import pandas as pd
 
 from .. import paper_tuned as plan
 from ..store import completed_trials, run_name
-from .comparisons import Comparison, evaluate
+from .comparisons import Comparison, evaluate, read_directions
 from .results import Arm, Results
-from .stats import holm
-
-NO_DIFFERENCE = "no difference detected"
 
 
 def arms(selected: dict[str, int]) -> dict[str, Arm]:
@@ -61,11 +58,6 @@ def primary_table(results: Results) -> pd.DataFrame:
     """The evaluated P1-P3 with the pre-registered reading: ``p_holm`` (Holm over the three permutation p-values),
     ``direction`` (the estimate's sign where p_holm < ALPHA, else "no difference detected") and ``magnitude`` (the
     interval rule against the paper's value, P1 and P2). Welch's interval is kept for the absolute differences only."""
-    table = evaluate(results, primary_comparisons())
-    table["p_holm"] = holm(list(table["p_permutation"]))
-    table["direction"] = [
-        NO_DIFFERENCE if not p < plan.ALPHA else ("better" if estimate > 0 else "worse")
-        for p, estimate in zip(table["p_holm"], table["estimate"])
-    ]
+    table = read_directions(evaluate(results, primary_comparisons()), {q.id: "primary" for q in plan.QUESTIONS}, plan.ALPHA)
     table.loc[table["relative"], ["welch_low", "welch_high"]] = np.nan
     return table.rename(columns={"verdict": "magnitude"})
