@@ -14,10 +14,10 @@ import pandas as pd
 from .. import paper_tuned as plan
 from .. import protocol
 from ..cast import label
-from ..finals import TAIL_FRACTION, per_seed_final, seed_values
+from ..finals import TAIL_FRACTION
 from ..store import load_meta, load_tables, run_name
 from .costs import trial_cost_s
-from .results import stored_config
+from .results import Arm, Results, stored_config
 from .stats import smallest_detectable
 
 SESSION_H, MARGIN = 2.5, 1.3
@@ -33,25 +33,19 @@ def selected_trials(tables_dir: Path) -> dict[str, int]:
     return {algo: int(trials.loc[algo, "min"]) for algo in plan.ALGORITHMS if algo in trials.index}
 
 
-def _heldout_finals(runs_root: Path, tables_dir: Path) -> dict[str, pd.DataFrame]:
-    """Per learner, the per-seed finals of its selected configuration on the held-out seeds the power statement reads."""
-    out = {}
-    for algo, trial in selected_trials(tables_dir).items():
-        run = run_name(protocol.TEST_PROFILE, algo, trial)
-        episodes, evals = load_tables(runs_root, run, "episodes"), load_tables(runs_root, run, "evals")
-        keep = list(plan.POWER_SPREADS)
-        out[algo] = per_seed_final(episodes[episodes.seed.isin(keep)], evals[evals.seed.isin(keep)])
-    return out
+def _heldout_results(runs_root: Path, tables_dir: Path) -> Results:
+    """Each learner's selected configuration's held-out run, on the held-out seeds the power statement reads."""
+    arms = {algo: Arm(run_name(protocol.TEST_PROFILE, algo, trial), algo) for algo, trial in selected_trials(tables_dir).items()}
+    return Results.join(runs_root, f"{protocol.TEST_PROFILE} (selected)", arms).of_seeds(plan.POWER_SPREADS)
 
 
 def power_table(runs_root: Path, tables_dir: Path) -> pd.DataFrame:
     """Per primary question, the true difference that len(SEEDS) seeds per side would flag (two-sided Welch test, 80%
     power) at p < 0.05 and at Holm's strictest step (0.05 / 3), from the held-out spreads of the selected
     configurations; for the relative P2, that difference over DDPG-Single's held-out mean."""
-    finals, n, rows = _heldout_finals(runs_root, tables_dir), len(plan.SEEDS), []
+    results, n, rows = _heldout_results(runs_root, tables_dir), len(plan.SEEDS), []
     for q in plan.QUESTIONS:
-        a = seed_values(finals[q.better], q.better, q.source, q.metric)
-        b = seed_values(finals[q.baseline], q.baseline, q.source, q.metric)
+        a, b = results.scores(q.better, q.source, q.metric), results.scores(q.baseline, q.source, q.metric)
         spreads = [(float(a.std(ddof=1)), n), (float(b.std(ddof=1)), n)]
         scale = 1 / b.mean() if q.relative else 1.0
         rows.append(
