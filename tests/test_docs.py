@@ -75,12 +75,16 @@ FIGURED = sorted(p.name.removesuffix("_fig5_success_rate.png") for p in (ROOT / 
 
 @pytest.mark.parametrize("profile", [pytest.param(p, marks=pytest.mark.slow) if p == "paper" else p for p in FIGURED])
 def test_committed_figures_regenerate_byte_for_byte(tmp_path, profile):
-    """make figures writes the committed files again, byte for byte (PNG and PDF; the scene renders and the
-    animations come from the simulator and are not among these)."""
+    """make figures writes the committed files again, byte for byte, on a CPU kind where that was checked (PNG and
+    PDF; the scene renders and the animations come from the simulator and are not among these)."""
     import filecmp
 
     from harness.analysis.figures import write_figures
+    from harness.run.provenance import cpu_model
 
+    listed = (ROOT / "results/reference/figures_cpus.txt").read_text().splitlines()
+    if cpu_model() not in [line for line in listed if line and not line.startswith("#")]:
+        pytest.skip(f"figure bytes are checked only on the CPU kinds in results/reference/figures_cpus.txt, not {cpu_model()!r}")
     paths = write_figures(ROOT / "results/runs", profile, tmp_path)
     assert len(paths) >= 10 and {"smoke", "quick", "paper"} <= set(FIGURED)
     stale = [p.name for p in paths if not filecmp.cmp(p, ROOT / "figures" / p.name, shallow=False)]

@@ -138,13 +138,13 @@ def _row(results: Results, c: Comparison) -> dict:
     else:
         b = results.scores(c.against, c.source, c.metric)
         sign = 1.0 if c.higher_is_better else -1.0
+        row["defined"] = not (c.relative and (not b.size or b.mean() == 0))
+        scale = 1 / abs(b.mean()) if c.relative and row["defined"] else 1.0
         difference = difference_ci(sign * a, sign * b, relative=c.relative)
-        scale = 1 / abs(b.mean()) if c.relative and b.size and b.mean() != 0 else 1.0
         welch = welch_interval(sign * a, sign * b)
         row |= {"n_against": b.size, "against_mean": b.mean() if b.size else np.nan, **difference}
         row |= {"p_permutation": permutation_p_value(a, b), "welch_low": welch[0] * scale, "welch_high": welch[1] * scale}
         row |= {"detectable": detectable_difference(a, b) * scale, "detectable_t": _t_detectable(a, b) * scale}
-        row["defined"] = not (c.relative and (not b.size or b.mean() == 0))
         if not row["defined"]:
             what = "rate" if c.metric in ("success", "success_rate", "collision") else "mean"
             row["reason"] = f"{label(c.against)}'s {what} is 0: a relative change is undefined"

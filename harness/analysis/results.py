@@ -53,6 +53,8 @@ class Results:
     evals: pd.DataFrame
     meta: pd.DataFrame
     root: Path
+    _scores: dict[tuple[str, str, str], np.ndarray] = dataclasses.field(default_factory=dict, init=False, repr=False)
+    """Each (arm, source, metric) computed once: a report asks for the same arrays many times."""
 
     @classmethod
     def open(cls, root: Path, profile: str) -> Results:
@@ -129,13 +131,19 @@ class Results:
     def scores(self, arm: str, source: str, metric: str) -> np.ndarray:
         """The per-seed values ``[n_seeds]`` (seed order) of one arm's ``metric``: a final (``source`` one of
         :data:`harness.finals.FINAL_SOURCES`) or a quantity of its training curves (:data:`DERIVED_SOURCES`)."""
-        if source == "initial_descent":
-            return initial_descent(self.episodes, arm)
-        if source == "late_trend":
-            return late_trend(self.episodes, arm, metric)
-        if source not in FINAL_SOURCES:
-            raise ValueError(f"unknown source {source!r}: one of {', '.join((*FINAL_SOURCES, *DERIVED_SOURCES))}")
-        return seed_values(self.finals, arm, source, metric)
+        key = (arm, source, metric)
+        if key not in self._scores:
+            if source == "initial_descent":
+                values = initial_descent(self.episodes, arm)
+            elif source == "late_trend":
+                values = late_trend(self.episodes, arm, metric)
+            elif source in FINAL_SOURCES:
+                values = seed_values(self.finals, arm, source, metric)
+            else:
+                raise ValueError(f"unknown source {source!r}: one of {', '.join((*FINAL_SOURCES, *DERIVED_SOURCES))}")
+            values.flags.writeable = False  # shared by every caller
+            self._scores[key] = values
+        return self._scores[key]
 
 
 def _configs(root: Path, arms: Mapping[str, Arm]) -> dict[str, RunConfig]:
