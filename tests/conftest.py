@@ -37,11 +37,11 @@ def rng():
 def pytest_terminal_summary(terminalreporter):
     """One visible line when the reproduction guard has no reference for this CPU kind (its tests then skip)."""
     from harness.run.guard import GUARDED, expected_prefix
-    from harness.run.provenance import cpu_model
+    from harness.cpukind import cpu_kind
 
     if any(expected_prefix(*guarded) is None for guarded in GUARDED):
         terminalreporter.write_line(
-            f"reproduction guard: no reference for this CPU ({cpu_model()!r}), its tests skipped: record one with "
+            f"reproduction guard: no reference for this CPU ({cpu_kind()!r}), its tests skipped: record one with "
             "`.venv/bin/python -m harness guard --write` and commit results/reference/reproduction_guard.parquet",
             yellow=True,
             bold=True,

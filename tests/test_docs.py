@@ -80,11 +80,11 @@ def test_committed_figures_regenerate_byte_for_byte(tmp_path, profile):
     import filecmp
 
     from harness.analysis.figures import write_figures
-    from harness.run.provenance import cpu_model
+    from harness.cpukind import cpu_kind
 
     listed = (ROOT / "results/reference/figures_cpus.txt").read_text().splitlines()
-    if cpu_model() not in [line for line in listed if line and not line.startswith("#")]:
-        pytest.skip(f"figure bytes are checked only on the CPU kinds in results/reference/figures_cpus.txt, not {cpu_model()!r}")
+    if cpu_kind() not in [line for line in listed if line and not line.startswith("#")]:
+        pytest.skip(f"figure bytes are checked only on the CPU kinds in results/reference/figures_cpus.txt, not {cpu_kind()!r}")
     paths = write_figures(ROOT / "results/runs", profile, tmp_path)
     assert len(paths) >= 10 and {"smoke", "quick", "paper"} <= set(FIGURED)
     stale = [p.name for p in paths if not filecmp.cmp(p, ROOT / "figures" / p.name, shallow=False)]

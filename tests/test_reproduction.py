@@ -9,14 +9,14 @@ holds per CPU kind (see :mod:`harness.run.guard`).
 import pytest
 
 from harness.run.guard import GUARD_EPISODES, GUARDED, expected_prefix, retrain_prefix
-from harness.run.provenance import cpu_model
+from harness.cpukind import cpu_kind
 from harness.store import RUNS_DIR
 
 
 def _check(profile, algo, seed, group_with=()):
     expected = expected_prefix(profile, algo, seed)
     if expected is None:
-        pytest.skip(f"no reference for CPU {cpu_model()!r}: run `python -m harness guard --write` on it and commit the file")
+        pytest.skip(f"no reference for CPU {cpu_kind()!r}: run `python -m harness guard --write` on it and commit the file")
     committed, source = expected
     retrained = retrain_prefix(RUNS_DIR / profile / algo / f"seed_{seed}", group_with=group_with)
     assert len(retrained) == len(committed) == GUARD_EPISODES

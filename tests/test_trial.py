@@ -11,6 +11,7 @@ import pytest
 from harness_helpers import tables_equal_but_wall_time, tiny_config, tiny_run_command
 
 from harness.config import RunConfig
+from harness.cpukind import cpu_kind, recorded_kind
 from harness.run import sweep as sweep_module
 from harness.run.group import run_trial
 from harness.run.sweep import plan, run_sweep
@@ -34,6 +35,7 @@ def test_a_trial_writes_its_tables_meta_and_policy(tmp_path):
     meta = read_json(folder / "meta.json")
     assert meta["status"] == "complete" and RunConfig.from_dict(meta["config"]) == config and meta["torch_threads"] == 1
     assert {"torch", "pybullet", "numpy"} <= set(meta["versions"]) and meta["git_commit"] and meta["cpu"]
+    assert meta["cpu_kind"] == cpu_kind() and recorded_kind(meta) == cpu_kind()  # the kind the guard and CI key on
     assert 0 < meta["update_time_s"] < meta["wall_time_s"]
     assert (folder / "policy.pt").stat().st_size < 100_000 and not (folder / "checkpoint.pt").exists()
     assert run_trial("cd_maddpg", 0, config, folder) == "skipped"

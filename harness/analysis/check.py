@@ -2,7 +2,7 @@
 
 The baseline (``results/baselines/<profile>.json``) has one entry per CPU kind, each regenerated from committed
 results of that kind by ``python -m harness check --profile smoke --write-baseline --root ROOT`` (``make baseline``),
-never edited by hand: ``results/runs`` (AMD EPYC) and ``results/reference/check_runs/<kind>``.
+never edited by hand: ``results/runs`` (AMD EPYC, AVX2) and ``results/reference/check_runs/<kind>``.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..cast import REFERENCES, label
+from ..cpukind import recorded_kind
 from ..store import (
     RUNS_DIR,
     StoreError,
@@ -53,8 +54,8 @@ def compare(current: dict[str, float], baseline: dict[str, dict[str, float]]) ->
 
 
 def trials_cpu(root: Path, profile: str) -> str:
-    """The CPU kind the checked trials ran on (one kind: trajectories differ between kinds)."""
-    cpus = set(load_meta(root, profile)["cpu"])
+    """The CPU kind (:mod:`harness.cpukind`) the checked trials ran on (one kind: trajectories differ between kinds)."""
+    cpus = {recorded_kind(meta) for meta in load_meta(root, profile).to_dict("records")}
     if len(cpus) != 1:
         raise StoreError(
             f"the {profile!r} trials under {root} ran on several CPU kinds ({', '.join(sorted(cpus))}); check one kind at a time"

@@ -1,11 +1,12 @@
 """The reproduction guard: retrain the first episodes of committed trials and compare them with what was committed.
 
 Bit-equality holds only on the CPU kind a trial ran on: torch's float32 kernels (MKL, ATen's AVX2 or AVX-512
-paths) and numpy's SIMD ufuncs round differently on an AVX2 AMD EPYC and an AVX-512 Intel Xeon, and a
-last-bit difference in the first gradient step grows into different episodes. So the guard compares with the
-committed trial itself where this machine's CPU is the one the trial's ``meta.json`` names, and otherwise with
-the prefix that today's code retrained on this CPU kind (``results/reference/reproduction_guard.parquet``,
-written by ``python -m harness guard --write``), which still catches any later change of the numbers.
+paths) and numpy's SIMD ufuncs round differently on an AVX2 AMD EPYC, an AVX-512 AMD EPYC and an AVX-512 Intel
+Xeon, and a last-bit difference in the first gradient step grows into different episodes. So the guard compares with
+the committed trial itself where this machine's CPU kind (:mod:`harness.cpukind`: model name and vector level) is
+the one the trial's ``meta.json`` records, and otherwise with the prefix that today's code retrained on this kind
+(``results/reference/reproduction_guard.parquet``, written by ``python -m harness guard --write``), which still
+catches any later change of the numbers.
 """
 
 from __future__ import annotations
@@ -17,9 +18,9 @@ from pathlib import Path
 import pandas as pd
 
 from ..config import RunConfig
+from ..cpukind import cpu_kind, recorded_kind
 from ..store import RESULTS_DIR, RUNS_DIR, read_json, write_table
 from .group import run_group
-from .provenance import cpu_model
 
 GUARD_EPISODES = 50
 # One trial per learner family (the single agent, independent per-joint learners, centralized critics, curiosity
@@ -54,8 +55,8 @@ def expected_prefix(
 ) -> tuple[pd.DataFrame, str] | None:
     """What the retrained prefix must equal on this CPU, and where that comes from; None when nothing here says."""
     folder = runs / profile / algo / f"seed_{seed}"
-    cpu = cpu_model()
-    if read_json(folder / "meta.json")["cpu"] == cpu:
+    cpu = cpu_kind()
+    if recorded_kind(read_json(folder / "meta.json")) == cpu:
         return pd.read_parquet(folder / "episodes.parquet").head(GUARD_EPISODES), f"the committed trial {folder}"
     if reference.exists():
         table = pd.read_parquet(reference)
@@ -66,8 +67,8 @@ def expected_prefix(
 
 
 def write_reference(runs: Path = RUNS_DIR, reference: Path = REFERENCE_PATH) -> Path:
-    """Retrains every guarded prefix on this machine and records it under this CPU's name, replacing that CPU's rows."""
-    cpu = cpu_model()
+    """Retrains every guarded prefix on this machine and records it under this CPU kind, replacing that kind's rows."""
+    cpu = cpu_kind()
     frames = [retrain_prefix(runs / p / a / f"seed_{s}").assign(cpu=cpu, profile=p, algo=a, seed=s) for p, a, s in GUARDED]
     table = pd.concat(frames, ignore_index=True)
     if reference.exists():

@@ -1,11 +1,10 @@
-"""Provenance of a trial: the code's commit, the CPU, the package versions, the time."""
+"""Provenance of a trial: the code's commit, the package versions, the time (its CPU: :mod:`harness.cpukind`)."""
 
 from __future__ import annotations
 
 import datetime as dt
 import functools
 import importlib.metadata
-import platform
 import subprocess
 from pathlib import Path
 
@@ -33,17 +32,6 @@ def code_commit() -> str:
         return commit + ("-dirty" if git("status", "--porcelain", "--untracked-files=no", "--", *code) else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
-
-
-def cpu_model() -> str:
-    """The CPU's model name (/proc/cpuinfo): float32 kernels, and so trajectories, differ between CPU kinds."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def versions() -> dict[str, str]:

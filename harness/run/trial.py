@@ -15,6 +15,7 @@ from typing import Any
 import torch
 
 from ..config import RunConfig
+from ..cpukind import cpu_kind, cpu_model
 from ..store import (
     DIAGNOSTIC_INDEX,
     EPISODE_COLUMNS,
@@ -173,7 +174,8 @@ def write_results(
             "versions": provenance.versions(),
             "git_commit": progress.git_commit,
             "host": platform.node(),
-            "cpu": provenance.cpu_model(),
+            "cpu": cpu_model(),
+            "cpu_kind": cpu_kind(),
             "torch_threads": torch.get_num_threads(),
             "stack": len(group) if group else 1,
             "stack_seeds": list(group or (seed,)),
