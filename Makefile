@@ -48,14 +48,18 @@ ROOT_ARG := $(if $(ROOT),--root $(ROOT))
 comma := ,
 LEARNERS ?= $(foreach algo,$(subst $(comma), ,$(ALGOS)),$(if $(findstring :,$(algo)),$(algo)))
 LEARNER_ARGS := $(foreach learner,$(LEARNERS),--learner $(learner))
-reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 STACK=3 [SEEDS=0-4] [ALGOS=all] [ROOT=dir] [LEARNERS=pkg.mod:factory]: run or resume the sweep, then tables and figures (with ROOT: a store of its own, nothing committed is touched)
-	$(PY) -m envs.report --out $(if $(ROOT),$(ROOT)/env_report.json,results/reference/env_report.json)
+MACHINE_OUT := $(if $(ROOT),$(ROOT),build/reproduce)
+reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 STACK=3 [SEEDS=0-4] [ALGOS=all] [ROOT=dir] [LEARNERS=pkg.mod:factory]: run or resume the sweep, then tables and figures; changes no committed file (with ROOT: a store of its own)
+	@$(PY) -m harness run --profile $(PROFILE) --algos $(ALGOS) $(if $(SEEDS),--seeds $(SEEDS)) --dry-run $(ROOT_ARG) > /dev/null
+	$(PY) -m envs.report --out $(MACHINE_OUT)/env_report.json
 	$(PY) -m harness run --profile $(PROFILE) --algos $(ALGOS) --jobs $(JOBS) --stack $(STACK) $(if $(SEEDS),--seeds $(SEEDS)) $(ROOT_ARG)
 	$(PY) -m harness aggregate --profile $(PROFILE) $(ROOT_ARG)
-	$(PY) -m harness tolerance --profile $(PROFILE) $(ROOT_ARG) $(LEARNER_ARGS)
+	$(PY) -m harness tolerance --profile $(PROFILE) $(ROOT_ARG) $(LEARNER_ARGS) --out $(MACHINE_OUT)/tables
 	$(PY) -m harness report --profile $(PROFILE) $(if $(ROOT),--tables $(ROOT)/tables --out $(ROOT) --root $(ROOT))
-	$(PY) -m harness figures --profile $(PROFILE) $(ROOT_ARG)
-	$(PY) -m harness scenes $(if $(ROOT),--out $(ROOT)/figures)
+	$(PY) -m harness figures --profile $(PROFILE) $(ROOT_ARG) --out $(MACHINE_OUT)/figures
+	$(PY) -m harness scenes --out $(MACHINE_OUT)/figures
+	@echo; cat $(if $(ROOT),$(ROOT)/tables,results/tables)/$(PROFILE)_headline.md
+	@echo; echo "What depends on this machine's CPU kind (the env report's wall time, the tolerance table, figures) is in $(MACHINE_OUT)/."
 
 tables: $(STAMP)  ## results/tables/<PROFILE>_*.csv and .md from the results store, and the generated sections of the docs [ROOT=dir: <dir>/tables] [LEARNERS=pkg.mod:factory: outside learners whose policies may be rolled out]
 	$(PY) -m harness verify --profile $(PROFILE) $(ROOT_ARG)
@@ -78,7 +82,7 @@ tune: $(STAMP)  ## TUNE_ALGOS=a,b: run or resume the pre-registered tuning study
 	$(PY) -m harness tune --algos $(TUNE_ALGOS)
 	$(PY) -m harness tuning
 
-tuning: $(STAMP)  ## the tuning study as data (results/tables/tuning_*.csv, figures/tuning_search) and its section in paper_repro.md
+tuning: $(STAMP)  ## the tuning study as data (results/tables/tuning_*.csv, figures/tuning_search), its section in paper_repro.md and, once complete, the paper_tuned reading
 	$(PY) -m harness tuning
 
 figures: $(STAMP)  ## figures/<PROFILE>_fig5..9 and the tolerance figure (from files), and the scene figures 3-4 (rendered), PNG and PDF

@@ -1,9 +1,10 @@
 """Command line over both wings:
 ``python -m harness {run, tune, heldout, ablate, paper-tuned, replay, tolerance, scenes, guard, verify, migrate, aggregate,
-figures, sensitivity, report, check, export, watch, tuning, list}``.
+figures, sensitivity, report, check, compare, export, watch, tuning, list}``.
 
 Running (builds envs and learners): run, tune, heldout, ablate, paper-tuned, replay, tolerance, scenes, guard. Analysing
-(reads files only, needs neither torch nor pybullet): aggregate, figures, sensitivity, report, check, export, watch, tuning.
+(reads files only, needs neither torch nor pybullet): aggregate, figures, sensitivity, report, check, compare, export,
+watch, tuning.
 
     python -m harness run --profile quick --algos all --seeds 0-4 --jobs 2
     python -m harness run --profile smoke --set train.episodes=20 --dry-run
@@ -11,6 +12,7 @@ Running (builds envs and learners): run, tune, heldout, ablate, paper-tuned, rep
     python -m harness tolerance --profile quick
     python -m harness figures --profile quick ; python -m harness scenes
     python -m harness check --profile smoke
+    python -m harness compare build/mine   # fresh trials beside the committed ones
     python -m harness report --profile quick
     python -m harness replay results/runs/paper/ddpg_single/seed_0 --out ddpg_single.gif
     python -m harness export --profile paper ; python -m harness watch --profile paper --every 30
@@ -232,6 +234,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="record this CPU's retrained prefixes in results/reference/reproduction_guard.parquet",
     )
 
+    compare = commands.add_parser(
+        "compare",
+        help="fresh trials beside the committed ones of the same profile, algorithm and seed: equal bit for bit or where "
+        "they first differ (same CPU kind), else against the committed seeds' spread",
+    )
+    compare.add_argument("fresh", type=Path, help="the store of the fresh trials (a --root you trained into)")
+    compare.add_argument("--against", type=Path, default=RUNS_DIR, help="the committed store")
+
     verify = commands.add_parser("verify", help="check a profile's trials against their manifests and the profile's own config")
     _profile_arg(verify, files=True)
     _root_arg(verify)
@@ -315,7 +325,9 @@ def build_parser() -> argparse.ArgumentParser:
     _preregistered_run_args(tuned, "of 0-9, e.g. 0-3 (default: all ten)", stack=10)
 
     tuning = commands.add_parser(
-        "tuning", help="the tuning study as data: results/tables/tuning_*.csv, figures/tuning_search and its doc section"
+        "tuning",
+        help="the tuning study as data: results/tables/tuning_*.csv, figures/tuning_search and its doc section; once all "
+        "its trials are in, the paper_tuned reading (results/tables/paper_tuned_*, figures/paper_tuned_*)",
     )
     tuning.add_argument("--root", type=Path, default=None, help="study files (default: results/tuning)")
     tuning.add_argument(
@@ -577,6 +589,11 @@ def _main(argv: list[str] | None) -> int:
             f"{counts['busy']} being trained by another process, {counts['diverged']} diverged (written as they stood), "
             f"{counts['failed']} failed"
         )
+        if counts["skipped"] and Path(args.root).resolve() == RUNS_DIR.resolve():
+            print(
+                f"the {counts['skipped']} already complete are the committed trials in {RUNS_DIR / config.profile}, reused as "
+                "they are; to retrain from scratch into a store of your own: --root DIR (make reproduce ROOT=DIR)"
+            )
         return 0 if report.ok else 1
 
     if args.command == "tune":
@@ -603,6 +620,11 @@ def _main(argv: list[str] | None) -> int:
         tables.mkdir(parents=True, exist_ok=True)
         for path in write_tuning(root, tables, figures):
             print(path)
+        if not own:  # the `paper_tuned` reading of the committed store, once all its trials are in
+            from .analysis.tuned_reading import write_reading
+
+            for path in write_reading(RUNS_DIR, tables, figures):
+                print(path)
         if tables.resolve() == TABLES_DIR.resolve() and not own:  # the committed tables: refresh the committed docs
             for path in update_documents(TABLES_DIR, "paper"):
                 print(f"updated {path}")
@@ -662,6 +684,19 @@ def _main(argv: list[str] | None) -> int:
         for path in update_documents(args.tables, args.profile, documents, shared, args.root):
             print(f"updated {path}")
         return 0
+
+    if args.command == "compare":
+        from .analysis.compare import compare_markdown, compare_stores
+
+        if not args.fresh.is_dir():
+            print(f"error: {args.fresh} is not a directory: give the --root you trained into", file=sys.stderr)
+            return 2
+        table = compare_stores(args.fresh, args.against)
+        if table.empty:
+            print(f"error: no finished trials under {args.fresh}", file=sys.stderr)
+            return 2
+        print(compare_markdown(table), end="")
+        return 1 if (table["verdict"] == "differs").any() else 0
 
     if args.command == "verify":
         from .config import load_run_config, named_run

@@ -120,3 +120,116 @@ def test_the_reading_joins_the_four_runs_and_the_floor_and_waits_for_every_seed(
         seed = plan.SEEDS[-1]
         fake_trial(tmp_path / arm.run / arm.algo / f"seed_{seed}", {"algo": arm.algo, "seed": seed, "profile": arm.run})
     assert complete(tmp_path, selected)
+
+
+def _reading_store(root, tables):
+    """A made-up `paper` run (all four learners and random) and the four `paper_tuned` runs, 10 seeds of 400 episodes,
+    with `paper`'s tables written and a selection: by default DDPG-Single beats CD-MADDPG, tuned the reverse."""
+    import dataclasses
+
+    import pandas as pd
+    from harness_helpers import fake_trial
+
+    from harness.analysis import paper
+    from harness.analysis.results import Results
+    from harness.analysis.tables import write_result_tables
+    from harness.analysis.tuned_reading import arms
+
+    selected = {"cd_maddpg": 15, "ddpg": 14, "ddpg_single": 13, "maddpg": 9}
+    pd.DataFrame({"algo": list(selected), "trial": list(selected.values())}).to_csv(tables / "tuning_selected.csv", index=False)
+    default_rate = {"cd_maddpg": 0.3, "ddpg": 0.0, "ddpg_single": 0.9, "maddpg": 0.4, "random": 0.0}
+    tuned_rate = {"cd_maddpg": 0.95, "ddpg": 0.1, "ddpg_single": 0.5, "maddpg": 0.9, "random": 0.0}
+    runs = [("paper", algo, default_rate[algo]) for algo in default_rate]
+    runs += [(arm.run, arm.algo, tuned_rate[name]) for name, arm in arms(selected).items() if arm.run != "paper"]
+    for run, algo, rate in runs:
+        for seed in plan.SEEDS:
+            noise = 0.01 * ((seed * 7) % 5)
+            distance = 0.2 - (0.15 * rate) * np.minimum(np.arange(400) / 100, 1.0) + noise
+            episodes = pd.DataFrame(
+                {
+                    "episode": np.arange(1, 401),
+                    "success": (np.arange(400) % 10 < 10 * rate).astype(float),
+                    "return": -1.0,
+                    "min_horizontal_distance_m": distance,
+                    "final_horizontal_distance_m": distance,
+                    "final_angle_deg": 5.0,
+                    "final_height_m": 0.01,
+                }
+            )
+            evals = pd.DataFrame(
+                {
+                    "episode": [0, 400],
+                    "success_rate": [0.0, min(1.0, rate + noise)],
+                    "return": 0.0,
+                    "min_horizontal_distance_m": 0.02,
+                    "final_horizontal_distance_m": 0.03,
+                    "final_angle_deg": 4.0,
+                    "final_height_m": 0.01,
+                }
+            )
+            meta = {"algo": algo, "seed": seed, "profile": run, "config": {"env": dataclasses.asdict(paper.TASK)}}
+            meta |= {
+                "wall_time_s": 10.0,
+                "env_time_s": 1.0,
+                "update_time_s": 8.0,
+                "env_steps": 4000,
+                "cpu": "unit CPU",
+                "torch_threads": 1,
+            }
+            fake_trial(root / run / algo / f"seed_{seed}", meta, episodes, evals)
+    write_result_tables(Results.open(root, "paper"), tables)
+    return selected
+
+
+def test_the_reading_writes_nothing_until_every_seed_is_in_then_its_tables_and_figures(tmp_path):
+    import pandas as pd
+
+    from harness.analysis.tuned_reading import trials_in, write_reading
+
+    root, tables, figures = tmp_path / "runs", tmp_path / "tables", tmp_path / "figures"
+    tables.mkdir(parents=True)
+    selected = _reading_store(root, tables)
+    assert trials_in(root, selected) == 40
+    last = root / "paper_tuned-maddpg-009" / "maddpg" / "seed_9"
+    (last / "manifest.json").rename(last / "manifest.json.away")  # one trial still training
+    assert trials_in(root, selected) == 39 and write_reading(root, tables, figures) == []
+    assert not list(tables.glob("paper_tuned_*")) and not figures.exists()
+    (last / "manifest.json.away").rename(last / "manifest.json")
+    names = {p.name for p in write_reading(root, tables, figures)}
+    assert {"paper_tuned_primary.md", "paper_tuned_flips.csv", "paper_tuned_claims.csv", "paper_tuned_final.csv"} <= names
+    assert {"paper_tuned_fig5_success_rate.png", "paper_tuned_default_tuned.png"} <= names
+    primary = pd.read_csv(tables / "paper_tuned_primary.csv").set_index("id")
+    assert primary.loc["P1", "direction"] == "better" and primary.loc["P1", "n"] == 10
+    assert primary.loc["P1", "estimate"] == pytest.approx(0.45, abs=0.02)  # 95% against 50%, evaluation noise aside
+    flips = pd.read_csv(tables / "paper_tuned_flips.csv").set_index("claim")
+    points = "success rate: CD-MADDPG over DDPG-Single (absolute points)"
+    assert flips.loc[points, "verdict_default"] == "not reproduced" and flips.loc[points, "verdict_tuned"] == "reproduced"
+    assert flips.loc[points, "flipped"]
+    assert flips.loc["DDPG-Single: final evaluation success", "ours_default"].endswith("(n=10)")
+    assert "**flipped**" in (tables / "paper_tuned_flips.md").read_text()
+    before = {p.name: p.read_bytes() for p in tables.glob("paper_tuned_*")}
+    write_reading(root, tables, figures)
+    assert {p.name: p.read_bytes() for p in tables.glob("paper_tuned_*")} == before  # regenerates byte for byte
+
+
+def test_the_readmes_third_sentence_is_pending_until_the_reading_exists_then_gives_p1_to_p3(tmp_path):
+    import shutil
+
+    from harness.analysis.answer import answer_section
+    from harness.analysis.tuned_reading import write_reading
+
+    root, tables = tmp_path / "runs", tmp_path / "tables"
+    tables.mkdir()
+    _reading_store(root, tables)
+    shutil.copy(TABLES / "tuning_heldout.csv", tables)
+    last = root / "paper_tuned-ddpg-014" / "ddpg" / "seed_9"
+    (last / "manifest.json").rename(last / "manifest.json.away")
+    first, second, third = answer_section(tables, root).splitlines()
+    assert first.startswith("1. **Default settings") and "(400 episodes, 10 seeds per learner)" in first
+    assert second.startswith("2. **Tuned, 3,000 episodes") and "MADDPG" in second
+    assert third.startswith("3. **Tuned, the paper's budget**: pending, 39 of 40 trials in")
+    (last / "manifest.json.away").rename(last / "manifest.json")
+    write_reading(root, tables, tmp_path / "figures")
+    third = answer_section(tables, root).splitlines()[2]
+    assert "CD-MADDPG's final success minus DDPG-Single's +45 points" in third and "CD-MADDPG better" in third
+    assert "against the paper's +19 points: reproduced" in third and third.count("Holm-adjusted p") == 3

@@ -209,3 +209,50 @@ def test_convergence_figures_can_be_drawn_against_env_steps(tmp_path):
     plt.close(fig)
     result = _harness("figures", "--profile", "smoke", "--x", "env_steps", "--out", tmp_path)
     assert result.returncode == 0 and (tmp_path / "smoke_fig5_success_rate_env_steps.png").exists()
+
+
+def test_the_readmes_first_screen_answers_then_says_how_to_start_then_defines_its_terms():
+    import shlex
+
+    from harness.__main__ import build_parser
+    from harness.analysis.answer import answer_section
+
+    text = (ROOT / "README.md").read_text()
+    headings = ["## The answer", "## Quick start", "![success rate", "## Glossary", "## The paper"]
+    places = [text.index(h) for h in headings]
+    assert places == sorted(places) and places[-1] < text.index("## Two commands")
+    answer = text.split("<!-- BEGIN generated:answer -->\n")[1].split("<!-- END generated:answer -->")[0]
+    assert answer == answer_section(ROOT / "results" / "tables", ROOT / "results" / "runs")  # generated, three lines
+    assert [line[:3] for line in answer.splitlines()] == ["1. ", "2. ", "3. "]
+    start = text[places[1] :].split("```\n")[1].splitlines()
+    assert 1 <= len(start) <= 6 and all(line.startswith(("make ", ".venv/bin/python -m harness ")) for line in start)
+    for line in start[1:]:  # each command is one the harness has, with arguments it accepts
+        build_parser().parse_args(shlex.split(line.split("#")[0])[3:])
+    glossary = text[places[3] : places[4]]
+    for term in ("default", "tuned", "held-out", "detectable difference", "floor and ceiling", "profile", "stack"):
+        assert f"- **{term}**:" in glossary, term
+
+
+def _tracked_state() -> tuple[str, str]:
+    """What git sees of the checkout: the diff of every tracked file against HEAD, and the untracked, unignored files."""
+    git = ["git", "--no-optional-locks", "-C", str(ROOT)]
+    diff = subprocess.run([*git, "diff", "HEAD", "--binary"], capture_output=True, check=True).stdout
+    untracked = subprocess.run([*git, "ls-files", "--others", "--exclude-standard"], capture_output=True, check=True).stdout
+    return diff.decode(errors="replace"), untracked.decode()
+
+
+def test_make_reproduce_reuses_the_committed_trials_says_so_and_changes_no_committed_file():
+    """On a clean clone `git status` stays clean; in a working copy, whatever was changed stays exactly as it was."""
+    before = _tracked_state()
+    done = subprocess.run(["make", "reproduce", "PROFILE=smoke"], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert _tracked_state() == before
+    assert "are the committed trials in" in done.stdout and "make reproduce ROOT=DIR" in done.stdout
+    assert done.stdout.rstrip().splitlines()[-1].startswith("What depends on this machine's CPU kind")
+    assert "# CD-MADDPG against DDPG-Single" in done.stdout  # it ends with the headline table
+    assert (ROOT / "build" / "reproduce" / "figures" / "smoke_fig5_success_rate.png").exists()
+
+
+def test_make_reproduce_checks_its_profile_before_anything_runs(tmp_path):
+    done = subprocess.run(["make", "reproduce", "PROFILE=nope", f"ROOT={tmp_path}"], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode != 0 and "nope" in done.stderr and not any(tmp_path.iterdir())

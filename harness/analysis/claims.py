@@ -138,7 +138,7 @@ def _least_detectable(pairs: pd.DataFrame, unit: str) -> str:
 
 def claims_table(results: Results) -> pd.DataFrame:
     """One row per claim: the paper's statement and value, ours with interval and n, the verdict, a note and the task."""
-    env, profile = results.env, results.name
+    env, profile = paper.common_task(config.env for config in results.configs.values()), results.name
     differences = paper.task_differences(env)
     episodes, budget, present = results.episodes, results.budget, set(results.arms)
     rows: list[dict] = []

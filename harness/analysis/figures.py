@@ -48,10 +48,9 @@ def convergence_figure(
             level = float(pivot.to_numpy(np.float64).mean() * scale)
             ax.axhline(level, color=colour(algo), linestyle="--", linewidth=1, label=f"{label(algo)} (n={len(pivot)}, mean)")
             continue
-        start = min(window, pivot.shape[1]) - 1
-        curves = smooth(pivot.to_numpy(np.float64) * scale, window)[:, start:]
-        x = pivot.columns.to_numpy()[start:]
+        x, curves = _smoothed(pivot, scale, window)
         if x_axis == "env_steps":
+            start = pivot.shape[1] - x.size
             steps = frame.pivot_table(index="seed", columns="episode", values="env_steps")[pivot.columns].to_numpy()[:, start:]
             x = np.linspace(steps[:, 0].max(), steps[:, -1].min(), ENV_STEP_POINTS)
             curves = np.stack([np.interp(x, s, c) for s, c in zip(steps, curves)])
@@ -69,6 +68,36 @@ def convergence_figure(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return fig, ax
+
+
+def _smoothed(pivot: pd.DataFrame, scale: float, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Episodes and the trailing-mean curves ``[n_seeds, n_points]`` of a seed x episode pivot, from the first full
+    window on (before it a trailing mean of a few episodes spikes)."""
+    start = min(window, pivot.shape[1]) - 1
+    return pivot.columns.to_numpy()[start:], smooth(pivot.to_numpy(np.float64) * scale, window)[:, start:]
+
+
+def default_tuned_figure(default: pd.DataFrame, tuned: pd.DataFrame, column: str, ylabel: str, window: int, title: str):
+    """One panel per learner: the mean over seeds of its smoothed training ``column`` under the default and the tuned
+    configuration, each with a 95% bootstrap band (the episodes tables of the two runs, learners in ``algo``)."""
+    algos = [a for a in sorted(set(tuned["algo"])) if a not in REFERENCES and a in set(default["algo"])]
+    fig, axes = plt.subplots(1, len(algos), figsize=(3.2 * len(algos), 3.4), layout="constrained", sharey=True, squeeze=False)
+    for ax, algo in zip(axes[0], algos):
+        for episodes, style, name in ((default, ":", "default"), (tuned, "-", "tuned")):
+            pivot = episodes[episodes["algo"] == algo].pivot_table(index="seed", columns="episode", values=column)
+            x, curves = _smoothed(pivot.dropna(axis=1), 1.0, window)
+            middle, low, high = mean_and_band(curves)
+            ax.plot(x, middle, color=colour(algo), linestyle=style, linewidth=1.5, label=f"{name} (n={len(pivot)})")
+            ax.fill_between(x, low, high, color=colour(algo), alpha=0.15, linewidth=0)
+        ax.set_title(label(algo), fontsize=9)
+        ax.set_xlabel("training episode")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left")
+    axes[0, 0].set_ylabel(ylabel)
+    if column == "success":
+        axes[0, 0].set_ylim(-0.02, 1.02)
+    fig.suptitle(title, fontsize=10)
+    return fig, axes
 
 
 TOLERANCE_AXES = {  # criterion of harness.run.tolerance.GRID -> (x label, scale to display units)
@@ -108,7 +137,7 @@ DIAGNOSTIC_PANELS = (  # (column, y label, log scale)
 )
 
 
-def diagnostics_figure(diagnostics: pd.DataFrame, clip_norm: float, title: str):
+def diagnostics_figure(diagnostics: pd.DataFrame, clip_norm: float | None, title: str):
     """Per algorithm, the mean over seeds of each evaluation interval's training diagnostics, at the interval's end."""
     fig, axes = plt.subplots(2, 2, figsize=(10.0, 6.4), layout="constrained", sharex=True)
     for ax, (column, ylabel, log) in zip(axes.flat, DIAGNOSTIC_PANELS):
@@ -117,7 +146,7 @@ def diagnostics_figure(diagnostics: pd.DataFrame, clip_norm: float, title: str):
                 continue
             curve = frame.groupby("episode")[column].mean()
             ax.plot(curve.index, curve.to_numpy(), color=colour(algo), label=f"{label(algo)} (n={frame['seed'].nunique()})")
-        if column == "critic_grad_norm":
+        if column == "critic_grad_norm" and clip_norm:
             ax.axhline(clip_norm, color="k", linestyle=":", linewidth=1, label=f"clip norm {clip_norm:g}")
             ax.legend(fontsize=7)
         ax.set_yscale("log" if log else "linear")
@@ -139,9 +168,14 @@ def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = TA
     """Writes figures 5-9 for a profile as PNG and PDF, the training diagnostics when its trials recorded them, and the
     tolerance figure when its table exists; returns the paths. With ``x_axis="env_steps"`` figures 5-9 are drawn
     against env steps instead, as ``<profile>_<figure>_env_steps``."""
+    return draw_figures(Results.open(root, profile), out_dir, tables_dir, x_axis)
+
+
+def draw_figures(results: Results, out_dir: Path, tables_dir: Path = TABLES_DIR, x_axis: str = "episode") -> list[Path]:
+    """:func:`write_figures` for any set of results (a profile, or arms joined from several runs), named
+    ``<results.name>_*``. Where the arms' clip norms differ, the diagnostics draw none."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    results = Results.open(root, profile)
-    episodes, config = results.episodes, results.config()
+    profile, episodes = results.name, results.episodes
     window = smoothing_window(results.budget)
     paths = []
     for figure in paper.FIGURES:
@@ -155,13 +189,14 @@ def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = TA
         paths += save_figure(fig, out_dir, f"{profile}_{figure.stem}" + ("" if x_axis == "episode" else f"_{x_axis}"))
     diagnostics = results.table("diagnostics")
     if len(diagnostics):
-        clip = config.learner.grad_clip_norm
+        clips = {config.learner.grad_clip_norm for config in results.configs.values()}
+        clip = clips.pop() if len(clips) == 1 else None
         title = f"Training diagnostics, profile {profile}: mean over seeds of each evaluation interval's update means"
         fig, _ = diagnostics_figure(diagnostics, clip, title)
         paths += save_figure(fig, out_dir, f"{profile}_diagnostics")
     tolerance_csv = tables_dir / f"{profile}_tolerance.csv"
     if tolerance_csv.exists():
-        defaults = thresholds_of(config.env)
+        defaults = thresholds_of(results.config().env)
         title = (
             f"Success tolerance, profile {profile}: final policies on the evaluation targets, one threshold varied "
             "(dotted: the profile's value)\nmean over seeds, 95% bootstrap band"

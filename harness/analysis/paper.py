@@ -4,6 +4,7 @@ task differs from the paper's."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -128,6 +129,17 @@ def task_differences(env: EnvConfig) -> list[str]:
         if ours != papers:
             differences.append(f"{field.name} = {_listed(ours)!r} (paper's task: {_listed(papers)!r})")
     return differences
+
+
+def common_task(envs: Iterable[EnvConfig]) -> EnvConfig:
+    """The task several results ran, as one of their env configurations: they may differ in reward shaping (each tuned
+    learner's collision reward) but not in a field of :data:`TASK`, which a claim is judged on (a ValueError)."""
+    first, *others = envs
+    for other in others:
+        fields = [f.name for f in dataclasses.fields(TASK) if getattr(other, f.name) != getattr(first, f.name)]
+        if fields:
+            raise ValueError(f"results on different tasks cannot share a claims table: {', '.join(fields)} differ")
+    return first
 
 
 def _listed(value: Any) -> Any:

@@ -18,6 +18,7 @@ from ..cast import RANDOM, label
 from ..store import load_meta, write_text
 from ..thresholds import thresholds_of
 from . import ablations, heldout, paper, tuning, verdict
+from .answer import answer_section
 from .bench import summarize as summarize_bench
 from .claims import claims_markdown
 from .costs import projected_trial_hours, sweep_status
@@ -381,6 +382,7 @@ def section_builders(tables_dir: Path, profile: str, runs_root: Path | None = No
         "tuning_heldout": lambda: heldout.heldout_section(tables_dir),
         "paper_tuned_preregistration": lambda: verdict.preregistration_section(tables_dir),
         "paper_tuned_progress": lambda: verdict.progress_section(tables_dir, runs),
+        "answer": lambda: answer_section(tables_dir, runs),
         "tuned_ablations_preregistration": ablations.preregistration_section,
     }
 

@@ -118,7 +118,13 @@ def _markdown(frame: pd.DataFrame, title: str, note: str) -> str:
 
 def write_tables(root: Path, profile: str, out_dir: Path) -> list[Path]:
     """Writes the profile's tables as CSV and Markdown; returns the paths."""
-    results = Results.open(root, profile)  # the references, when run, appear as ceiling and floor
+    return write_result_tables(Results.open(root, profile), out_dir)  # the references, when run, are ceiling and floor
+
+
+def write_result_tables(results: Results, out_dir: Path) -> list[Path]:
+    """Writes the tables of any set of results (a profile, or arms joined from several runs) as
+    ``<out>/<results.name>_*.{csv,md}``; returns the paths."""
+    profile = results.name
     comparisons = evaluate(results, HEADLINE + ABLATIONS)
     episodes = results.episodes
     learners = episodes[~episodes.algo.isin(REFERENCES)]

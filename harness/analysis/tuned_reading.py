@@ -14,9 +14,16 @@ import numpy as np
 import pandas as pd
 
 from .. import paper_tuned as plan
-from ..store import completed_trials, run_name
+from ..cast import PAPER_ALGORITHMS, label
+from ..finals import smoothing_window
+from ..images import save_figure
+from ..store import completed_trials, run_name, write_csv, write_text
 from .comparisons import Comparison, evaluate, read_directions
+from .figures import default_tuned_figure, draw_figures
 from .results import Arm, Results
+from .stats import format_ci
+from .tables import write_result_tables
+from .verdict import selected_trials
 
 
 def arms(selected: dict[str, int]) -> dict[str, Arm]:
@@ -25,13 +32,24 @@ def arms(selected: dict[str, int]) -> dict[str, Arm]:
     return tuned | {plan.FLOOR[1]: Arm(*plan.FLOOR)}
 
 
-def complete(runs_root: Path, selected: dict[str, int]) -> bool:
-    """Whether every `paper_tuned` run holds all its pre-registered seeds (a diverged seed counts: it is written)."""
+def trials_in(runs_root: Path, selected: dict[str, int], seeds: tuple[int, ...] = plan.SEEDS) -> int:
+    """How many of the pre-registered trials (four learners x ``seeds``) are complete; a diverged seed counts: it is
+    written as it stood."""
+    count = 0
     for arm in arms(selected).values():
-        seeds = {seed for algo, seed, _ in completed_trials(runs_root, arm.run) if algo == arm.algo}
-        if not set(plan.SEEDS) <= seeds:
-            return False
-    return True
+        if arm.run != plan.FLOOR[0]:
+            count += len({seed for algo, seed, _ in completed_trials(runs_root, arm.run) if algo == arm.algo} & set(seeds))
+    return count
+
+
+def complete(runs_root: Path, selected: dict[str, int], seeds: tuple[int, ...] = plan.SEEDS) -> bool:
+    """Whether every `paper_tuned` run holds all its pre-registered seeds."""
+    return trials_in(runs_root, selected, seeds) == len(selected) * len(seeds)
+
+
+def tuned_results(runs_root: Path, selected: dict[str, int], seeds: tuple[int, ...] = plan.SEEDS) -> Results:
+    """The four tuned runs and `paper`'s random floor as one set of results named `paper_tuned`, on ``seeds``."""
+    return Results.join(runs_root, plan.NAME, arms(selected)).of_seeds(seeds)
 
 
 def primary_comparisons() -> tuple[Comparison, ...]:
@@ -61,3 +79,112 @@ def primary_table(results: Results) -> pd.DataFrame:
     table = read_directions(evaluate(results, primary_comparisons()), {q.id: "primary" for q in plan.QUESTIONS}, plan.ALPHA)
     table.loc[table["relative"], ["welch_low", "welch_high"]] = np.nan
     return table.rename(columns={"verdict": "magnitude"})
+
+
+def flips_table(
+    default_claims: pd.DataFrame, tuned_claims: pd.DataFrame, default_final: pd.DataFrame, tuned_final: pd.DataFrame
+) -> pd.DataFrame:
+    """Every claim's result and verdict under the default (`paper`) and the tuned reading side by side, ``flipped``
+    where the verdict changed; then each learner's headline numbers (final evaluation success, converged distance)
+    under both, from the two readings' claims and final tables."""
+    claims = default_claims[["claim", "ours", "verdict"]].merge(
+        tuned_claims[["claim", "ours", "verdict"]], on="claim", how="left", suffixes=("_default", "_tuned")
+    )
+    claims["flipped"] = claims["verdict_default"] != claims["verdict_tuned"]
+    rows = []
+    for algo in PAPER_ALGORITHMS:
+        for (source, metric), (what, scale, unit) in HEADLINE_NUMBERS.items():
+            shown = [_final(final, algo, source, metric, scale, unit) for final in (default_final, tuned_final)]
+            rows.append({"claim": f"{label(algo)}: {what}", "ours_default": shown[0], "ours_tuned": shown[1]})
+    learners = pd.DataFrame(rows).assign(verdict_default="", verdict_tuned="", flipped=False)
+    return pd.concat([claims, learners], ignore_index=True)
+
+
+HEADLINE_NUMBERS = {
+    ("final_eval", "success"): ("final evaluation success", 100, "%"),
+    ("train_last_10pct", "min_horizontal_distance_m"): ("converged minimum distance", 100, " cm"),
+}
+"""Each learner's numbers the flips table sets side by side: (source, metric) -> (words, display scale, unit)."""
+
+
+def _final(final: pd.DataFrame, algo: str, source: str, metric: str, scale: float, unit: str) -> str:
+    row = final[(final["algo"] == algo) & (final["source"] == source) & (final["metric"] == metric)]
+    if row.empty:
+        return "-"
+    r = row.iloc[0]
+    return f"{format_ci(r['mean'], r['ci_low'], r['ci_high'], scale, '.3g', unit)} (n={int(r['n'])})"
+
+
+PRIMARY_NOTE = (
+    'The pre-registered primary questions (paper_repro.md, "paper_tuned: pre-registration"), each CD-MADDPG against '
+    "another learner on independent seeds, positive = CD-MADDPG better. Interval: 95% percentile bootstrap of the "
+    "difference (P2: of the relative difference); Welch: Welch's t interval (absolute differences only); p: two-sided "
+    "exact permutation test of the difference in means, Holm-adjusted over P1-P3; direction: the estimate's sign where "
+    "the adjusted p < {alpha}, else no difference detected; magnitude: the interval against the paper's value; "
+    "detectable: the true difference these seeds would flag at p < 0.05 with 80% power (t quantiles)."
+)
+FLIPS_NOTE = (
+    "Every claim under the default (`paper`, untuned) and the tuned (`paper_tuned`) configurations, same seeds, same "
+    "rule; `flipped`: the verdict changed. Below the claims, each learner's headline numbers under both (mean [95% "
+    "bootstrap interval], n seeds)."
+)
+
+
+def primary_markdown(table: pd.DataFrame) -> str:
+    """P1-P3 in words and numbers, one row each."""
+    rows = []
+    for r in table.itertuples():
+        scale, unit = (100, "%") if r.relative else (100, " points") if r.metric == "success" else (100, " cm")
+        welch = "-" if not np.isfinite(r.welch_low) else f"[{r.welch_low * scale:+.3g}, {r.welch_high * scale:+.3g}]"
+        paper_value = "-" if pd.isna(r.paper) else f"{r.paper * scale:+.3g}{unit}"
+        rows.append(
+            f"| {r.id} | {label(r.arm)} - {label(r.against)} | {format_ci(r.estimate, r.ci_low, r.ci_high, scale, '+.3g', unit)} "
+            f"| {welch} | {r.n} / {r.n_against} | {r.p_permutation:.3g} | {r.p_holm:.3g} | {r.direction} | {paper_value} "
+            f"| {r.magnitude or '-'} | {r.detectable_t * scale:.3g}{unit} |"
+        )
+    header = (
+        "| question | contrast | estimate [bootstrap] | Welch | n | p | p (Holm) | direction | paper | magnitude | detectable |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|"
+    )
+    return "\n".join([header, *rows])
+
+
+def write_reading(runs_root: Path, tables_dir: Path, figures_dir: Path, seeds: tuple[int, ...] = plan.SEEDS) -> list[Path]:
+    """Once every `paper_tuned` run holds ``seeds`` (nothing before: an interim table would invite an early reading):
+    the `paper_tuned` tables and figures 5-9 (as for a profile), ``paper_tuned_primary`` (P1-P3),
+    ``paper_tuned_flips`` (against `paper`'s committed tables in ``tables_dir``) and the figure of each learner's
+    default and tuned training success. Returns the paths written."""
+    selected = selected_trials(tables_dir)
+    if not complete(runs_root, selected, seeds):
+        return []
+    results = tuned_results(runs_root, selected, seeds)
+    paths = write_result_tables(results, tables_dir)
+    primary = primary_table(results)
+    names = (plan.BASE_PROFILE, plan.NAME)
+    claims, finals = ([pd.read_csv(tables_dir / f"{name}_{kind}.csv") for name in names] for kind in ("claims", "final"))
+    flips = flips_table(*claims, *finals)
+    shown = flips.assign(flipped=flips["flipped"].map({True: "**flipped**", False: ""}))
+    for name, frame, title, text in (
+        (
+            "primary",
+            primary,
+            "paper_tuned: the primary questions P1-P3",
+            PRIMARY_NOTE.format(alpha=plan.ALPHA) + "\n\n" + primary_markdown(primary),
+        ),
+        ("flips", flips, "Default against tuned: what changed", FLIPS_NOTE + "\n\n" + shown.to_markdown(index=False)),
+    ):
+        csv_path, md_path = tables_dir / f"{plan.NAME}_{name}.csv", tables_dir / f"{plan.NAME}_{name}.md"
+        write_csv(csv_path, frame)
+        write_text(md_path, f"# {title}\n\n{text}\n")
+        paths += [csv_path, md_path]
+    paths += draw_figures(results, figures_dir, tables_dir)
+    default = Results.open(runs_root, plan.BASE_PROFILE).of_seeds(seeds)
+    window = smoothing_window(results.budget)
+    title = (
+        "Training success, default (dotted) and tuned (solid): mean over seeds, 95% bootstrap band, "
+        f"{window}-episode trailing mean"
+    )
+    figure = default_tuned_figure(
+        default.episodes, results.episodes, "success", "training success (trailing mean)", window, title
+    )
+    return paths + save_figure(figure[0], figures_dir, f"{plan.NAME}_default_tuned")

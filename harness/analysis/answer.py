@@ -1,0 +1,102 @@
+"""README's first screen: the answer in three plain sentences, generated from the committed tables so that it changes
+when the results do. (1) The default settings at the paper's budget, (2) the tuned configurations on the held-out
+seeds at the tuning budget, (3) the tuned configurations at the paper's budget: the pre-registered P1-P3 once all
+`paper_tuned` trials are in, until then how many are. The numbers behind each sentence, with every interval and
+test, are in paper_repro.md; this screen is for a reader who wants the answer first.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from .. import paper_tuned as plan
+from .. import protocol
+from ..cast import label
+from . import paper
+from .comparisons import NO_DIFFERENCE
+from .tuned_reading import trials_in
+from .verdict import paper_budget, selected_trials
+
+DEFAULT = (
+    "1. **Default settings, the paper's budget** ({episodes:,} episodes, {seeds} seeds per learner): CD-MADDPG "
+    "reached {cd} final success (95% interval {cd_low:.0f}-{cd_high:.0f}%) against the paper's {paper:.0%} and the "
+    "single-agent DDPG-Single's {single}; of the paper's {claims} claims, {tally}."
+)
+HELDOUT = (
+    "2. **Tuned, {episodes:,} episodes, held-out seeds**: after one equal, pre-registered search per learner, on seeds "
+    "and targets the search never saw, {learners}."
+)
+TUNED_PENDING = (
+    '3. **Tuned, the paper\'s budget**: pending, {done} of {total} trials in (pre-registered: paper_repro.md, "paper_tuned").'
+)
+TUNED = "3. **Tuned, the paper's budget** ({n} seeds per learner, read by the rule committed before the runs): {questions}."
+QUESTION = "{words} {estimate:+.0f}{unit} (95% interval {low:+.0f} to {high:+.0f}; Holm-adjusted p = {p:.2g}): {reading}{paper}"
+AGAINST_PAPER = ", against the paper's {value:+.0f}{unit}: {magnitude}"
+QUESTION_WORDS = {
+    "P1": ("CD-MADDPG's final success minus DDPG-Single's", " points"),
+    "P2": ("CD-MADDPG's converged distance better than DDPG-Single's by", "%"),
+    "P3": ("CD-MADDPG's final success minus MADDPG's", " points"),
+}
+READINGS = {"better": "CD-MADDPG better", "worse": "CD-MADDPG worse", NO_DIFFERENCE: "no difference detected"}
+
+
+def answer_section(tables_dir: Path, runs_root: Path) -> str:
+    """The three sentences, from the committed `paper` tables, the held-out check and the `paper_tuned` reading."""
+    episodes, _ = paper_budget(runs_root)
+    return "\n".join((_default(tables_dir, episodes), _heldout(tables_dir), _tuned(tables_dir, runs_root))) + "\n"
+
+
+def _default(tables_dir: Path, episodes: int) -> str:
+    claims = pd.read_csv(tables_dir / f"{plan.BASE_PROFILE}_claims.csv", keep_default_na=False)
+    final = pd.read_csv(tables_dir / f"{plan.BASE_PROFILE}_final.csv").set_index(["algo", "source", "metric"])
+    cd, single = (final.loc[(algo, "final_eval", "success")] for algo in ("cd_maddpg", "ddpg_single"))
+    counts = claims["verdict"].value_counts()
+    return DEFAULT.format(
+        episodes=episodes,
+        seeds=int(cd["n"]),
+        cd=f"{cd['mean']:.0%}",
+        cd_low=100 * cd["ci_low"],
+        cd_high=100 * cd["ci_high"],
+        single=f"{single['mean']:.0%}",
+        paper=paper.SUCCESS_RATE,
+        claims=len(claims),
+        tally=", ".join(f"{n} {verdict}" for verdict, n in counts.items()),
+    )
+
+
+def _heldout(tables_dir: Path) -> str:
+    table = pd.read_csv(tables_dir / "tuning_heldout.csv")
+    success = table[(table["metric"] == "success") & (table["entrant"] == table["algo"])].set_index(["algo", "config"])
+    order = sorted(protocol.ALGORITHMS, key=lambda algo: -success.loc[(algo, "selected"), "mean"])
+    learners = ", ".join(
+        f"{label(a)} {success.loc[(a, 'selected'), 'mean']:.0%} (default {success.loc[(a, 'today'), 'mean']:.0%})" for a in order
+    )
+    return HELDOUT.format(episodes=protocol.EPISODES, learners=learners)
+
+
+def _tuned(tables_dir: Path, runs_root: Path) -> str:
+    selected = selected_trials(tables_dir)
+    primary_csv = tables_dir / f"{plan.NAME}_primary.csv"
+    if not primary_csv.exists():
+        return TUNED_PENDING.format(done=trials_in(runs_root, selected), total=len(selected) * len(plan.SEEDS))
+    primary = pd.read_csv(primary_csv)
+    questions = []
+    for row in primary.itertuples():
+        words, unit = QUESTION_WORDS[row.id]
+        questions.append(
+            QUESTION.format(
+                words=words,
+                estimate=100 * row.estimate,
+                unit=unit,
+                low=100 * row.ci_low,
+                high=100 * row.ci_high,
+                p=row.p_holm,
+                reading=READINGS[row.direction],
+                paper=""
+                if pd.isna(row.paper)
+                else AGAINST_PAPER.format(value=100 * row.paper, unit=unit, magnitude=row.magnitude),
+            )
+        )
+    return TUNED.format(n=int(primary["n"].min()), questions="; ".join(questions))
