@@ -31,6 +31,11 @@ GUARDED = (
     ("paper", "maddpg", 0),
     ("paper", "cd_maddpg", 0),
     ("paper", "random", 0),
+    # The tuned configurations at the paper's budget exercise knobs the default ones never use (no gradient clipping,
+    # the pre-tanh penalty, the small output init, the raw forward model).
+    ("paper_tuned-ddpg_single-013", "ddpg_single", 0),
+    ("paper_tuned-maddpg-009", "maddpg", 0),
+    ("paper_tuned-cd_maddpg-015", "cd_maddpg", 0),
 )
 REFERENCE_PATH = RESULTS_DIR / "reference" / "reproduction_guard.parquet"
 KEYS = ["cpu", "profile", "algo", "seed"]
