@@ -190,6 +190,13 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_argument(
             "--out", type=Path, default=None, help="default: results/tables or figures/, or <root>/tables or <root>/figures"
         )
+        sub.add_argument(
+            "--beside",
+            type=Path,
+            default=None,
+            help="another store whose trials of the profile join these (e.g. results/runs: your learner beside the "
+            "committed built-ins, nothing copied); the two must have run the same configuration",
+        )
         if name == "figures":
             sub.add_argument(
                 "--x", dest="x_axis", choices=["episode", "env_steps"], default="episode", help="x axis of figures 5-9"
@@ -630,17 +637,29 @@ def _main(argv: list[str] | None) -> int:
                 print(f"updated {path}")
         return 0
 
-    if args.command == "aggregate":
-        from .analysis.tables import write_tables
+    if args.command in ("aggregate", "figures"):
+        from .analysis.figures import draw_figures
+        from .analysis.results import Results
+        from .analysis.tables import write_result_tables
 
-        for path in write_tables(args.root, args.profile, args.out):
-            print(path)
-        return 0
-
-    if args.command == "figures":
-        from .analysis.figures import write_figures
-
-        for path in write_figures(args.root, args.profile, args.out, args.tables, args.x_axis):
+        results = Results.open(args.root, args.profile)
+        if args.beside is not None:
+            if args.beside.resolve() == Path(args.root).resolve() or args.out.resolve() in (
+                TABLES_DIR.resolve(),
+                FIGURES_DIR.resolve(),
+            ):
+                print("error: --beside needs a --root of your own (its tables and figures go there)", file=sys.stderr)
+                return 2
+            try:
+                results = results.beside(Results.open(args.beside, args.profile))
+            except ValueError as error:
+                print(f"error: {error}", file=sys.stderr)
+                return 2
+        if args.command == "aggregate":
+            paths = write_result_tables(results, args.out)
+        else:
+            paths = draw_figures(results, args.out, args.tables, args.x_axis)
+        for path in paths:
             print(path)
         return 0
 

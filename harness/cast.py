@@ -2,11 +2,12 @@
 
 A new entrant is one line in :data:`ENTRANTS` (a learner also needs its entry in :mod:`algorithms.registry`).
 Pure data: both wings import it, and it imports nothing of theirs. An id not listed here (an outside learner's
-results) is shown under its own id, in grey.
+results) is shown under its own id, in grey, or under the label it gave itself (:func:`show_as`).
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 
@@ -55,9 +56,28 @@ DESCRIPTIONS = {
 UNKNOWN_COLOUR = "#555555"
 
 
+OUTSIDE_LABELS: dict[str, str] = {}
+"""Display labels that outside learners gave themselves (a ``label`` on the agent, kept in ``meta.json``), as the
+store's readers met them (:func:`show_as`)."""
+LABEL = re.compile(r"[A-Za-z0-9][\w .,+()-]{0,39}")
+"""What a label may be: up to 40 letters, digits, spaces and ``_.,+()-``: text to show in a table or legend, never
+Markdown, a path or code."""
+
+
+def show_as(algo: str, text: str) -> None:
+    """Shows the outside learner ``algo`` as ``text`` from now on; a ValueError for a text that is not a :data:`LABEL`,
+    a built-in entrant's id, or a second label for the same id."""
+    if not isinstance(text, str) or not LABEL.fullmatch(text):
+        raise ValueError(f"{algo}: label {text!r} is not up to 40 letters, digits, spaces and _.,+()-")
+    if algo in ENTRANTS:
+        raise ValueError(f"{algo}: a built-in entrant keeps its own label ({ENTRANTS[algo].label!r})")
+    if OUTSIDE_LABELS.setdefault(algo, text) != text:
+        raise ValueError(f"{algo}: labelled both {OUTSIDE_LABELS[algo]!r} and {text!r}")
+
+
 def label(algo: str) -> str:
-    """The display name of an entrant; an unlisted id is its own label."""
-    return ENTRANTS[algo].label if algo in ENTRANTS else algo
+    """The display name of an entrant; an unlisted id is its own label unless it gave itself one (:func:`show_as`)."""
+    return ENTRANTS[algo].label if algo in ENTRANTS else OUTSIDE_LABELS.get(algo, algo)
 
 
 def colour(algo: str) -> str:

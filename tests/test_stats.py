@@ -105,6 +105,7 @@ def _synthetic_store(root, profile="unit", algos=("cd_maddpg", "ddpg_single")):
                 "update_time_s": 8.0,
                 "env_steps": 100,
                 "cpu": "unit CPU",
+                "cpu_kind": "unit CPU (AVX2)",
                 "torch_threads": 1,
                 "config": {"env": dataclasses.asdict(paper.TASK)},
                 "profile": "unit",
@@ -200,14 +201,14 @@ def test_check_fails_on_a_degraded_result_and_passes_otherwise(tmp_path, capsys)
     assert run_check(root, "unit", baseline) == 0
     degraded = tmp_path / "degraded.json"
     strict = {"cd_maddpg": {"success": 0.9, "tolerance": 0.1}, "ddpg_single": {"success": 0.95, "tolerance": 0.1}}
-    write_json(degraded, {"cpus": {"unit CPU": {"algorithms": strict}}})
+    write_json(degraded, {"cpus": {"unit CPU (AVX2)": {"algorithms": strict}}})
     assert run_check(root, "unit", degraded) == 1
     assert "REGRESSION DDPG-Single: final evaluation success 0.65 < baseline 0.95" in capsys.readouterr().err
     # a CPU kind without an entry of its own is held to the loosest floor among the known kinds
     loose = {"cd_maddpg": {"success": 0.9, "tolerance": 0.5}, "ddpg_single": {"success": 0.7, "tolerance": 0.1}}
     write_json(degraded, {"cpus": {"other CPU": {"algorithms": strict}, "third CPU": {"algorithms": loose}}})
     assert run_check(root, "unit", degraded) == 0
-    assert "no baseline for CPU 'unit CPU'" in capsys.readouterr().out
+    assert "no baseline for CPU 'unit CPU (AVX2)'" in capsys.readouterr().out
 
 
 def test_figures_are_written_headless(tmp_path):

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from harness_helpers import TINY, tiny_config
+from linear_model_learner import LinearModel
 
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = [a for s in TINY for a in ("--set", s)]
@@ -256,3 +257,46 @@ def test_make_reproduce_reuses_the_committed_trials_says_so_and_changes_no_commi
 def test_make_reproduce_checks_its_profile_before_anything_runs(tmp_path):
     done = subprocess.run(["make", "reproduce", "PROFILE=nope", f"ROOT={tmp_path}"], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode != 0 and "nope" in done.stderr and not any(tmp_path.iterdir())
+
+
+def test_a_learner_written_from_the_contract_trains_resumes_and_shows_beside_the_committed_smoke_trials(tmp_path):
+    from harness_helpers import tables_equal_but_wall_time
+
+    import harness.run.trial as trial
+    from harness.run.group import run_trial
+
+    entry = "linear_model_learner:linear_model"
+    config = tiny_config("train.episodes=8", "train.checkpoint_every=4", "env.max_episode_steps=30")
+    assert run_trial(entry, 3, config, tmp_path / "whole") == "complete"
+    real = trial.save_checkpoint_file
+
+    def save_then_stop(path, payload):
+        real(path, payload)
+        raise KeyboardInterrupt
+
+    trial.save_checkpoint_file = save_then_stop
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_trial(entry, 3, config, tmp_path / "resumed")
+    finally:
+        trial.save_checkpoint_file = real
+    assert run_trial(entry, 3, config, tmp_path / "resumed") == "complete"
+    for name in ("episodes", "evals", "diagnostics"):
+        a, b = (pd.read_parquet(tmp_path / f / f"{name}.parquet") for f in ("whole", "resumed"))
+        assert tables_equal_but_wall_time(a, b), name
+
+    mine = tmp_path / "mine"  # the README's three commands, the profile's own configuration
+    run = _harness("run", "--profile", "smoke", "--algos", entry, "--seeds", "0", "--jobs", "1", "--no-progress", "--root", mine)
+    assert run.returncode == 0, run.stderr
+    assert json.loads((mine / "smoke" / "linear_model" / "seed_0" / "meta.json").read_text())["label"] == LinearModel.label
+    for command in ("aggregate", "figures"):
+        done = _harness(command, "--profile", "smoke", "--root", mine, "--beside", ROOT / "results" / "runs")
+        assert done.returncode == 0, done.stderr
+    final = pd.read_csv(mine / "tables" / "smoke_final.csv")
+    assert set(final["algo"]) == {"linear_model", "cd_maddpg", "ddpg", "ddpg_single", "maddpg", "random"}
+    assert "| Linear model (example) " in (mine / "tables" / "smoke_final.md").read_text()
+    assert (mine / "figures" / "smoke_fig5_success_rate.png").exists() and not (
+        ROOT / "results" / "runs" / "smoke" / "linear_model"
+    ).exists()
+    twice = _harness("aggregate", "--profile", "smoke", "--root", mine, "--beside", mine)
+    assert twice.returncode == 2 and "a --root of your own" in twice.stderr

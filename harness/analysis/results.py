@@ -20,6 +20,7 @@ import pandas as pd
 
 from envs.config import EnvConfig
 
+from ..cast import show_as
 from ..config import RunConfig
 from ..finals import FINAL_SOURCES, per_seed_final, seed_values, smoothing_window
 from ..store import StoreError, completed_trials, load_meta, load_tables, read_json
@@ -40,6 +41,8 @@ class Arm:
 
     run: str
     algo: str
+    root: Path | None = None
+    """The store the run is in, where it is not the one of the results it belongs to (:meth:`Results.beside`)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,6 +58,17 @@ class Results:
     root: Path
     _scores: dict[tuple[str, str, str], np.ndarray] = dataclasses.field(default_factory=dict, init=False, repr=False)
     """Each (arm, source, metric) computed once: a report asks for the same arrays many times."""
+
+    def __post_init__(self) -> None:
+        """The labels the arms' outside learners gave themselves are shown from now on (:func:`harness.cast.show_as`),
+        checked: a label is display text, and one that is not is refused with the run it came from."""
+        if "label" not in self.meta:
+            return
+        for algo, text in self.meta[["algo", "label"]].dropna().drop_duplicates().itertuples(index=False):
+            try:
+                show_as(str(algo), text)
+            except ValueError as error:
+                raise StoreError(f"{self.root / self.arms[algo].run / str(algo)}: meta.json: {error}") from None
 
     @classmethod
     def open(cls, root: Path, profile: str) -> Results:
@@ -81,6 +95,21 @@ class Results:
                 part.append(picked.assign(algo=arm_name))
         episodes, evals, meta = (pd.concat(part, ignore_index=True) for part in parts)
         return cls(name, dict(arms), _configs(root, arms), episodes, evals, meta, Path(root))
+
+    def beside(self, other: Results) -> Results:
+        """These arms and another store's, as one set: a learner of one's own beside the committed built-ins of the
+        same profile, without copying either store. A ValueError when an arm is in both (which one would a table
+        show?) or the two ran different configurations (they may not share a table)."""
+        both = sorted(set(self.arms) & set(other.arms))
+        if both:
+            raise ValueError(f"{', '.join(both)} in both {self.root} and {other.root}: train it into one store only")
+        if other.config() != self.config():
+            raise ValueError(f"the {other.name!r} trials in {other.root} ran another configuration than those in {self.root}")
+        arms = dict(self.arms) | {name: dataclasses.replace(arm, root=other.root) for name, arm in other.arms.items()}
+        episodes, evals, meta = (
+            pd.concat([getattr(self, part), getattr(other, part)], ignore_index=True) for part in ("episodes", "evals", "meta")
+        )
+        return Results(self.name, arms, dict(self.configs) | dict(other.configs), episodes, evals, meta, self.root)
 
     def of_seeds(self, seeds: Iterable[int]) -> Results:
         """The same arms on these seeds only (a confirmation read on new seeds alone)."""
@@ -121,10 +150,10 @@ class Results:
     def table(self, name: str) -> pd.DataFrame:
         """An optional per-trial table (``eval_targets``, ``diagnostics``) of the arms' trials that have it."""
         frames = []
-        for run in sorted({arm.run for arm in self.arms.values()}):
-            frame = load_tables(self.root, run, name, optional=True)
+        for root, run in sorted({(arm.root or self.root, arm.run) for arm in self.arms.values()}):
+            frame = load_tables(root, run, name, optional=True)
             for arm_name, arm in self.arms.items():
-                if arm.run == run:
+                if (arm.root or self.root, arm.run) == (root, run):
                     frames.append(frame[frame["algo"] == arm.algo].assign(algo=arm_name))
         return pd.concat(frames, ignore_index=True)
 

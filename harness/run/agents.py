@@ -15,7 +15,7 @@ from algorithms import Dims, Transition, get_spec, make_learner
 from envs import ScriptedIKPolicy, UR5SuctionEnv
 from envs.parallel import agent_observations
 
-from ..cast import RANDOM, SCRIPTED
+from ..cast import LABEL, RANDOM, SCRIPTED
 from ..config import RunConfig
 
 
@@ -161,6 +161,8 @@ def build_agent(algo: str, env: UR5SuctionEnv, config: RunConfig, seed: int) -> 
         if missing:
             kind = type(agent).__name__
             raise TypeError(f"{algo} returned a {kind} without {', '.join(missing)} (see harness.run.agents.Agent)")
+        if hasattr(agent, "label") and not (isinstance(agent.label, str) and LABEL.fullmatch(agent.label)):
+            raise ValueError(f"{algo}: label {agent.label!r} is not up to 40 letters, digits, spaces and _.,+()-")
         return agent, bool(getattr(agent, "multi_agent", False))
     if algo == SCRIPTED:
         return ReferenceAgent(ScriptedIKPolicy(env.config).act), False

@@ -168,6 +168,7 @@ def write_results(
         {
             "algo": stored_as,
             **({"entry_point": algo} if is_entry_point(algo) else {}),
+            **({"label": agent.label} if is_entry_point(algo) and isinstance(getattr(agent, "label", None), str) else {}),
             "seed": seed,
             "profile": config.profile,
             "config": config.to_dict(),
