@@ -786,8 +786,9 @@ def _main(argv: list[str] | None) -> int:
     if args.command == "export":
         from .analysis.export import export_profile
 
-        for path in export_profile(args.root, args.profile, args.out or BUILD_DIR / "export" / args.profile):
-            print(path)
+        paths, left_out = export_profile(args.root, args.profile, args.out or BUILD_DIR / "export" / args.profile)
+        for line in [*map(str, paths), *left_out]:
+            print(line)
         return 0
 
     if args.command == "watch":

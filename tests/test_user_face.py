@@ -124,6 +124,10 @@ def test_export_writes_long_tables_finals_and_rliable_scores(outside_store, tmp_
     smoke = np.load(tmp_path / "smoke" / "smoke_scores.npz")
     assert smoke["cd_maddpg"].shape == (3, 1) and not any(key.endswith("_per_target") for key in smoke)
     assert not (tmp_path / "smoke" / "smoke_eval_targets.parquet").exists()
+    said = committed.stdout.splitlines()  # and it says what it left out, and why
+    assert "left out smoke_eval_targets.parquet: no trial of the profile recorded eval_targets" in said
+    assert "left out cd_maddpg_per_target: 0 of its 3 seeds recorded their evaluations per target" in committed.stdout
+    assert "left out" not in result.stdout  # nothing left out of the outside learner's export
     empty = _harness("export", "--profile", "nothing_here", "--root", outside_store)
     assert empty.returncode == 2 and "no complete trials" in empty.stderr and "Traceback" not in empty.stderr
 

@@ -33,12 +33,16 @@ def convergence_figure(
     window: int,
     paper_value: float | None = None,
     x_axis: str = "episode",
+    levels: tuple[tuple[float, str], ...] = (),
+    note: str | None = None,
 ):
     """Mean over seeds of the smoothed per-episode ``column`` against episodes (or, with ``x_axis="env_steps"``,
     against env steps: each seed's curve interpolated on a common grid, since seeds' episodes differ in length), with
     a 95% bootstrap band, from the first full smoothing window on (before it a trailing mean of a few episodes
-    spikes). The references run as trials (random, scripted IK) are level lines at their mean, and ``paper_value``
-    (already scaled) is the paper's own; success rates keep the axis [0, 1]. The legend sits outside the data."""
+    spikes). The references run as trials (random, scripted IK) are level lines at their mean, ``paper_value``
+    (already scaled) is the paper's own, ``levels`` are further (value, legend) lines (the success thresholds) and
+    ``note`` is written across the plot (nothing succeeds); success rates keep the axis [0, 1]. The legend sits
+    outside the data."""
     if x_axis not in X_AXES:
         raise ValueError(f"x_axis must be one of {', '.join(X_AXES)}, got {x_axis!r}")
     fig, ax = plt.subplots(figsize=(7.6, 4.0), layout="constrained")
@@ -60,7 +64,11 @@ def convergence_figure(
         ax.fill_between(x, low, high, color=color, alpha=0.2, linewidth=0)
     if paper_value is not None:
         ax.axhline(paper_value, color="#D55E00", linestyle=":", linewidth=1.5, label="paper: CD-MADDPG")
-    if column == "success":
+    for value, legend in levels:
+        ax.axhline(value, color="k", linestyle="-.", linewidth=0.8, label=legend)
+    if note is not None:
+        ax.text(0.5, 0.5, note, transform=ax.transAxes, ha="center", va="center", fontsize=10, color="#444444")
+    if column in SUCCESS_COLUMNS:
         ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel(X_AXES[x_axis])
     ax.set_ylabel(ylabel)
@@ -160,8 +168,26 @@ def diagnostics_figure(diagnostics: pd.DataFrame, clip_norm: float | None, title
     return fig, axes
 
 
-# The paper's own values of what a convergence figure plots (figures 5 and 7), drawn as reference lines.
+# The paper's own values of what a convergence figure plots (figures 5 and 7), drawn as reference lines on the
+# paper's task only (on another one, smoke's eased task say, they would compare unlike with unlike).
 PAPER_VALUES = {"success": paper.SUCCESS_RATE, "min_horizontal_distance_m": paper.MIN_DISTANCE_M}
+SUCCESS_COLUMNS = ("success", "success_rate")
+SUCCESS_LINES = {  # column plotted -> the EnvConfig fields of its success thresholds, and their words
+    "min_horizontal_distance_m": (("success_horizontal_m", "success: final distance <= {:g}{}"),),
+    "final_angle_deg": (("success_angle_deg", "success: angle <= {:g}{}"),),
+    "final_height_m": (
+        ("success_height_min_m", "success: height >= {:g}{}"),
+        ("success_height_max_m", "success: height <= {:g}{}"),
+    ),
+}
+TRAINING_SUCCESS = "training success (exploring episodes)"
+NOTHING_TRAINING = "no learner succeeds in any training episode by episode {:,}"
+NOTHING_EVALUATED = "no learner's policy succeeds on any evaluation target by episode {:,}"
+EVALUATION = paper.PaperFigure(
+    5, "", "success_rate", "fig5_evaluation_success", "final-policy evaluation success", 1.0, 100.0, "%"
+)
+"""Beside figure 5 (training success, a trailing mean of exploring episodes): the deterministic policy's success on
+the fixed evaluation targets at each evaluation, whose last point is the headline "final success"."""
 
 
 def write_figures(root: Path, profile: str, out_dir: Path, tables_dir: Path = TABLES_DIR, x_axis: str = "episode") -> list[Path]:
@@ -178,14 +204,37 @@ def draw_figures(results: Results, out_dir: Path, tables_dir: Path = TABLES_DIR,
     profile, episodes = results.name, results.episodes
     window = smoothing_window(results.budget)
     paths = []
-    for figure in paper.FIGURES:
-        title = (
-            f"Fig. {figure.number}, profile {profile}: mean over seeds (n in legend)\n"
-            f"95% bootstrap band, {window}-episode trailing mean"
+    task = paper.common_task(config.env for config in results.configs.values())
+    on_papers_task = not paper.task_differences(task)
+    nothing = {  # a success figure with no success in it says so, lest a flat zero line read as a broken plot
+        column: None if (frame.loc[~frame["algo"].isin(REFERENCES), column] > 0).any() else words.format(results.budget)
+        for column, frame, words in (("success", episodes, NOTHING_TRAINING), ("success_rate", results.evals, NOTHING_EVALUATED))
+    }
+    for figure in (*paper.FIGURES, EVALUATION):
+        evaluations = figure is EVALUATION
+        if evaluations and x_axis != "episode":
+            continue
+        smoothing = f"{window}-episode trailing mean" if not evaluations else "each evaluation, no smoothing"
+        title = f"Fig. {figure.number}, profile {profile}: mean over seeds (n in legend)\n95% bootstrap band, {smoothing}"
+        claimed = PAPER_VALUES.get("success" if evaluations else figure.column) if on_papers_task else None
+        levels = tuple(
+            (getattr(task, field) * figure.plot_scale, words.format(getattr(task, field) * figure.plot_scale, figure.unit))
+            for field, words in SUCCESS_LINES.get(figure.column, ())
         )
-        claimed = PAPER_VALUES.get(figure.column)
-        paper_value = claimed * figure.plot_scale if claimed is not None else None
-        fig, _ = convergence_figure(episodes, figure.column, figure.ylabel, figure.plot_scale, title, window, paper_value, x_axis)
+        note = nothing.get(figure.column)
+        ylabel = TRAINING_SUCCESS if figure.column == "success" else figure.ylabel
+        fig, _ = convergence_figure(
+            results.evals if evaluations else episodes,
+            figure.column,
+            ylabel,
+            figure.plot_scale,
+            title,
+            1 if evaluations else window,
+            None if claimed is None else claimed * figure.plot_scale,
+            x_axis,
+            levels,
+            note,
+        )
         paths += save_figure(fig, out_dir, f"{profile}_{figure.stem}" + ("" if x_axis == "episode" else f"_{x_axis}"))
     diagnostics = results.table("diagnostics")
     if len(diagnostics):

@@ -22,7 +22,7 @@ from .answer import answer_section
 from .bench import summarize as summarize_bench
 from .claims import claims_markdown
 from .costs import projected_trial_hours, sweep_status
-from .results import stored_config
+from .results import Results, stored_config
 from .stats import format_ci
 from .studies import ablation_markdown, sensitivity_markdown
 
@@ -191,7 +191,54 @@ def figures_section(tables_dir: Path, profile: str) -> str:
         lines.append(
             f"| {f.number} | {f.says} | {'; '.join(values)} | [{profile}_{f.stem}.png](figures/{profile}_{f.stem}.png) |"
         )
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n\n" + FIGURES_NOTE.format(profile=profile)
+
+
+FIGURES_NOTE = (
+    "Figure 5 plots training success (the exploring policy's episodes, a trailing mean); beside it, "
+    "[`{profile}_fig5_evaluation_success.png`](figures/{profile}_fig5_evaluation_success.png) plots the deterministic "
+    "policy's success on the fixed evaluation targets at each evaluation, whose last point is the headline final "
+    "success. Figures 7-9 mark the success thresholds; the paper's values are drawn on the paper's task only, and a "
+    "success figure in which no learner succeeds says so.\n"
+)
+
+
+DIAGNOSTICS = """\
+[`{profile}_diagnostics.png`](figures/{profile}_diagnostics.png) shows, per learner and at the end of each evaluation \
+interval, the mean over seeds of that interval's update means: the critic loss (per agent, log scale), the mean Q of \
+the sampled batch, the critic's gradient norm before clipping (log scale; dotted: the clip norm, {clip:g}) and the \
+share of critic updates whose gradient norm exceeded the clip norm and was scaled down to it. Its n is the seeds \
+whose trials recorded diagnostics ({seeds}; the trials trained before diagnostics were recorded have none), a subset \
+of the seeds the tables read. Over those seeds' training, the share of critic updates clipped was {shares} (mean \
+over intervals; lowest interval in brackets){reading} The clip norm is one of the knobs the tuning study searched \
+(`harness/protocol.py`; its selections in "How each method is tuned").
+"""
+MOSTLY_CLIPPED = (
+    ": with the gradient clipped on most updates, a critic's step is set by the clip norm more than by its learning "
+    "rate, so the verdicts are verdicts on that setting (ours: the paper gives none)."
+)
+MOSTLY_CLIPPED_SHARE = 0.5
+"""Above this share for every learner, the figure says the clip norm sets the critics' steps."""
+
+
+def diagnostics_section(runs_root: Path, profile: str) -> str:
+    """What the profile's diagnostics figure shows, its n per learner, and how often the critics' gradients were
+    clipped (from the trials' ``diagnostics.parquet``)."""
+    results = Results.open(runs_root, profile)
+    diagnostics = results.table("diagnostics")
+    if diagnostics.empty:
+        raise FileNotFoundError(f"no diagnostics in the trials of profile {profile!r} under {runs_root}")
+    order = [a for a in PAPER_ORDER if a in set(diagnostics["algo"])]
+    by_algo = diagnostics.groupby("algo")
+    total = results.meta.groupby("algo")["seed"].nunique()
+    seeds = ", ".join(f"{label(a)} {by_algo.get_group(a)['seed'].nunique()} of {total[a]}" for a in order)
+    shares = ", ".join(
+        f"{label(a)} {by_algo.get_group(a)['critic_clipped'].mean():.0%} ({by_algo.get_group(a)['critic_clipped'].min():.0%})"
+        for a in order
+    )
+    mostly = by_algo["critic_clipped"].mean().min() > MOSTLY_CLIPPED_SHARE
+    clip = results.config().learner.grad_clip_norm
+    return DIAGNOSTICS.format(profile=profile, clip=clip, seeds=seeds, shares=shares, reading=MOSTLY_CLIPPED if mostly else ".")
 
 
 def animations_section(tables_dir: Path, profile: str) -> str:
@@ -369,6 +416,7 @@ def section_builders(tables_dir: Path, profile: str, runs_root: Path | None = No
         f"{profile}_claims": lambda: claims_markdown(table(f"{profile}_claims", keep_default_na=False), profile),
         f"{profile}_ablations": lambda: ablation_markdown(table(f"{profile}_ablations"), profile),
         f"{profile}_figures": lambda: figures_section(tables_dir, profile),
+        f"{profile}_diagnostics": lambda: diagnostics_section(runs, profile),
         f"{profile}_tolerance": lambda: tolerance_section(tables_dir, profile, runs),
         f"{profile}_animations": lambda: animations_section(tables_dir, profile),
         "sensitivity": lambda: sensitivity_markdown(table("sensitivity")),

@@ -14,6 +14,7 @@ import pandas as pd
 from .. import paper_tuned as plan
 from .. import protocol
 from ..cast import label
+from ..cpukind import recorded_kind
 from ..finals import TAIL_FRACTION
 from ..store import load_meta, load_tables, run_name
 from .costs import trial_cost_s
@@ -197,33 +198,41 @@ def _spread(row, column: str) -> str:
 
 PROGRESS = """\
 Trials in (each run's complete trials; a stacked group's time shared by its seeds), against the pre-registered \
-estimate above:
+estimate above; a seed's cost depends on the machine, so it is given per CPU kind (`harness/cpukind.py`):
 
-| learner | run | seeds in | diverged | core-hours per seed, measured (median) | estimated | seeds left |
+| learner | run | seeds in | diverged | core-hours per seed, measured (median per CPU kind) | estimated | seeds left |
 |---|---|---|---|---|---|---|
 {rows}
 
 {left}
 """
+LEFT = (
+    "Left: about {hours:.0f} core-hours on the {kind} that trained the latest trial: a run's measured cost per seed "
+    "there where it has trials, else its estimate times the median ratio of measured to estimated cost there "
+    "({ratio:.1f})."
+)
 
 
 def progress_section(tables_dir: Path, runs_root: Path) -> str:
-    """How far the `paper_tuned` runs are, and what each seed cost against the pre-registered estimate."""
+    """How far the `paper_tuned` runs are, and what each seed cost (per CPU kind) against the pre-registered
+    estimate."""
     estimate = cost_table(runs_root, tables_dir).set_index("algo")["core_hours_per_seed"]
     runs = {algo: run_name(plan.NAME, algo, trial) for algo, trial in selected_trials(tables_dir).items()}
     metas = {a: load_meta(runs_root, run) for a, run in runs.items() if any((runs_root / run).glob("*/seed_*/manifest.json"))}
-    measured = {algo: float(trial_cost_s(meta).median()) / 3600 for algo, meta in metas.items()}
-    ratio = float(np.median([measured[a] / estimate[a] for a in measured])) if measured else 1.0
+    for meta in metas.values():
+        meta["kind"] = [recorded_kind(row) for row in meta.to_dict("records")]
+        meta["cost_h"] = trial_cost_s(meta) / 3600
+    measured = {algo: meta.groupby("kind")["cost_h"].median().to_dict() for algo, meta in metas.items()}
+    latest = max(((m["finished_at"].max(), m.loc[m["finished_at"].idxmax(), "kind"]) for m in metas.values()), default=None)
+    kind = latest[1] if latest else None
+    here = {algo: costs[kind] for algo, costs in measured.items() if kind in costs}
+    ratio = float(np.median([here[a] / estimate[a] for a in here])) if here else 1.0
     rows, left_hours = [], 0.0
     for algo, run in runs.items():
         meta = metas.get(algo)
         done, diverged = (0, 0) if meta is None else (len(meta), int((meta["status"] == "diverged").sum()))
         left = len(plan.SEEDS) - done
-        left_hours += left * measured.get(algo, ratio * estimate[algo])
-        cost = f"{measured[algo]:.2f}" if algo in measured else "-"
+        left_hours += left * here.get(algo, ratio * estimate[algo])
+        cost = "; ".join(f"{v:.2f} ({k})" for k, v in sorted(measured.get(algo, {}).items())) or "-"
         rows.append(f"| {label(algo)} | `{run}` | {done} | {diverged} | {cost} | {estimate[algo]:.2f} | {left} |")
-    left = (
-        f"Left: about {left_hours:.0f} core-hours: a run's measured cost per seed where it has trials, else its estimate "
-        f"times the median ratio of measured to estimated cost so far ({ratio:.1f})."
-    )
-    return PROGRESS.format(rows="\n".join(rows), left=left)
+    return PROGRESS.format(rows="\n".join(rows), left=LEFT.format(hours=left_hours, kind=kind or "machine", ratio=ratio))
