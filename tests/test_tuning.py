@@ -215,15 +215,15 @@ def test_the_heldout_check_waits_for_the_whole_search_then_trains_the_selected_c
     training = tmp_path / "runs" / today.profile / "ddpg_single" / "seed_2000"  # a held-out run still training
     training.mkdir(parents=True)
     (training / "progress.json").write_text("{}")
-    assert not heldout.heldout_values(tmp_path / "runs", {"ddpg_single": best})  # not yet part of the check (nor an error)
+    assert heldout.heldout_results(tmp_path / "runs", {"ddpg_single": best}) is None  # not yet part of the check (nor an error)
     shutil.rmtree(training)
     for config in (today, chosen):
         folders = [tmp_path / "runs" / config.profile / "ddpg_single" / f"seed_{s}" for s in (2000, 2001)]
         run_group("ddpg_single", [2000, 2001], config, folders)
     selected = {"ddpg_single": best}
-    values = heldout.heldout_values(tmp_path / "runs", selected)
-    table = heldout.heldout_table(values, heldout.heldout_core_hours(tmp_path / "runs", selected))
-    gains = heldout.gains_table(values)
+    checked = heldout.heldout_results(tmp_path / "runs", selected)
+    table = heldout.heldout_table(checked, heldout.heldout_core_hours(tmp_path / "runs", selected))
+    gains = heldout.gains_table(checked)
     assert set(table.config) == {"today", "selected"} and set(table.n) == {2} and set(table.entrant) == {"ddpg_single"}
     group = [
         json.loads((tmp_path / "runs" / today.profile / "ddpg_single" / f"seed_{s}" / "meta.json").read_text())
@@ -242,32 +242,36 @@ def test_the_heldout_check_waits_for_the_whole_search_then_trains_the_selected_c
     assert "| DDPG-Single selected | DDPG-Single today | " in section
 
 
-def test_the_gains_are_selected_minus_today_and_the_selected_ddpg_single_minus_each_peer():
+def test_the_gains_are_selected_against_today_and_the_selected_ddpg_single_against_each_peer():
+    from harness_helpers import made_up_results
 
-    def seeds(success, distance):
-        return {"success": np.array(success), "min_horizontal_distance_m": np.array(distance)}
+    from harness.analysis.heldout import arm_name
 
-    values = {
-        ("maddpg", "today", "tune_test", "maddpg"): seeds([0.0, 0.2], [0.06, 0.04]),
-        ("maddpg", "selected", "tune_test-maddpg-004", "maddpg"): seeds([0.4, 0.6, 0.8], [0.02, 0.02, 0.02]),
-        ("ddpg_single", "selected", "tune_test-ddpg_single-013", "sb3_td3"): seeds([0.1, 0.3], [0.05, 0.07]),
-        ("ddpg", "today", "tune_test", "ddpg"): seeds([0.5, 0.5], [0.03, 0.03]),  # no selected run: no gain yet
+    values = {  # success and distance take the same values here (made_up_results)
+        arm_name("maddpg", "today", "maddpg"): [0.0, 0.2],
+        arm_name("maddpg", "selected", "maddpg"): [0.4, 0.6, 0.8],
+        arm_name("ddpg_single", "selected", "sb3_td3"): [0.1, 0.3],
+        arm_name("ddpg", "today", "ddpg"): [0.5, 0.5],  # no selected run: no gain yet
     }
-    gains = heldout.gains_table(values).set_index(["algo", "baseline", "metric"])
+    gains = heldout.gains_table(made_up_results(values)).set_index(["algo", "baseline", "metric"])
     assert len(gains) == 2  # the peer has no selected DDPG-Single to stand against
     success, distance = gains.loc[("maddpg", "today", "success")], gains.loc[("maddpg", "today", "min_horizontal_distance_m")]
-    assert success["estimate"] == pytest.approx(0.5) and distance["estimate"] == pytest.approx(-0.03)
+    assert success["estimate"] == pytest.approx(0.5) and distance["estimate"] == pytest.approx(-0.5)  # farther: worse
     assert (success["n"], success["n_baseline"]) == (3, 2)
     assert success["ci_low"] <= 0.5 <= success["ci_high"] and success["detectable"] > 0
-    values[("ddpg_single", "selected", "tune_test-ddpg_single-013", "ddpg_single")] = seeds([0.5, 0.7], [0.02, 0.04])
-    peer = heldout.gains_table(values).set_index(["algo", "baseline", "metric"]).loc[("ddpg_single", "sb3_td3", "success")]
-    assert peer["estimate"] == pytest.approx(0.4) and peer["entrant"] == "ddpg_single"
-    values[("cd_maddpg", "selected", "tune_test-cd_maddpg-007", "cd_maddpg")] = seeds([0.2, 0.2], [0.03, 0.05])
-    paper = heldout.gains_table(values).set_index(["algo", "baseline", "metric"])
+    assert success["p_permutation"] == pytest.approx(0.2) and success["welch_low"] < 0.5 < success["welch_high"]
+    values[arm_name("ddpg_single", "selected", "ddpg_single")] = [0.5, 0.7]
+    peer = heldout.gains_table(made_up_results(values)).set_index(["algo", "baseline", "metric"])
+    assert peer.loc[("ddpg_single", "sb3_td3", "success"), "estimate"] == pytest.approx(0.4)
+    assert peer.loc[("ddpg_single", "sb3_td3", "success"), "entrant"] == "ddpg_single"
+    values[arm_name("cd_maddpg", "selected", "cd_maddpg")] = [0.2, 0.2]
+    paper = heldout.gains_table(made_up_results(values)).set_index(["algo", "baseline", "metric"])
     assert paper.loc[("cd_maddpg", "ddpg_single", "success"), "estimate"] == pytest.approx(0.2 - 0.6)  # selected - selected
-    assert paper.loc[("cd_maddpg", "maddpg", "min_horizontal_distance_m"), "estimate"] == pytest.approx(0.04 - 0.02)
+    assert paper.loc[("cd_maddpg", "maddpg", "min_horizontal_distance_m"), "estimate"] == pytest.approx(0.6 - 0.2)
+    assert np.isnan(paper.loc[("cd_maddpg", "ddpg_single", "success"), "detectable"])  # CD-MADDPG's seeds have no spread
     assert ("cd_maddpg", "today", "success") not in paper.index  # its today's run has not been trained
-    assert "| CD-MADDPG selected | DDPG-Single selected | -40 [" in heldout.gains_lines(paper.reset_index())
+    lines = heldout.gains_lines(paper.reset_index())
+    assert "| CD-MADDPG selected | DDPG-Single selected | -40 [" in lines and "| - | " in lines
 
 
 def test_the_peer_verdict_measures_the_selected_ddpg_single_against_the_better_peer():
@@ -310,14 +314,14 @@ def test_the_readme_sentence_gives_each_learners_heldout_success_under_both_conf
         [
             {"algo": a, "config": c, "entrant": e, "metric": m, "mean": v, "n": 5}
             for a, c, e, v in rows
-            for m in heldout.HELDOUT_METRICS
+            for m, _ in heldout.HELDOUT_MEASURES
         ]
     )
     table.to_csv(tmp_path / "tuning_heldout.csv", index=False)
     sentence = heldout.heldout_sentence(tmp_path)
     assert "DDPG-Single today 6%, selected 44%; MADDPG today 10%; beside the selected DDPG-Single, SB3 TD3 5%." in sentence
     assert "CD-MADDPG" not in sentence and "SB3 DDPG" not in sentence and "Between" not in sentence
-    contrast = {"algo": "cd_maddpg", "entrant": "cd_maddpg", "baseline": "ddpg_single", "detectable": 0.5}
+    contrast = {"algo": "cd_maddpg", "entrant": "cd_maddpg", "baseline": "ddpg_single", "detectable": 0.5, "p_permutation": 0.01}
     pd.DataFrame(
         [
             {**contrast, "metric": "success", "estimate": -0.6, "ci_low": -0.8, "ci_high": -0.4},
@@ -328,7 +332,8 @@ def test_the_readme_sentence_gives_each_learners_heldout_success_under_both_conf
     sentence = heldout.heldout_sentence(tmp_path)  # the paper's comparison only, in success
     assert sentence.endswith(
         "Between the selected configurations (a reading the pre-registration did not list), success: CD-MADDPG minus "
-        "DDPG-Single -60 [-80, -40] points (larger than the 50 points these seeds detect)."
+        "DDPG-Single -60 [-80, -40] points (permutation p = 0.01; larger than the 50 points these seeds would flag with "
+        "80% power)."
     )
 
 
@@ -518,12 +523,12 @@ def test_a_second_matching_heldout_folder_leaves_the_committed_reading_unchanged
         shutil.copytree(folder, runs / folder.name)
     selected = verdict.selected_trials(TABLES_DIR)
     shutil.copytree(RUNS_DIR / f"tune_test-maddpg-{selected['maddpg']:03d}", runs / "tune_test-maddpg-999")
-    table = heldout.heldout_table(heldout.heldout_values(runs, selected), heldout.heldout_core_hours(runs, selected))
+    table = heldout.heldout_table(heldout.heldout_results(runs, selected), heldout.heldout_core_hours(runs, selected))
     write_csv(tmp_path / "tuning_heldout.csv", table)
     assert (tmp_path / "tuning_heldout.csv").read_text() == (TABLES_DIR / "tuning_heldout.csv").read_text()
     shutil.rmtree(runs / f"tune_test-maddpg-{selected['maddpg']:03d}")
     with pytest.raises(ValueError, match="tune_test-maddpg-999 of maddpg, none of them the selected trial's"):
-        heldout.heldout_values(runs, selected)
+        heldout.heldout_results(runs, selected)
 
 
 def test_no_tuning_seed_or_target_is_shared_with_a_profile_a_result_is_judged_on(env):

@@ -8,15 +8,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from .. import protocol
 from ..cast import PEERS, label
-from ..store import is_complete, load_meta, run_name
+from ..store import completed_trials, is_complete, load_meta, run_name
+from .comparisons import Comparison, evaluate
 from .costs import trial_cost_s
-from .results import Results
-from .stats import detectable_difference, difference_ci, format_ci, summarize
+from .results import Arm, Results
+from .stats import format_ci, summarize
 
 
 def heldout_runs(runs_root: Path, algo: str, selected: int | None) -> dict[str, str]:
@@ -42,25 +42,22 @@ def heldout_runs(runs_root: Path, algo: str, selected: int | None) -> dict[str, 
     return runs
 
 
-HeldoutKey = tuple[str, str, str, str]  # algo, config ('today' / 'selected'), run, entrant
+def arm_name(algo: str, which: str, entrant: str) -> str:
+    """The arm of one entrant of one learner's held-out run: ``<algo>/<which>/<entrant>`` (``which``: today or
+    selected; the entrant is the learner itself, or a peer beside the selected DDPG-Single)."""
+    return f"{algo}/{which}/{entrant}"
 
 
-def heldout_values(runs_root: Path, selected: dict[str, int]) -> dict[HeldoutKey, dict[str, np.ndarray]]:
-    """Per algorithm, configuration and entrant (the peers beside the selected DDPG-Single): each test seed's final
-    evaluation success and minimum horizontal distance, read from the held-out runs' files (``selected``: each
-    algorithm's selected trial)."""
-    values: dict[HeldoutKey, dict[str, np.ndarray]] = {}
-    opened: dict[str, Results] = {}  # per run, read once: today's run holds every learner's seeds
+def heldout_results(runs_root: Path, selected: dict[str, int]) -> Results | None:
+    """Every held-out run's entrants as one set of results, its arms named by :func:`arm_name` (``selected``: each
+    learner's selected trial); None before any held-out run has a complete trial."""
+    arms = {}
     for algo in protocol.ALGORITHMS:
         for which, run in heldout_runs(runs_root, algo, selected.get(algo)).items():
+            present = {entrant for entrant, _, _ in completed_trials(runs_root, run)}
             entrants = [algo] + (list(PEERS) if algo == "ddpg_single" and which == "selected" else [])
-            if run not in opened:
-                opened[run] = Results.open(runs_root, run)
-            for entrant in entrants:
-                metrics = {metric: opened[run].scores(entrant, "final_eval", metric) for metric in HELDOUT_METRICS}
-                if all(v.size for v in metrics.values()):
-                    values[(algo, which, run, entrant)] = metrics
-    return values
+            arms |= {arm_name(algo, which, e): Arm(run, e) for e in entrants if e in present}
+    return Results.join(runs_root, "held-out check", arms) if arms else None
 
 
 def heldout_core_hours(runs_root: Path, selected: dict[str, int]) -> pd.DataFrame:
@@ -75,19 +72,25 @@ def heldout_core_hours(runs_root: Path, selected: dict[str, int]) -> pd.DataFram
     return pd.DataFrame(rows, columns=["run", "entrant", "core_hours"])
 
 
-HELDOUT_METRICS = ("success", "min_horizontal_distance_m")
+HELDOUT_MEASURES = (("success", True), ("min_horizontal_distance_m", False))
+"""The measures of the check, each with whether higher is better: final evaluation success and minimum distance."""
 HELDOUT_COLUMNS = ["algo", "config", "run", "entrant", "metric", "n", "mean", "std", "iqm", "ci_low", "ci_high"]
-GAIN_COLUMNS = ["algo", "entrant", "baseline", "metric", "n", "n_baseline", "estimate", "ci_low", "ci_high", "detectable"]
+GAIN_COLUMNS = [
+    "algo", "entrant", "baseline", "metric", "n", "n_baseline", "estimate", "ci_low", "ci_high",
+    "p_permutation", "welch_low", "welch_high", "detectable",
+]  # fmt: skip
 
 
-def heldout_table(values: dict[HeldoutKey, dict[str, np.ndarray]], core_hours: pd.DataFrame) -> pd.DataFrame:
+def heldout_table(results: Results | None, core_hours: pd.DataFrame) -> pd.DataFrame:
     """Per algorithm and configuration (today's, the selected one; the peers beside the selected DDPG-Single): final
     evaluation success and minimum horizontal distance on the test seeds, with 95% bootstrap intervals over seeds,
     and what the entrant's seeds cost (``core_hours``: :func:`heldout_core_hours`)."""
     rows = [
-        {"algo": algo, "config": which, "run": run, "entrant": entrant, "metric": metric, **summarize(seeds)}
-        for (algo, which, run, entrant), metrics in values.items()
-        for metric, seeds in metrics.items()
+        {"algo": algo, "config": which, "run": results.arms[name].run, "entrant": entrant, "metric": metric}
+        | summarize(results.scores(name, "final_eval", metric))
+        for name in ([] if results is None else results.arms)
+        for algo, which, entrant in [name.split("/")]
+        for metric, _ in HELDOUT_MEASURES
     ]
     return pd.DataFrame(rows, columns=HELDOUT_COLUMNS).merge(core_hours, on=["run", "entrant"], how="left")
 
@@ -96,39 +99,39 @@ PAPER_CONTRASTS = (("cd_maddpg", "ddpg_single"), ("cd_maddpg", "maddpg"))
 """The paper's two comparisons (its headline; curiosity on top of MADDPG), read here between selected configurations."""
 
 
-def gains_table(values: dict[HeldoutKey, dict[str, np.ndarray]]) -> pd.DataFrame:
-    """What tuning bought each learner (its selected configuration minus today's, on the test seeds), how the
-    selected DDPG-Single stands against each peer, and the paper's two comparisons between selected configurations:
-    the difference in means with its 95% bootstrap interval (each group's seeds resampled) and the smallest difference
-    these seeds can detect."""
-    by_config = {(algo, which, entrant): metrics for (algo, which, _, entrant), metrics in values.items()}
-    pairs = [(algo, "today") for algo in protocol.ALGORITHMS] + [("ddpg_single", peer) for peer in PEERS]
-    rows = []
-    for algo, baseline in pairs + list(PAPER_CONTRASTS):  # the selected configuration of ``algo`` against ``baseline``
-        selected = by_config.get((algo, "selected", algo))
-        if baseline == "today":
-            other = by_config.get((algo, "today", algo))
-        elif baseline in PEERS:
-            other = by_config.get((algo, "selected", baseline))
-        else:  # another learner's selected configuration
-            other = by_config.get((baseline, "selected", baseline))
-        if selected is None or other is None:
-            continue
-        for metric in HELDOUT_METRICS:
-            a, b = selected[metric], other[metric]
-            rows.append(
-                {
-                    "algo": algo,
-                    "entrant": algo,
-                    "baseline": baseline,
-                    "metric": metric,
-                    "n": a.size,
-                    "n_baseline": b.size,
-                    **difference_ci(a, b, relative=False),
-                    "detectable": detectable_difference(a, b),
-                }
-            )
-    return pd.DataFrame(rows, columns=GAIN_COLUMNS)
+def gain_comparisons() -> tuple[Comparison, ...]:
+    """What tuning bought each learner (its selected configuration against today's), the selected DDPG-Single against
+    each peer, and the paper's two comparisons between selected configurations, in both measures, as registry rows
+    (positive = the first better; a pair whose runs are not in yet is left out by :func:`evaluate`)."""
+    pairs = [(algo, "today", arm_name(algo, "today", algo)) for algo in protocol.ALGORITHMS]
+    pairs += [("ddpg_single", peer, arm_name("ddpg_single", "selected", peer)) for peer in PEERS]
+    pairs += [(algo, baseline, arm_name(baseline, "selected", baseline)) for algo, baseline in PAPER_CONTRASTS]
+    return tuple(
+        Comparison(
+            f"gain:{algo}:{baseline}:{metric}",
+            arm_name(algo, "selected", algo),
+            "final_eval",
+            metric,
+            higher,
+            against,
+            rule="none",
+        )
+        for algo, baseline, against in pairs
+        for metric, higher in HELDOUT_MEASURES
+    )
+
+
+def gains_table(results: Results | None) -> pd.DataFrame:
+    """:func:`gain_comparisons` evaluated: the difference in means (positive = the first better: success in points,
+    distance in metres closer), its 95% bootstrap interval (each side's seeds resampled), the two-sided permutation
+    p-value, Welch's interval, and the true difference these seeds would flag at p < 0.05 with 80% power (t
+    quantiles; "-" where a side has no spread)."""
+    if results is None:
+        return pd.DataFrame(columns=GAIN_COLUMNS)
+    table = evaluate(results, gain_comparisons())
+    parts = table["id"].str.split(":", expand=True)
+    table = table.assign(algo=parts[1], entrant=parts[1], baseline=parts[2], n_baseline=table["n_against"])
+    return table.assign(detectable=table["detectable_t"])[GAIN_COLUMNS]
 
 
 def heldout_section(tables_dir: Path) -> str:
@@ -176,7 +179,7 @@ def heldout_sentence(tables_dir: Path) -> str:
     gains = _table_or_empty(tables_dir / "tuning_gains.csv", GAIN_COLUMNS)
     contrasts = [  # the paper's comparisons, once both selected configurations have run
         f"{label(row.algo)} minus {label(row.baseline)} {format_ci(row.estimate, row.ci_low, row.ci_high, 100, '+.0f')} "
-        f"points ({_beside_detectable(row.estimate, row.detectable)})"
+        f"points (permutation p = {row.p_permutation:.2g}; {_beside_detectable(row.estimate, row.detectable)})"
         for row in gains[gains["metric"] == "success"].itertuples()
         if (row.algo, row.baseline) in PAPER_CONTRASTS
     ]
@@ -207,21 +210,28 @@ def _table_or_empty(path: Path, columns: list[str]) -> pd.DataFrame:
     return pd.read_csv(path) if path.exists() else pd.DataFrame(columns=columns)
 
 
+GAINS_INTRO = (
+    "What tuning bought each learner (selected against today), where the selected DDPG-Single stands against the peers "
+    "and, once their checks have run, the paper's two comparisons between selected configurations (CD-MADDPG against "
+    "DDPG-Single and against MADDPG; a reading the pre-registration did not list, at the tuning budget, not the "
+    "paper's). Each: the difference of the means over the test seeds, positive = the first better (success in points; "
+    "distance in cm closer) [95% bootstrap interval, each side's seeds resampled]; p, a two-sided permutation test of "
+    "the difference (exact where the splits are few, uncorrected); Welch's t interval; and the true difference these "
+    "seeds would flag at p < 0.05 with 80% power (t quantiles; - where a side has no spread)."
+)
+
+
 def gains_lines(gains: pd.DataFrame) -> str:
-    """The gains table as Markdown: each difference with its interval beside the smallest one its seeds can detect."""
+    """The gains table as Markdown: each difference with its interval, p-value and Welch interval beside the
+    difference its seeds would flag."""
     if gains.empty:
         return ""
     lines = [
         "",
-        "What tuning bought each learner (selected minus today), where the selected DDPG-Single stands against the "
-        "peers (DDPG-Single minus the peer) and, once their checks have run, the paper's two comparisons between "
-        "selected configurations (CD-MADDPG minus DDPG-Single and minus MADDPG; a reading the pre-registration did not "
-        "list, at the tuning budget, not the paper's): the difference of the means over the test seeds [95% bootstrap "
-        "interval, each side's seeds resampled], and beside it the smallest true difference these seeds detect (a "
-        "two-sided test at the 5% level, 80% power).",
+        GAINS_INTRO,
         "",
-        "| learner | against | success (points) | detectable | min horizontal distance (cm) | detectable |",
-        "|---|---|---|---|---|---|",
+        "| learner | against | success (points) | p | Welch | detectable | distance (cm closer) | p | Welch | detectable |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for (algo, baseline), rows in gains.groupby(["algo", "baseline"], sort=False):
         by = rows.set_index("metric")
@@ -233,13 +243,17 @@ def gains_lines(gains: pd.DataFrame) -> str:
         else:
             against = f"{label(baseline)} selected"
         lines.append(
-            f"| {label(algo)} selected | {against} | "
-            f"{format_ci(success['estimate'], success['ci_low'], success['ci_high'], 100, '+.0f')} | "
-            f"{100 * success['detectable']:.0f} | "
-            f"{format_ci(distance['estimate'], distance['ci_low'], distance['ci_high'], 100, '+.1f')} | "
-            f"{100 * distance['detectable']:.1f} |"
+            f"| {label(algo)} selected | {against} | {_gain_cells(success, '+.0f', '.0f')} | "
+            f"{_gain_cells(distance, '+.1f', '.1f')} |"
         )
     return "\n".join(lines) + "\n" + peer_verdict(gains)
+
+
+def _gain_cells(row: pd.Series, estimate: str, detectable: str) -> str:
+    welch = f"[{100 * row['welch_low']:{estimate}}, {100 * row['welch_high']:{estimate}}]"
+    flagged = "-" if pd.isna(row["detectable"]) else f"{100 * row['detectable']:{detectable}}"
+    shown = format_ci(row["estimate"], row["ci_low"], row["ci_high"], 100, estimate)
+    return f"{shown} | {row['p_permutation']:.2g} | {welch} | {flagged}"
 
 
 def peer_verdict(gains: pd.DataFrame) -> str:
@@ -260,5 +274,8 @@ def peer_verdict(gains: pd.DataFrame) -> str:
 
 
 def _beside_detectable(estimate: float, detectable: float) -> str:
-    """A difference in success beside the smallest one its seeds detect, in words."""
-    return f"{'larger' if abs(estimate) >= detectable else 'smaller'} than the {100 * detectable:.0f} points these seeds detect"
+    """A difference in success beside the true difference its seeds would flag, in words."""
+    if pd.isna(detectable):
+        return "one side has no spread"
+    size = "larger" if abs(estimate) >= detectable else "smaller"
+    return f"{size} than the {100 * detectable:.0f} points these seeds would flag with 80% power"
