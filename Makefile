@@ -1,5 +1,5 @@
 # Two commands are the whole set-up: `make test` and `make reproduce` create .venv and install the pinned
-# dependencies (pyproject.toml, with the `peers` extra the tests cover) whenever they are missing or older than it.
+# dependencies (pyproject.toml, with the `peers` and `calibration` extras the tests cover) whenever they are missing or older than it.
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -23,7 +23,7 @@ install: $(STAMP)  ## the pinned environment in .venv (every other target does t
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e ".[peers]"
+	$(PY) -m pip install --quiet --disable-pip-version-check -e ".[peers,calibration]"
 	@touch $(STAMP)
 
 lint: $(STAMP)  ## ruff: the lint rules and the formatter (pyproject.toml), checked, nothing rewritten

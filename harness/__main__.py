@@ -1,10 +1,10 @@
 """Command line over both wings:
-``python -m harness {run, tune, heldout, ablate, paper-tuned, replay, tolerance, scenes, guard, verify, migrate, aggregate,
-figures, sensitivity, report, check, compare, export, watch, tuning, list}``.
+``python -m harness {run, tune, heldout, ablate, paper-tuned, calibrate, replay, tolerance, scenes, guard, verify,
+migrate, aggregate, figures, sensitivity, report, check, compare, export, watch, tuning, list}``.
 
-Running (builds envs and learners): run, tune, heldout, ablate, paper-tuned, replay, tolerance, scenes, guard. Analysing
-(reads files only, needs neither torch nor pybullet): aggregate, figures, sensitivity, report, check, compare, export,
-watch, tuning.
+Running (builds envs and learners): run, tune, heldout, ablate, paper-tuned, calibrate, replay, tolerance, scenes, guard.
+Analysing (reads files only, needs neither torch nor pybullet): aggregate, figures, sensitivity, report, check, compare,
+export, watch, tuning.
 
     python -m harness run --profile quick --algos all --seeds 0-4 --jobs 2
     python -m harness run --profile smoke --set train.episodes=20 --dry-run
@@ -30,7 +30,7 @@ from pathlib import Path
 from . import tuned_ablations
 from .cast import ABLATIONS, DESCRIPTIONS, ENTRANTS, PAPER_ALGORITHMS, PEER_ENTRY_POINTS, PEERS
 from .config import available_profiles, check_name
-from .store import RESULTS_DIR, RUNS_DIR, TABLES_DIR
+from .store import RUNS_DIR, TABLES_DIR
 
 ARM_NAMES = tuple(arm.name for arm in tuned_ablations.ARMS)
 
@@ -240,6 +240,14 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="record this CPU's retrained prefixes in results/reference/reproduction_guard.parquet",
     )
+
+    calibrate = commands.add_parser(
+        "calibrate",
+        help="train this project's DDPG-Single and SB3's DDPG on panda-gym's PandaReachDense-v3 in one common setting "
+        "(the missing trials; pip install -e .[calibration]), then the calibration table and figure",
+    )
+    calibrate.add_argument("--seeds", type=parse_seeds, default=None, help="default: the calibration's five, 0-4")
+    calibrate.add_argument("--root", type=Path, default=None, help="the calibration's store (default: results/calibration)")
 
     compare = commands.add_parser(
         "compare",
@@ -702,6 +710,26 @@ def _main(argv: list[str] | None) -> int:
         shared = args.tables.resolve() == TABLES_DIR.resolve()  # the other profiles' sections need the committed tables
         for path in update_documents(args.tables, args.profile, documents, shared, args.root):
             print(f"updated {path}")
+        return 0
+
+    if args.command == "calibrate":
+        from . import calibration as plan
+        from .analysis.calibration import write_calibration
+        from .store import RESULTS_DIR
+
+        try:
+            from .run.calibrate import run_trial
+        except ImportError as missing:
+            print(f"error: the calibration needs panda-gym: pip install -e .[calibration] ({missing})", file=sys.stderr)
+            return 2
+        root = args.root or RESULTS_DIR / plan.ROOT
+        own = args.root is not None
+        for side in plan.SIDES:
+            for seed in args.seeds if args.seeds is not None else plan.SEEDS:
+                print(f"{side} seed {seed}: {run_trial(side, seed, root)}", flush=True)
+        tables, figures = (root / "tables", root / "figures") if own else (TABLES_DIR, FIGURES_DIR)
+        for path in write_calibration(root, tables, figures):
+            print(path)
         return 0
 
     if args.command == "compare":

@@ -51,7 +51,17 @@ class SB3Peer:
 
     multi_agent = False
 
-    def __init__(self, algorithm: type[OffPolicyAlgorithm], env: gymnasium.Env, config: Any, seed: int) -> None:
+    def __init__(
+        self,
+        algorithm: type[OffPolicyAlgorithm],
+        env: gymnasium.Env,
+        config: Any,
+        seed: int,
+        overrides: dict[str, Any] | None = None,
+        sigma: float = EXPLORATION_SIGMA,
+    ) -> None:
+        """``overrides``: further arguments of the SB3 model (the calibration's common setting: learning rate, gamma,
+        tau, batch, ``learning_starts``); ``sigma``: the exploration noise."""
         learner = config.learner
         n = env.action_space.shape[0]
         outside = _global_streams()
@@ -61,10 +71,11 @@ class SB3Peer:
             buffer_size=learner.buffer_size,
             train_freq=learner.train_every,
             gradient_steps=learner.gradient_steps,
-            action_noise=NormalActionNoise(np.zeros(n), EXPLORATION_SIGMA * np.ones(n)),
+            action_noise=NormalActionNoise(np.zeros(n), sigma * np.ones(n)),
             policy_kwargs={"net_arch": list(learner.hidden_sizes)},
             seed=seed,
             device="cpu",
+            **(overrides or {}),
         )
         self.model.set_logger(configure(None, []))
         self.streams = _global_streams()  # as SB3 seeded them

@@ -1,0 +1,49 @@
+"""The calibration on panda-gym (harness/calibration.py, harness/run/calibrate.py, harness/analysis/calibration.py),
+on a shrunken budget: both sides train in the store's format, deterministically, and the table regenerates."""
+
+import pandas as pd
+import pytest
+from harness_helpers import tables_equal_but_wall_time
+
+pytest.importorskip("panda_gym")
+
+from harness import calibration as plan  # noqa: E402
+from harness.analysis.calibration import calibration_tables, write_calibration  # noqa: E402
+from harness.run import calibrate  # noqa: E402
+from harness.store import read_json, verify_trial  # noqa: E402
+
+
+@pytest.fixture
+def small(monkeypatch):
+    monkeypatch.setattr(plan, "EPISODES", 12)
+    monkeypatch.setattr(plan, "EVAL_EVERY", 6)
+    monkeypatch.setattr(plan, "EVAL_EPISODES", 3)
+    monkeypatch.setattr(plan, "COMMON", plan.CommonSetting(warmup_steps=100, batch_size=32))
+
+
+def test_both_sides_train_into_the_stores_format_deterministically_and_the_table_regenerates(small, tmp_path):
+    root = tmp_path / "calibration"
+    for side in plan.SIDES:
+        for seed in (0, 1):
+            assert calibrate.run_trial(side, seed, root) == "complete"
+    assert calibrate.run_trial("ddpg_single", 0, root) == "skipped"
+    for side in plan.SIDES:
+        folder = root / plan.NAME / side / "seed_0"
+        meta = verify_trial(folder)  # manifest, hashes and row counts against the recorded budget
+        assert meta["task"] == plan.ENV_ID and meta["updates"] > 0 and meta["env_steps"] > plan.COMMON.warmup_steps
+        again = tmp_path / "again"
+        assert calibrate.run_trial(side, 0, again) == "complete"
+        for name in ("episodes", "evals"):
+            a, b = (pd.read_parquet(r / plan.NAME / side / "seed_0" / f"{name}.parquet") for r in (root, again))
+            assert tables_equal_but_wall_time(a, b), f"{side}: {name} differ between two runs of one seed"
+    ours = read_json(root / plan.NAME / "ddpg_single" / "seed_0" / "meta.json")["config"]["learner"]
+    assert ours["actor_lr"] == ours["critic_lr"] and ours["grad_clip_norm"] == 0.0
+    assert ours["noise_sigma_start"] == ours["noise_sigma_end"] == plan.COMMON.noise_sigma
+    table, differences = calibration_tables(root)
+    assert set(table["side"]) == set(plan.SIDES) and set(table["n"]) == {2} and (table["env_steps_per_s"] > 0).all()
+    assert list(differences["measure"]) == ["final success", "final distance to the goal"]
+    paths = write_calibration(root, tmp_path / "tables", tmp_path / "figures")
+    first = {p.name: p.read_bytes() for p in paths if p.suffix in (".csv", ".md")}
+    write_calibration(root, tmp_path / "tables", tmp_path / "figures")
+    assert {p.name: p.read_bytes() for p in paths if p.suffix in (".csv", ".md")} == first
+    assert (tmp_path / "figures" / "calibration_curves.png").exists()
