@@ -635,10 +635,13 @@ def _main(argv: list[str] | None) -> int:
         tables.mkdir(parents=True, exist_ok=True)
         for path in write_tuning(root, tables, figures):
             print(path)
-        if not own:  # the `paper_tuned` reading of the committed store, once all its trials are in
-            from .analysis.tuned_reading import write_reading
+        if not own:  # the pre-registered readings of the committed store, each once all its trials are in
+            from .analysis import ablation_reading, tuned_reading
 
-            for path in write_reading(RUNS_DIR, tables, figures):
+            for path in [
+                *tuned_reading.write_reading(RUNS_DIR, tables, figures),
+                *ablation_reading.write_reading(RUNS_DIR, tables),
+            ]:
                 print(path)
         if tables.resolve() == TABLES_DIR.resolve() and not own:  # the committed tables: refresh the committed docs
             for path in update_documents(TABLES_DIR, "paper"):

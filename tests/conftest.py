@@ -36,8 +36,8 @@ def rng():
 
 def pytest_terminal_summary(terminalreporter):
     """One visible line when the reproduction guard has no reference for this CPU kind (its tests then skip)."""
-    from harness.run.guard import GUARDED, expected_prefix
     from harness.cpukind import cpu_kind
+    from harness.run.guard import GUARDED, expected_prefix
 
     if any(expected_prefix(*guarded) is None for guarded in GUARDED):
         terminalreporter.write_line(

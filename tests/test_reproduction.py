@@ -8,8 +8,8 @@ holds per CPU kind (see :mod:`harness.run.guard`).
 
 import pytest
 
-from harness.run.guard import GUARD_EPISODES, GUARDED, expected_prefix, retrain_prefix
 from harness.cpukind import cpu_kind
+from harness.run.guard import GUARD_EPISODES, GUARDED, expected_prefix, retrain_prefix
 from harness.store import RUNS_DIR
 
 

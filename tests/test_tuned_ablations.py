@@ -5,6 +5,7 @@ import re
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from harness import protocol
 from harness import tuned_ablations as plan
@@ -65,3 +66,41 @@ def test_the_contrasts_are_read_in_their_holm_families_and_the_confirmation_on_t
     assert table.loc["C1", "direction"] == "worse"
     alone = confirmation_on_new_seeds(results).set_index("id")
     assert list(alone.index) == ["C1", "C2"] and set(alone["n"]) == {5}
+
+
+def test_the_reading_waits_for_every_arms_ten_seeds_then_writes_its_tables_and_section(tmp_path):
+    from harness_helpers import fake_trial
+
+    from harness.analysis.ablation_reading import arms, reading_section, trials_in, write_reading
+
+    tables, root = tmp_path / "tables", tmp_path / "runs"
+    tables.mkdir()
+    selected = {"cd_maddpg": 15, "ddpg": 14, "ddpg_single": 13, "maddpg": 9}
+    pd.DataFrame({"algo": list(selected), "trial": list(selected.values())}).to_csv(tables / "tuning_selected.csv", index=False)
+    rates = {"cd_maddpg": 0.9, "maddpg": 1.0, "ddpg_single": 0.4, "arm:cd_uniform": 0.95, "arm:cd_td_per": 0.9}
+    rates |= {"arm:maddpg_curious": 0.95, "arm:single_curious": 0.4}
+    every = arms(selected)
+    for name, rate in rates.items():
+        arm = every[name]
+        for seed in plan.SEEDS:
+            evals = pd.DataFrame({"episode": [0, 1], "success_rate": [0.0, min(1.0, rate + 0.01 * (seed % 3))]})
+            evals = evals.assign(**{m: 0.0 for m in ("return", "min_horizontal_distance_m", "final_horizontal_distance_m")})
+            evals = evals.assign(final_angle_deg=0.0, final_height_m=0.0)
+            episodes = evals.drop(columns="success_rate").iloc[1:].assign(success=0.0)
+            meta = {"algo": arm.algo, "seed": seed, "profile": arm.run}
+            fake_trial(root / arm.run / arm.algo / f"seed_{seed}", meta, episodes, evals)
+    assert trials_in(root, selected) == (70, 70)
+    last = root / every["arm:cd_td_per"].run / "maddpg_td_per" / "seed_2009"
+    (last / "manifest.json").rename(last / "away")
+    assert write_reading(root, tables) == [] and reading_section(tables, root).startswith("Pending: 69 of the 70 trials")
+    (last / "away").rename(last / "manifest.json")
+    assert [p.name for p in write_reading(root, tables)] == [
+        "tuned_ablations.csv", "tuned_ablations.md", "tuned_ablations_confirmation.csv", "tuned_ablations_confirmation.md"
+    ]  # fmt: skip
+    pooled = pd.read_csv(tables / "tuned_ablations.csv").set_index("id")
+    assert set(pooled.index) == {"A1", "A2", "A3", "A4", "S1", "S2", "S3", "C1", "C2"} and set(pooled["n"]) == {10}
+    assert pooled.loc["S1", "direction"] == "better" and pooled.loc["C1", "estimate"] == pytest.approx(-0.1, abs=0.02)
+    confirmation = pd.read_csv(tables / "tuned_ablations_confirmation.csv")
+    assert list(confirmation["id"]) == ["C1", "C2"] and set(confirmation["n"]) == {5}
+    section = reading_section(tables, root)
+    assert "| A1 | curiosity against uniform replay" in section and "| S3 * |" in section and "confirmation" in section

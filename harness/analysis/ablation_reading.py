@@ -6,13 +6,18 @@ within the primary family (A1-A4) and within the confirmation (C1-C2), the secon
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pandas as pd
 
 from .. import protocol
 from .. import tuned_ablations as plan
-from ..store import run_name
+from ..cast import label
+from ..store import completed_trials, run_name, write_csv, write_text
 from .comparisons import Comparison, evaluate, read_directions
 from .results import Arm, Results
+from .stats import format_ci
+from .verdict import selected_trials
 
 FAMILIES = {c.id: "primary" for c in plan.PRIMARY} | {c.id: None for c in plan.SECONDARY}
 FAMILIES |= {c.id: "confirmation" for c in plan.CONFIRMATION}
@@ -41,3 +46,92 @@ def confirmation_on_new_seeds(results: Results) -> pd.DataFrame:
     """The confirmation contrasts read on the 5 new seeds alone, with the same test."""
     confirmation = [c for c in contrasts() if FAMILIES[c.id] == "confirmation"]
     return read_directions(evaluate(results.of_seeds(plan.NEW_SEEDS), confirmation), FAMILIES, plan.ALPHA)
+
+
+def _expected(selected: dict[str, int]) -> dict[str, Arm]:
+    """The arms the reading needs, each on :data:`harness.tuned_ablations.SEEDS`: every contrast's two sides."""
+    every = {side for c in (*plan.PRIMARY, *plan.SECONDARY, *plan.CONFIRMATION) for side in (c.better, c.baseline)}
+    return {name: arm for name, arm in arms(selected).items() if name in every}
+
+
+def trials_in(runs_root: Path, selected: dict[str, int]) -> tuple[int, int]:
+    """How many of the trials the reading needs are complete, and how many it needs."""
+    needed = _expected(selected)
+    done = 0
+    for arm in needed.values():
+        done += len({s for algo, s, _ in completed_trials(runs_root, arm.run) if algo == arm.algo} & set(plan.SEEDS))
+    return done, len(needed) * len(plan.SEEDS)
+
+
+def side_label(side: str) -> str:
+    """A contrast's side in words: a learner's selected configuration, or an arm and whose configuration it runs."""
+    if not side.startswith("arm:"):
+        return f"{label(side)} (selected)"
+    arm = next(a for a in plan.ARMS if a.name == side.removeprefix("arm:"))
+    return f"{arm.name} ({label(arm.algo)} on {label(arm.parent)}'s selection)"
+
+
+HEADER = (
+    "| contrast | what it isolates | better - baseline | success (points) [bootstrap] | Welch | n | p | p (Holm) | "
+    "direction |\n|---|---|---|---|---|---|---|---|---|"
+)
+NOTE = (
+    "Which idea carries the gain, at the tuning budget ({episodes:,} episodes, {targets} held-out targets), by the rule "
+    "pre-registered above: final evaluation success, positive = the first side better; interval: 95% percentile "
+    "bootstrap; Welch: Welch's t interval; p: two-sided exact permutation test, Holm-adjusted within the primary "
+    "contrasts (A1-A4) and within the confirmation (C1-C2), the secondary ones (S) uncorrected; direction: the "
+    "estimate's sign where that p < {alpha}, else no difference detected. A row marked * compares two different "
+    "selected configurations. `quick`'s ablation table stays the 1,000-episode reading."
+)
+
+
+def contrast_markdown(table: pd.DataFrame, seeds: str) -> str:
+    """The contrast table as Markdown, one row per contrast, under its note."""
+    says = {c.id: c for c in (*plan.PRIMARY, *plan.SECONDARY, *plan.CONFIRMATION)}
+    rows = []
+    for r in table.itertuples():
+        c = says[r.id]
+        welch = f"[{100 * r.welch_low:+.0f}, {100 * r.welch_high:+.0f}]"
+        holm = "-" if pd.isna(r.family) else f"{r.p_holm:.2g}"
+        rows.append(
+            f"| {r.id}{' *' if c.caveat else ''} | {c.says} | {side_label(c.better)} - {side_label(c.baseline)} | "
+            f"{format_ci(r.estimate, r.ci_low, r.ci_high, 100, '+.0f')} | {welch} | {r.n} / {r.n_against} | "
+            f"{r.p_permutation:.2g} | {holm} | {r.direction} |"
+        )
+    note = NOTE.format(episodes=protocol.EPISODES, targets=protocol.TEST_TARGETS, alpha=plan.ALPHA)
+    return f"{note} Seeds: {seeds}.\n\n{HEADER}\n" + "\n".join(rows) + "\n"
+
+
+def write_reading(runs_root: Path, tables_dir: Path) -> list[Path]:
+    """Once every arm the reading needs has its 10 seeds (nothing before): ``tuned_ablations.{csv,md}`` (the pooled
+    10 seeds) and ``tuned_ablations_confirmation.{csv,md}`` (the 5 new seeds alone)."""
+    selected = selected_trials(tables_dir)
+    done, needed = trials_in(runs_root, selected)
+    if done < needed:
+        return []
+    results = Results.join(runs_root, "tuned_ablations", _expected(selected)).of_seeds(plan.SEEDS)
+    paths = []
+    for name, table, seeds in (
+        ("tuned_ablations", contrast_table(results), f"{plan.SEEDS[0]}-{plan.SEEDS[-1]}"),
+        (
+            "tuned_ablations_confirmation",
+            confirmation_on_new_seeds(results),
+            f"the new {plan.NEW_SEEDS[0]}-{plan.NEW_SEEDS[-1]} alone",
+        ),
+    ):
+        write_csv(tables_dir / f"{name}.csv", table)
+        write_text(tables_dir / f"{name}.md", contrast_markdown(table, seeds))
+        paths += [tables_dir / f"{name}.csv", tables_dir / f"{name}.md"]
+    return paths
+
+
+PENDING = "Pending: {done} of the {needed} trials this reading needs are in (each contrast's two sides on seeds {seeds}).\n"
+
+
+def reading_section(tables_dir: Path, runs_root: Path) -> str:
+    """The generated section: the pooled table and the confirmation once written, else how many trials are in."""
+    pooled, confirmation = tables_dir / "tuned_ablations.md", tables_dir / "tuned_ablations_confirmation.md"
+    if not pooled.exists():
+        done, needed = trials_in(runs_root, selected_trials(tables_dir))
+        return PENDING.format(done=done, needed=needed, seeds=f"{plan.SEEDS[0]}-{plan.SEEDS[-1]}")
+    return pooled.read_text() + "\nThe confirmation on the new seeds alone:\n\n" + confirmation.read_text()

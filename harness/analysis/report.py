@@ -17,7 +17,7 @@ import pandas as pd
 from ..cast import RANDOM, label
 from ..store import load_meta, write_text
 from ..thresholds import thresholds_of
-from . import ablations, heldout, paper, tuning, verdict
+from . import ablation_reading, ablations, heldout, paper, tuning, verdict
 from .answer import answer_section
 from .bench import summarize as summarize_bench
 from .claims import claims_markdown
@@ -432,6 +432,7 @@ def section_builders(tables_dir: Path, profile: str, runs_root: Path | None = No
         "paper_tuned_progress": lambda: verdict.progress_section(tables_dir, runs),
         "answer": lambda: answer_section(tables_dir, runs),
         "tuned_ablations_preregistration": ablations.preregistration_section,
+        "tuned_ablations_reading": lambda: ablation_reading.reading_section(tables_dir, runs),
     }
 
 
