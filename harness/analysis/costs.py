@@ -5,6 +5,7 @@ budget. Numbers only; the report formats them."""
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import pandas as pd
 
@@ -42,6 +43,31 @@ def sweep_status(meta: pd.DataFrame, seeds: int, algos: Sequence[str]) -> pd.Dat
             }
         )
     return pd.DataFrame(rows, columns=["algo", "seeds", "left", "median_cost_s", "stack"])
+
+
+@dataclass(frozen=True)
+class SweepTotals:
+    """What a sweep's status adds up to: trials left, their core-seconds at the median costs (the learners with no
+    complete trial to time left out, named in ``unknown``), the whole sweep's core-seconds (NaN while one has none)
+    and the learners timed on stacked trials, with their K."""
+
+    left_trials: int
+    left_s: float
+    whole_s: float
+    unknown: tuple[str, ...]
+    stacked: tuple[tuple[str, int], ...]
+
+
+def sweep_totals(status: pd.DataFrame, seeds: int) -> SweepTotals:
+    """:class:`SweepTotals` of a :func:`sweep_status` table for a sweep of ``seeds`` seeds per learner."""
+    timed = status[status["median_cost_s"].notna()]
+    return SweepTotals(
+        left_trials=int(status["left"].sum()),
+        left_s=float((timed["left"] * timed["median_cost_s"]).sum()),
+        whole_s=float((seeds * status["median_cost_s"]).sum(min_count=len(status))),
+        unknown=tuple(status.loc[(status["left"] > 0) & status["median_cost_s"].isna(), "algo"]),
+        stacked=tuple((r.algo, int(r.stack)) for r in status.itertuples() if r.stack > 1),
+    )
 
 
 def projected_trial_hours(runtime: pd.DataFrame, algos: Sequence[str], train_steps: int) -> dict[str, float]:

@@ -21,7 +21,7 @@ from . import ablation_reading, ablations, heldout, paper, tuning, verdict
 from .answer import answer_section
 from .bench import summarize as summarize_bench
 from .claims import claims_markdown
-from .costs import projected_trial_hours, sweep_status
+from .costs import projected_trial_hours, sweep_status, sweep_totals
 from .results import Results, stored_config
 from .stats import format_ci
 from .studies import ablation_markdown, sensitivity_markdown
@@ -369,33 +369,30 @@ def sweep_status_section(runs_dir: Path, profile: str, seeds: int | None = None,
     for r in status.itertuples():
         wall = f"{r.median_cost_s / 60:.0f}" if not np.isnan(r.median_cost_s) else "-"
         lines.append(f"| {label(r.algo)} | {len(r.seeds)} | {', '.join(map(str, r.seeds)) or '-'} | {wall} | {r.left} |")
-    left_trials = int(status["left"].sum())
-    unknown = [label(r.algo) for r in status.itertuples() if r.left and np.isnan(r.median_cost_s)]
-    left_s = sum(r.left * r.median_cost_s for r in status.itertuples() if r.left and not np.isnan(r.median_cost_s))
-    whole_s = sum(seeds * r.median_cost_s for r in status.itertuples())  # NaN while an algorithm has nothing to time
-    stacked = [f"{label(r.algo)} (K = {r.stack})" for r in status.itertuples() if r.stack > 1]
-    if left_trials and len(unknown) < len(algos):
-        lines += [
-            "",
-            f"Left: {left_trials} trials, at the median costs above about {left_s / 3600:.1f} h of one core, "
-            f"{left_s / 3600 / jobs:.1f} h with `--jobs {jobs}`"
-            + (f" (not counting {', '.join(unknown)}: no complete trial to time yet)." if unknown else "."),
-        ]
-    elif left_trials:
-        lines += ["", f"Left: {left_trials} trials (none complete yet to time)."]
-    if not np.isnan(whole_s):
-        lines += [
-            "",
-            f"The whole sweep ({seeds} seeds of each) at these costs: {whole_s / 3600:.1f} h of one core, "
-            f"{whole_s / 3600 / jobs:.1f} h with `--jobs {jobs}`.",
-        ]
-    lines += [
-        "",
-        "A trial's cost is its wall time, or for seeds trained together (`--stack K`) the group's wall time (its last "
-        "seed's) shared by its K seeds; where an algorithm has stacked trials only those are timed"
-        + (f": {', '.join(stacked)}." if stacked else " (none yet: every cost above is of a trial trained alone)."),
-    ]
+    totals = sweep_totals(status, seeds)
+    unknown = [label(a) for a in totals.unknown]
+    if totals.left_trials and len(unknown) < len(algos):
+        left_h = totals.left_s / 3600
+        not_counted = f" (not counting {', '.join(unknown)}: no complete trial to time yet)." if unknown else "."
+        lines += ["", SWEEP_LEFT.format(trials=totals.left_trials, hours=left_h, jobs=jobs, wall=left_h / jobs) + not_counted]
+    elif totals.left_trials:
+        lines += ["", f"Left: {totals.left_trials} trials (none complete yet to time)."]
+    if not np.isnan(totals.whole_s):
+        whole_h = totals.whole_s / 3600
+        lines += ["", SWEEP_WHOLE.format(seeds=seeds, hours=whole_h, jobs=jobs, wall=whole_h / jobs)]
+    stacked = ", ".join(f"{label(a)} (K = {k})" for a, k in totals.stacked)
+    lines += ["", SWEEP_COSTS + (f": {stacked}." if stacked else " (none yet: every cost above is of a trial trained alone).")]
     return "\n".join(lines) + "\n"
+
+
+SWEEP_LEFT = "Left: {trials} trials, at the median costs above about {hours:.1f} h of one core, {wall:.1f} h with `--jobs {jobs}`"
+SWEEP_WHOLE = (
+    "The whole sweep ({seeds} seeds of each) at these costs: {hours:.1f} h of one core, {wall:.1f} h with `--jobs {jobs}`."
+)
+SWEEP_COSTS = (
+    "A trial's cost is its wall time, or for seeds trained together (`--stack K`) the group's wall time (its last "
+    "seed's) shared by its K seeds; where an algorithm has stacked trials only those are timed"
+)
 
 
 RUNTIME_PROFILES = ["smoke", "quick", "quick_dense", "quick_maddpg_schedule", "paper"]
