@@ -47,3 +47,8 @@ def test_both_sides_train_into_the_stores_format_deterministically_and_the_table
     write_calibration(root, tmp_path / "tables", tmp_path / "figures")
     assert {p.name: p.read_bytes() for p in paths if p.suffix in (".csv", ".md")} == first
     assert (tmp_path / "figures" / "calibration_curves.png").exists()
+    from harness.analysis.calibration import calibration_section
+
+    said = calibration_section(tmp_path / "tables")
+    assert said.startswith(f"On panda-gym's {plan.ENV_ID} (2 seeds per side") and "permutation p = " in said
+    assert calibration_section(tmp_path / "no tables").startswith("The calibration on panda-gym's")

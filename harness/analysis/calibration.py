@@ -16,7 +16,7 @@ from ..cast import label
 from ..images import save_figure
 from ..store import load_meta, load_tables, write_csv, write_text
 from .figures import convergence_figure
-from .stats import bootstrap_ci, difference_ci, permutation_p_value, welch_interval
+from .stats import bootstrap_ci, difference_ci, format_ci, permutation_p_value, welch_interval
 
 MEASURES = (("success_rate", "final success", 100.0, "%"), ("final_distance_m", "final distance to the goal", 100.0, " cm"))
 """Per seed, from the final evaluation (the deterministic policy on the 20 fixed reset seeds)."""
@@ -96,3 +96,35 @@ def write_calibration(root: Path, tables_dir: Path, figures_dir: Path) -> list[P
     fig, _ = convergence_figure(evals, "success_rate", "evaluation success", 1.0, title, 1, x_axis="env_steps")
     figures_dir.mkdir(parents=True, exist_ok=True)
     return paths + save_figure(fig, figures_dir, "calibration_curves")
+
+
+SENTENCE = (
+    "On panda-gym's {env} ({seeds} seeds per side, one common setting, `python -m harness calibrate`), this project's "
+    "DDPG-Single reached {ours_success} final success and {ours_distance} final distance to the goal, stable-baselines3's "
+    "DDPG {sb3_success} and {sb3_distance} (DDPG-Single minus SB3: {gap_success} points, permutation p = {p_success:.2g}; "
+    "{gap_distance} cm, p = {p_distance:.2g}); env steps per second of env time, DDPG-Single {ours_rate:.0f}, SB3 "
+    "{sb3_rate:.0f} (wall time, training included: {ours_wall:.0f} and {sb3_wall:.0f}), measured in the same runs. "
+    "Read against SB3 on the same loop and seeds, not against a published number."
+)
+PENDING = "The calibration on panda-gym's {env} has not run yet (`python -m harness calibrate`)."
+
+
+def calibration_section(tables_dir: Path) -> str:
+    """The calibration in one paragraph, from its committed tables (or that it has not run)."""
+    if not (tables_dir / "calibration.csv").exists():
+        return PENDING.format(env=plan.ENV_ID) + "\n"
+    table = pd.read_csv(tables_dir / "calibration.csv").set_index(["side", "measure"])
+    gaps = pd.read_csv(tables_dir / "calibration_differences.csv").set_index("measure")
+    (_, success, scale, unit), (_, distance, _, dunit) = MEASURES
+    values = {}
+    for prefix, side in zip(("ours", "sb3"), plan.SIDES):
+        for key, measure, u in (("success", success, unit), ("distance", distance, dunit)):
+            r = table.loc[(side, measure)]
+            values[f"{prefix}_{key}"] = format_ci(r["mean"], r["ci_low"], r["ci_high"], scale, ".3g", u)
+        values[f"{prefix}_rate"] = table.loc[(side, success), "env_steps_per_s"]
+        values[f"{prefix}_wall"] = table.loc[(side, success), "wall_steps_per_s"]
+    for key, measure in (("success", success), ("distance", distance)):
+        g = gaps.loc[measure]
+        values[f"gap_{key}"] = format_ci(g["estimate"], g["ci_low"], g["ci_high"], 100, "+.3g")
+        values[f"p_{key}"] = g["p_permutation"]
+    return SENTENCE.format(env=plan.ENV_ID, seeds=int(table["n"].max()), **values) + "\n"

@@ -20,6 +20,7 @@ from ..thresholds import thresholds_of
 from . import ablation_reading, ablations, heldout, paper, tuning, verdict
 from .answer import answer_section
 from .bench import summarize as summarize_bench
+from .calibration import calibration_section
 from .claims import claims_markdown
 from .costs import projected_trial_hours, sweep_status, sweep_totals
 from .results import Results, stored_config
@@ -428,6 +429,7 @@ def section_builders(tables_dir: Path, profile: str, runs_root: Path | None = No
         "paper_tuned_preregistration": lambda: verdict.preregistration_section(tables_dir),
         "paper_tuned_progress": lambda: verdict.progress_section(tables_dir, runs),
         "answer": lambda: answer_section(tables_dir, runs),
+        "calibration": lambda: calibration_section(tables_dir),
         "tuned_ablations_preregistration": ablations.preregistration_section,
         "tuned_ablations_reading": lambda: ablation_reading.reading_section(tables_dir, runs),
     }
