@@ -83,32 +83,43 @@ def results_section(tables_dir: Path, profile: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+VERDICT = "**What we found** (profile `{profile}`; of the paper's {claims} claims: {tally}; seeds: {seeds})."
+VERDICT_CLAIM = "{claim}: ours {ours} (n = {n}), paper {paper}: **{verdict}**."
+VERDICT_SINGLE = "DDPG-Single's final success rate: {rate}."
+DEFAULT_CAVEAT = (
+    "Every learner setting the paper leaves out is ours (paper_repro.md, assumptions), and these verdicts were made "
+    "under the default (untuned) settings, which may handicap the multi-agent learners: {until}"
+)
+UNTIL_TUNED = "until the tuned configurations run at this budget, they speak of our settings as much as of the paper."
+TUNED_IN = "the tuned configurations at this budget are read in README's answer (3) and paper_repro.md, paper_tuned."
+TUNING_STUDY = (
+    'The tuning study is pre-registered (paper_repro.md, "How each method is tuned"): {done} of its {total} trials have run.'
+)
+
+
 def verdict_section(tables_dir: Path, profile: str) -> str:
-    """The answer up front: how the paper's claims fare at this profile, its two headline numbers against ours, n."""
+    """The detailed verdict: how the paper's claims fare at this profile, its two headline numbers against ours, n,
+    what the default settings mean for them, and the tuning study's held-out check."""
     claims = pd.read_csv(tables_dir / f"{profile}_claims.csv", keep_default_na=False).set_index("claim")
     final = pd.read_csv(tables_dir / f"{profile}_final.csv")
     pick = final[final.source == "final_eval"].set_index(["algo", "metric"])
-    counts = claims["verdict"].value_counts()
-    tally = ", ".join(f"{n} {verdict}" for verdict, n in counts.items())
+    tally = ", ".join(f"{n} {verdict}" for verdict, n in claims["verdict"].value_counts().items())
     seeds = ", ".join(f"{label(a)} {int(pick.loc[(a, 'success'), 'n'])}" for a in PAPER_ORDER if (a, "success") in pick.index)
-    lines = [f"**What we found** (profile `{profile}`; of the paper's {len(claims)} claims: {tally}; seeds: {seeds})."]
+    lines = [VERDICT.format(profile=profile, claims=len(claims), tally=tally, seeds=seeds)]
     for claim in ("CD-MADDPG final success rate", "CD-MADDPG converged minimum distance"):
         if claim in claims.index:
             row = claims.loc[claim]
-            lines.append(f"{claim}: ours {row['ours']} (n = {row['n_seeds']}), paper {row['paper']}: **{row['verdict']}**.")
+            lines.append(
+                VERDICT_CLAIM.format(claim=claim, ours=row["ours"], n=row["n_seeds"], paper=row["paper"], verdict=row["verdict"])
+            )
     if ("ddpg_single", "success") in pick.index:
         single = pick.loc[("ddpg_single", "success")]
-        rate = format_ci(single["mean"], single["ci_low"], single["ci_high"], 100, ".0f", "%")
-        lines.append(f"DDPG-Single's final success rate: {rate}.")
+        lines.append(VERDICT_SINGLE.format(rate=format_ci(single["mean"], single["ci_low"], single["ci_high"], 100, ".0f", "%")))
+    tuned = (tables_dir / "paper_tuned_primary.csv").exists()
+    lines.append(DEFAULT_CAVEAT.format(until=TUNED_IN if tuned else UNTIL_TUNED))
     trials = tables_dir / "tuning_trials.csv"
     done = len(pd.read_csv(trials)) if trials.exists() else 0
-    lines.append(
-        "Every learner setting the paper leaves out is ours (paper_repro.md, assumptions), and these verdicts were made "
-        "under today's untuned settings, which may handicap the multi-agent learners: until the tuned configurations run "
-        "at this budget, they speak of our settings as much as of the paper. The tuning study is pre-registered "
-        f'(paper_repro.md, "How each method is tuned"): {done} of its '
-        f"{tuning.protocol.TRIALS * len(tuning.protocol.ALGORITHMS)} trials have run."
-    )
+    lines.append(TUNING_STUDY.format(done=done, total=tuning.protocol.TRIALS * len(tuning.protocol.ALGORITHMS)))
     lines.append(heldout.heldout_sentence(tables_dir))
     return " ".join(line for line in lines if line) + "\n"
 
