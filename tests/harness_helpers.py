@@ -5,6 +5,7 @@ import dataclasses
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from harness.analysis.results import Arm, Results
 from harness.config import load_run_config
@@ -84,3 +85,34 @@ def made_up_results(values: dict[str, list[float]], eval_tail_repeats: bool = Tr
     arms = {arm: Arm("unit", arm) for arm in values}
     configs = {arm: config for arm in values}
     return Results("unit", arms, configs, pd.DataFrame(episodes), pd.DataFrame(evals), pd.DataFrame(), Path("."))
+
+
+def assert_resumes_bit_identically(algo: str, root: Path, max_episode_steps: int = 20) -> None:
+    """Trains ``algo`` (seed 3, 8 episodes) whole, and again stopped right after its first checkpoint and resumed; the
+    two trials' episodes, evaluations and diagnostics must be equal (wall time aside)."""
+    import harness.run.trial as trial
+    from harness.run.group import run_trial
+
+    config = tiny_config("train.episodes=8", "train.checkpoint_every=4", f"env.max_episode_steps={max_episode_steps}")
+    assert run_trial(algo, 3, config, root / "whole") == "complete"
+
+    class Stop(Exception):
+        pass
+
+    real = trial.save_checkpoint_file
+
+    def save_then_stop(path, payload):
+        real(path, payload)
+        raise Stop
+
+    trial.save_checkpoint_file = save_then_stop
+    try:
+        with pytest.raises(Stop):
+            run_trial(algo, 3, config, root / "resumed")
+    finally:
+        trial.save_checkpoint_file = real
+    assert (root / "resumed" / "checkpoint.pt").exists()
+    assert run_trial(algo, 3, config, root / "resumed") == "complete"
+    for name in ("episodes", "evals", "diagnostics"):
+        a, b = (pd.read_parquet(root / f / f"{name}.parquet") for f in ("whole", "resumed"))
+        assert tables_equal_but_wall_time(a, b), f"{algo}: {name} differ after resuming"

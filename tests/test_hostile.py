@@ -6,7 +6,7 @@ import pickle
 
 import pandas as pd
 import pytest
-from harness_helpers import tables_equal_but_wall_time, tiny_config
+from harness_helpers import assert_resumes_bit_identically, tables_equal_but_wall_time, tiny_config
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -103,31 +103,7 @@ def test_checkpoints_round_trip_numpy_arrays_numbers_and_tensors(tmp_path):
 def test_every_entrant_resumes_bit_identically(tmp_path, algo):
     """A trial stopped after a checkpoint and resumed equals the uninterrupted one (the random floor once did not:
     its generator was not checkpointed). The optional peers have theirs in tests/test_peers.py."""
-    import harness.run.trial as trial
-
-    config = tiny_config("train.episodes=8", "train.checkpoint_every=4", "env.max_episode_steps=20")
-    assert run_trial(algo, 3, config, tmp_path / "whole") == "complete"
-
-    class Stop(Exception):
-        pass
-
-    real = trial.save_checkpoint_file
-
-    def save_then_stop(path, payload):
-        real(path, payload)
-        raise Stop
-
-    trial.save_checkpoint_file = save_then_stop
-    try:
-        with pytest.raises(Stop):
-            run_trial(algo, 3, config, tmp_path / "resumed")
-    finally:
-        trial.save_checkpoint_file = real
-    assert (tmp_path / "resumed" / "checkpoint.pt").exists()
-    assert run_trial(algo, 3, config, tmp_path / "resumed") == "complete"
-    for name in ("episodes", "evals", "diagnostics"):
-        a, b = (pd.read_parquet(tmp_path / f / f"{name}.parquet") for f in ("whole", "resumed"))
-        assert tables_equal_but_wall_time(a, b), f"{algo}: {name} differ after resuming"
+    assert_resumes_bit_identically(algo, tmp_path)
 
 
 def _copy(store, tmp_path):

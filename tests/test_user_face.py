@@ -264,30 +264,10 @@ def test_make_reproduce_checks_its_profile_before_anything_runs(tmp_path):
 
 
 def test_a_learner_written_from_the_contract_trains_resumes_and_shows_beside_the_committed_smoke_trials(tmp_path):
-    from harness_helpers import tables_equal_but_wall_time
-
-    import harness.run.trial as trial
-    from harness.run.group import run_trial
+    from harness_helpers import assert_resumes_bit_identically
 
     entry = "linear_model_learner:linear_model"
-    config = tiny_config("train.episodes=8", "train.checkpoint_every=4", "env.max_episode_steps=30")
-    assert run_trial(entry, 3, config, tmp_path / "whole") == "complete"
-    real = trial.save_checkpoint_file
-
-    def save_then_stop(path, payload):
-        real(path, payload)
-        raise KeyboardInterrupt
-
-    trial.save_checkpoint_file = save_then_stop
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            run_trial(entry, 3, config, tmp_path / "resumed")
-    finally:
-        trial.save_checkpoint_file = real
-    assert run_trial(entry, 3, config, tmp_path / "resumed") == "complete"
-    for name in ("episodes", "evals", "diagnostics"):
-        a, b = (pd.read_parquet(tmp_path / f / f"{name}.parquet") for f in ("whole", "resumed"))
-        assert tables_equal_but_wall_time(a, b), name
+    assert_resumes_bit_identically(entry, tmp_path, max_episode_steps=30)
 
     mine = tmp_path / "mine"  # the README's three commands, the profile's own configuration
     run = _harness("run", "--profile", "smoke", "--algos", entry, "--seeds", "0", "--jobs", "1", "--no-progress", "--root", mine)
