@@ -30,7 +30,7 @@ from pathlib import Path
 from . import tuned_ablations
 from .cast import ABLATIONS, DESCRIPTIONS, ENTRANTS, PAPER_ALGORITHMS, PEER_ENTRY_POINTS, PEERS
 from .config import available_profiles, check_name
-from .store import RUNS_DIR, TABLES_DIR
+from .store import RESULTS_DIR, RUNS_DIR, TABLES_DIR
 
 ARM_NAMES = tuple(arm.name for arm in tuned_ablations.ARMS)
 
@@ -718,7 +718,6 @@ def _main(argv: list[str] | None) -> int:
     if args.command == "calibrate":
         from . import calibration as plan
         from .analysis.calibration import write_calibration
-        from .store import RESULTS_DIR
 
         try:
             from .run.calibrate import run_trial

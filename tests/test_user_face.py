@@ -284,3 +284,9 @@ def test_a_learner_written_from_the_contract_trains_resumes_and_shows_beside_the
     ).exists()
     twice = _harness("aggregate", "--profile", "smoke", "--root", mine, "--beside", mine)
     assert twice.returncode == 2 and "a --root of your own" in twice.stderr
+
+
+def test_the_ci_gate_runs_from_the_command_line_on_the_committed_smoke_trials():
+    """`make check`'s last step, as CI runs it (a name shadowed inside the command dispatcher once broke it there)."""
+    done = _harness("check", "--profile", "smoke")
+    assert done.returncode == 0 and "check passed" in done.stdout, done.stderr[-2000:]
