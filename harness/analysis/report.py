@@ -53,6 +53,18 @@ def _interval(row: pd.Series, scale: float = 1.0, digits: int = 2) -> str:
     return format_ci(row["mean"], row["ci_low"], row["ci_high"], scale, f".{digits}f")
 
 
+RESULTS_INTRO = (
+    "Profile `{profile}`: mean over seeds [95% bootstrap interval]; final evaluation = the deterministic policy on the "
+    "fixed evaluation targets after the last training episode; late evaluations = the mean of the last 10% of the "
+    "evaluations (a single one where evaluations are sparse, then the same as the final one); training = the last 10% "
+    "of training episodes."
+)
+RESULTS_HEADER = (
+    "| algorithm | seeds | final eval success | late eval success | final eval min. distance (cm) | training success | "
+    "training min. distance (cm) | median trial wall time (s) |\n|---|---|---|---|---|---|---|---|"
+)
+
+
 def results_section(tables_dir: Path, profile: str) -> str:
     """Final evaluation success and minimum distance per algorithm, with 95% intervals, seeds and run time."""
     final = pd.read_csv(tables_dir / f"{profile}_final.csv")
@@ -61,17 +73,7 @@ def results_section(tables_dir: Path, profile: str) -> str:
         final[final.source == source].set_index(["algo", "metric"])
         for source in ("final_eval", "eval_last_10pct", "train_last_10pct")
     )
-    lines = [
-        f"Profile `{profile}`: mean over seeds [95% bootstrap interval]; final evaluation = the deterministic policy on "
-        "the fixed "
-        "evaluation targets after the last training episode; late evaluations = the mean of the last 10% of the evaluations "
-        "(a single one where evaluations are sparse, then the same as the final one); training = the last 10% of "
-        "training episodes.",
-        "",
-        "| algorithm | seeds | final eval success | late eval success | final eval min. distance (cm) | training success | "
-        "training min. distance (cm) | median trial wall time (s) |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
+    lines = [RESULTS_INTRO.format(profile=profile), "", RESULTS_HEADER]
     for algo in sorted({a for a, _ in pick.index}, key=lambda a: (a in ("scripted_ik", "random"), a)):
         success, distance = pick.loc[(algo, "success")], pick.loc[(algo, "min_horizontal_distance_m")]
         t_success, t_distance = train.loc[(algo, "success")], train.loc[(algo, "min_horizontal_distance_m")]
@@ -131,21 +133,27 @@ SOURCE_NAMES = {
 }
 
 
+HEADLINE_INTRO = (
+    "Profile `{profile}`; positive = CD-MADDPG better. Paper: +{success:.0%} success rate, +{distance:.0%} distance accuracy."
+)
+HEADLINE_NONE = "No complete trials of both CD-MADDPG and DDPG-Single in profile `{profile}` yet."
+HEADLINE_HEADER = (
+    "| measured on | quantity | CD-MADDPG | DDPG-Single | improvement (absolute) | improvement (relative) | n | paper |\n"
+    "|---|---|---|---|---|---|---|---|"
+)
+
+
 def headline_section(tables_dir: Path, profile: str) -> str:
     """The paper's two comparisons, CD-MADDPG against DDPG-Single, absolute and relative, with intervals."""
     head = pd.read_csv(tables_dir / f"{profile}_headline.csv")
     claimed = paper.HEADLINE
     lines = [
-        f"Profile `{profile}`; positive = CD-MADDPG better. Paper: +{claimed['success']:.0%} success rate, "
-        f"+{claimed['min_horizontal_distance_m']:.0%} distance accuracy.",
+        HEADLINE_INTRO.format(profile=profile, success=claimed["success"], distance=claimed["min_horizontal_distance_m"]),
         "",
     ]
     if head.empty:
-        return "\n".join(lines + [f"No complete trials of both CD-MADDPG and DDPG-Single in profile `{profile}` yet."]) + "\n"
-    lines += [
-        "| measured on | quantity | CD-MADDPG | DDPG-Single | improvement (absolute) | improvement (relative) | n | paper |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
+        return "\n".join(lines + [HEADLINE_NONE.format(profile=profile)]) + "\n"
+    lines.append(HEADLINE_HEADER)
     for _, row in head.iterrows():
         success = row["metric"] == "success"
         scale, unit = (1.0, "") if success else (100.0, " cm")
