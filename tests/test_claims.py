@@ -81,6 +81,12 @@ def test_claims_on_a_synthetic_store(tmp_path):
     assert table.filter(like="peaks near 13,000", axis=0)["verdict"].item() == "not testable"  # 400 episodes
     assert table.loc["CD-MADDPG converged minimum distance", "detectable"].endswith(" cm")  # every judged row says it
     assert "| detectable |" in claims_markdown(table.reset_index(), "unit")
+    tests = table["tests"]  # beside every bootstrap interval: a permutation p and Welch, a t interval, or P(X > Y)
+    assert tests["success rate: CD-MADDPG over DDPG-Single (absolute points)"].startswith("p = ")
+    assert "Welch [" in tests["success rate: CD-MADDPG over DDPG-Single (absolute points)"]
+    assert "Welch" not in tests["success rate: CD-MADDPG over DDPG-Single (relative)"]
+    assert tests["CD-MADDPG converged minimum distance"].startswith("t [")
+    assert tests.filter(like="initial descent").item().startswith("P(X > Y): CD-MADDPG > DDPG-Single 1.00 [")
 
 
 def test_too_few_seeds_are_not_judged(tmp_path):

@@ -37,7 +37,7 @@ from .comparisons import (
     verdict,
 )
 from .results import CONVERGENCE_FRACTION, DESCENT_FRACTION, Results, curves
-from .stats import DETECT_ALPHA, DETECT_POWER, format_ci
+from .stats import DETECT_ALPHA, DETECT_POWER, format_ci, improvement_ci, probability_of_improvement
 
 PAPER_ORDER = paper.DESCENT_ORDER
 PEAK_EPISODE, PEAK_BAND = paper.PEAK_EPISODE, paper.PEAK_BAND
@@ -118,11 +118,33 @@ def _n(r: pd.Series) -> str:
 
 
 def _shown_detectable(r: pd.Series, unit: str) -> str:
-    """The row's detectable difference (normal approximation) in the claim's unit; '-' without one."""
-    if not r["defined"] or not np.isfinite(r["detectable"]):
+    """The row's detectable difference (t quantiles) in the claim's unit; '-' without one."""
+    if not r["defined"] or not np.isfinite(r["detectable_t"]):
         return "-"
     shown = " points" if unit == "%" and pd.isna(r["against"]) else unit
-    return f"{r['detectable'] * 100:.3g}{shown}"
+    return f"{r['detectable_t'] * 100:.3g}{shown}"
+
+
+def _tests(r: pd.Series, sign: float = 1.0, scale: float = 100.0) -> str:
+    """Beside the bootstrap interval: the permutation p-value and Welch's interval of a difference (Welch's only for
+    an absolute one), or the t interval of one learner's mean; ``sign`` -1 reads the difference the other way."""
+    if not r["defined"]:
+        return "-"
+    low, high = sorted((sign * r["welch_low"] * scale, sign * r["welch_high"] * scale))
+    if pd.isna(r["against"]):
+        return f"t [{low:.3g}, {high:.3g}]"
+    return f"p = {r['p_permutation']:.2g}" + ("" if r["relative"] else f"; Welch [{low:+.3g}, {high:+.3g}]")
+
+
+def _improvements(results: Results, pairs: pd.DataFrame) -> str:
+    """P(X > Y) with its bootstrap interval for each pair of an ordering claim (X the side claimed better; both
+    orderings' quantities are higher-is-better: the descent's drop, final success)."""
+    parts = []
+    for _, r in pairs.iterrows():
+        x, y = (results.scores(arm, r["source"], r["metric"]) for arm in (r["arm"], r["against"]))
+        low, high = improvement_ci(x, y)
+        parts.append(f"{label(r['arm'])} > {label(r['against'])} {probability_of_improvement(x, y):.2f} [{low:.2f}, {high:.2f}]")
+    return "P(X > Y): " + "; ".join(parts)
 
 
 def _ordering(pairs: pd.DataFrame) -> str:
@@ -132,7 +154,7 @@ def _ordering(pairs: pd.DataFrame) -> str:
 
 def _least_detectable(pairs: pd.DataFrame, unit: str) -> str:
     """The largest of the pairs' detectable differences (the pair these seeds resolve least), in cm or points."""
-    value = max(pairs["detectable"])  # in the registry's order, as Python's max keeps the first of equals
+    value = max(pairs["detectable_t"])  # in the registry's order, as Python's max keeps the first of equals
     return "-" if not np.isfinite(value) else f"{value * 100:.3g}{unit}"
 
 
@@ -143,7 +165,7 @@ def claims_table(results: Results) -> pd.DataFrame:
     episodes, budget, present = results.episodes, results.budget, set(results.arms)
     rows: list[dict] = []
 
-    def add(claim: str, claimed: str, ours: str, n: str, result: str, note: str, detectable: str = "-") -> None:
+    def add(claim: str, claimed: str, ours: str, n: str, result: str, note: str, detectable: str = "-", tests: str = "-") -> None:
         counts = [int(v) for v in n.split("/") if v.strip().isdigit()]
         if counts and min(counts) < MIN_SEEDS and result != "not testable":
             result, note = "not testable", f"fewer than {MIN_SEEDS} seeds: too few to judge by; {note}"
@@ -154,6 +176,7 @@ def claims_table(results: Results) -> pd.DataFrame:
                 "claim": claim,
                 "paper": claimed,
                 "ours": ours,
+                "tests": tests,
                 "n_seeds": n,
                 "detectable": detectable,
                 "verdict": result,
@@ -175,7 +198,7 @@ def claims_table(results: Results) -> pd.DataFrame:
                 r = evaluated.loc[w.comparison.id]
                 note = w.note if r["verdict"] != "not testable" or not r["reason"] else f"{r['reason']}; {w.note}"
                 note = r["reason"] if not r["defined"] else note  # an undefined quantity: the reason is all there is
-                add(w.claim, w.paper, _ours(r, w.unit), _n(r), r["verdict"], note, _shown_detectable(r, w.unit))
+                add(w.claim, w.paper, _ours(r, w.unit), _n(r), r["verdict"], note, _shown_detectable(r, w.unit), _tests(r))
 
     if available(((CLAIM_DESCENT, ORDER_TEXT),), *PAPER_ORDER):
         pairs = evaluated.loc[[c.id for c in DESCENT_PAIRS]]
@@ -190,6 +213,7 @@ def claims_table(results: Results) -> pd.DataFrame:
             f"drop of the smoothed minimum distance over the first {DESCENT_FRACTION:.0%} of training; verdict from the "
             "six pairwise intervals",
             _least_detectable(pairs, " cm (least detectable pair)"),
+            _improvements(results, pairs),
         )
 
     if available(((CLAIM_DDPG_FAILS, "no better than random"),), "ddpg", RANDOM):
@@ -203,6 +227,7 @@ def claims_table(results: Results) -> pd.DataFrame:
             verdict(low, high, 0.0, True),
             "converged minimum distance against the uniform random policy run as a trial",
             _shown_detectable(r, " cm"),
+            _tests(r, sign=-1.0),
         )
 
     if available(((CLAIM_BEST, "best"),), *PAPER_ORDER):
@@ -218,6 +243,7 @@ def claims_table(results: Results) -> pd.DataFrame:
             if anyone
             else "no algorithm succeeds at this budget",
             _least_detectable(pairs, " points (least detectable pair)"),
+            _improvements(results, pairs) if anyone else "-",
         )
 
     convergence = (("return", "reward"), ("final_angle_deg", "angular error"), ("final_height_m", "height"))
@@ -254,27 +280,32 @@ def claims_table(results: Results) -> pd.DataFrame:
                 str(r["n"]),
                 "within CI" if r["ci_low"] <= 0 <= r["ci_high"] else "not reproduced",
                 "converged = no change between the last two tenths of training: the claim is the value 0, so at best within CI",
-                "-" if not np.isfinite(r["detectable"]) else f"{r['detectable'] * scale:.3g}{unit}",
+                "-" if not np.isfinite(r["detectable_t"]) else f"{r['detectable_t'] * scale:.3g}{unit}",
+                _tests(r, scale=scale),
             )
     return pd.DataFrame(rows).assign(task=paper.task_description(env), task_differences="; ".join(differences))
 
 
+CLAIMS_INTRO = (
+    "Profile `{profile}`. Task: {task}. Intervals: 95% bootstrap over seeds; n = seeds (ours / baseline where two); "
+    "tests, beside the bootstrap: for a difference the two-sided permutation p-value and Welch's t interval (absolute "
+    "differences), for one learner's value the t interval of its mean, for an ordering the probability of improvement "
+    "P(X > Y) of each pair with its bootstrap interval; detectable = the true difference these seeds would flag at "
+    "p < {alpha} with {power:.0%} power (two-sided Welch t test, t quantiles, from the seeds' own spread; against the "
+    "paper's value for one learner, between the two for a comparison)."
+)
+NOT_THE_TASK = "**Not the paper's task**, so no claim is judged on it: {differences}."
+CLAIMS_HEADER = "| claim | paper | ours | tests | n | detectable | verdict | note |\n|---|---|---|---|---|---|---|---|"
+
+
 def claims_markdown(table: pd.DataFrame, profile: str) -> str:
+    """The claims table as Markdown under its note (and, off the paper's task, the line that says so)."""
     task, differences = (table["task"].iloc[0], table["task_differences"].iloc[0]) if len(table) else ("-", "")
-    lines = [
-        f"Profile `{profile}`. Task: {task}. Intervals: 95% bootstrap over seeds; n = seeds (ours / baseline where two); "
-        f"detectable = the smallest true difference these seeds find with {DETECT_POWER:.0%} power at "
-        f"alpha = {DETECT_ALPHA} (two-sided, normal approximation from the seeds' own spread; against the paper's value "
-        "for one learner, between the two for a comparison).",
-        "",
-    ]
+    lines = [CLAIMS_INTRO.format(profile=profile, task=task, alpha=DETECT_ALPHA, power=DETECT_POWER), ""]
     if differences:
-        lines += [f"**Not the paper's task**, so no claim is judged on it: {differences}.", ""]
-    lines += [
-        "| claim | paper | ours | n | detectable | verdict | note |",
-        "|---|---|---|---|---|---|---|",
-    ]
+        lines += [NOT_THE_TASK.format(differences=differences), ""]
+    lines.append(CLAIMS_HEADER)
     for _, r in table.iterrows():
-        cells = (r["claim"], r["paper"], r["ours"], r["n_seeds"], r["detectable"], f"**{r['verdict']}**", r["note"])
+        cells = (r["claim"], r["paper"], r["ours"], r["tests"], r["n_seeds"], r["detectable"], f"**{r['verdict']}**", r["note"])
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     return "\n".join(lines) + "\n"
