@@ -249,7 +249,8 @@ def _tracked_state() -> tuple[str, str]:
 def test_make_reproduce_reuses_the_committed_trials_says_so_and_changes_no_committed_file():
     """On a clean clone `git status` stays clean; in a working copy, whatever was changed stays exactly as it was."""
     before = _tracked_state()
-    done = subprocess.run(["make", "reproduce", "PROFILE=smoke"], cwd=ROOT, capture_output=True, text=True)
+    command = ["make", "--no-print-directory", "reproduce", "PROFILE=smoke"]  # inside `make test` too
+    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
     assert _tracked_state() == before
     assert "are the committed trials in" in done.stdout and "make reproduce ROOT=DIR" in done.stdout
