@@ -52,3 +52,11 @@ def test_both_sides_train_into_the_stores_format_deterministically_and_the_table
     said = calibration_section(tmp_path / "tables")
     assert said.startswith(f"On panda-gym's {plan.ENV_ID} (2 seeds per side") and "permutation p = " in said
     assert calibration_section(tmp_path / "no tables").startswith("The calibration on panda-gym's")
+
+
+def test_the_committed_calibration_tables_are_those_of_the_committed_trials(tmp_path):
+    from harness.store import RESULTS_DIR, TABLES_DIR
+
+    paths = write_calibration(RESULTS_DIR / plan.ROOT, tmp_path, tmp_path / "figures")
+    for path in (p for p in paths if p.suffix in (".csv", ".md")):
+        assert path.read_bytes() == (TABLES_DIR / path.name).read_bytes(), f"{path.name}: run python -m harness calibrate"

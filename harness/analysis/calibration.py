@@ -92,7 +92,7 @@ def write_calibration(root: Path, tables_dir: Path, figures_dir: Path) -> list[P
     write_csv(paths[1], differences)
     write_text(paths[2], calibration_markdown(table, differences))
     evals = load_tables(root, plan.NAME, "evals")
-    title = f"Calibration on {plan.ENV_ID}: evaluation success, mean over seeds (n in legend), 95% bootstrap band"
+    title = f"Calibration on {plan.ENV_ID}: evaluation success\nmean over seeds (n in legend), 95% bootstrap band"
     fig, _ = convergence_figure(evals, "success_rate", "evaluation success", 1.0, title, 1, x_axis="env_steps")
     figures_dir.mkdir(parents=True, exist_ok=True)
     return paths + save_figure(fig, figures_dir, "calibration_curves")
