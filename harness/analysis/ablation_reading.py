@@ -13,9 +13,9 @@ import pandas as pd
 from .. import protocol
 from .. import tuned_ablations as plan
 from ..cast import label
-from ..store import completed_trials, run_name, write_csv, write_text
+from ..store import run_name, write_csv, write_text
 from .comparisons import Comparison, evaluate, read_directions
-from .results import Arm, Results
+from .results import Arm, Results, completed_seeds
 from .stats import format_ci
 from .verdict import selected_trials
 
@@ -59,7 +59,7 @@ def trials_in(runs_root: Path, selected: dict[str, int]) -> tuple[int, int]:
     needed = _expected(selected)
     done = 0
     for arm in needed.values():
-        done += len({s for algo, s, _ in completed_trials(runs_root, arm.run) if algo == arm.algo} & set(plan.SEEDS))
+        done += len(completed_seeds(runs_root, arm) & set(plan.SEEDS))
     return done, len(needed) * len(plan.SEEDS)
 
 

@@ -175,6 +175,11 @@ class Results:
         return self._scores[key]
 
 
+def completed_seeds(root: Path, arm: Arm) -> set[int]:
+    """The seeds of one arm's complete trials (each verified by the store), without reading their tables."""
+    return {seed for algo, seed, _ in completed_trials(root, arm.run) if algo == arm.algo}
+
+
 def _configs(root: Path, arms: Mapping[str, Arm]) -> dict[str, RunConfig]:
     """Each arm's configuration, typed, from the meta.json its trials recorded (verified by the store)."""
     return {name: stored_config(root, arm.run, arm.algo) for name, arm in arms.items()}

@@ -17,10 +17,10 @@ from .. import paper_tuned as plan
 from ..cast import PAPER_ALGORITHMS, label
 from ..finals import smoothing_window
 from ..images import save_figure
-from ..store import completed_trials, run_name, write_csv, write_text
+from ..store import run_name, write_csv, write_text
 from .comparisons import Comparison, evaluate, read_directions
 from .figures import default_tuned_figure, draw_figures
-from .results import Arm, Results
+from .results import Arm, Results, completed_seeds
 from .stats import format_ci
 from .tables import write_result_tables
 from .verdict import selected_trials
@@ -38,7 +38,7 @@ def trials_in(runs_root: Path, selected: dict[str, int], seeds: tuple[int, ...] 
     count = 0
     for arm in arms(selected).values():
         if arm.run != plan.FLOOR[0]:
-            count += len({seed for algo, seed, _ in completed_trials(runs_root, arm.run) if algo == arm.algo} & set(seeds))
+            count += len(completed_seeds(runs_root, arm) & set(seeds))
     return count
 
 
