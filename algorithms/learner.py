@@ -144,12 +144,7 @@ class OffPolicyLearner:
 
     def update(self) -> dict[str, float]:
         """Runs ``gradient_steps`` gradient steps when an update is due; returns the last step's diagnostics (or {})."""
-        if not self.update_due():
-            return {}
-        diagnostics: dict[str, float] = {}
-        for _ in range(self.config.gradient_steps):
-            diagnostics = self._gradient_step()
-        return diagnostics
+        return update_together([self])[0]
 
     def _tensors(self, batch: Batch) -> dict[str, torch.Tensor]:
         t = {name: torch.from_numpy(getattr(batch, name)).to(self.device) for name in Transition._fields}
@@ -157,9 +152,6 @@ class OffPolicyLearner:
             t[name] = t[name].transpose(0, 1)  # agent-major: [n_agents, batch, dim]
         t["weights"] = torch.from_numpy(batch.weights).to(self.device)
         return t
-
-    def _gradient_step(self) -> dict[str, float]:
-        return gradient_step([self])[0]
 
     def _finish_step(self, losses: dict[str, torch.Tensor], beta: float) -> dict[str, float]:
         """Counts a gradient step, turns its diagnostics into floats and checks them (and, now and then, every
@@ -313,6 +305,20 @@ def act_together(learners: list[OffPolicyLearner], observations: list[np.ndarray
 
 def _stack(values: list[torch.Tensor]) -> torch.Tensor:
     return values[0] if len(values) == 1 else torch.cat(values)
+
+
+def update_together(learners: list[OffPolicyLearner]) -> list[dict[str, float]]:
+    """Each learner's :meth:`~OffPolicyLearner.update`, with their gradient steps stacked (:func:`gradient_step`):
+    the schedule is the learners' own, and learners with equal env steps fall due together. Returns each learner's
+    last step's diagnostics (or {} each when no update is due)."""
+    if len({learner.env_steps for learner in learners}) > 1:
+        raise ValueError("stacked learners update together only at equal env steps")
+    diagnostics: list[dict[str, float]] = [{} for _ in learners]
+    if not learners[0].update_due():
+        return diagnostics
+    for _ in range(learners[0].config.gradient_steps):
+        diagnostics = gradient_step(learners)
+    return diagnostics
 
 
 def gradient_step(learners: list[OffPolicyLearner]) -> list[dict[str, float]]:

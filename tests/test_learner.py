@@ -20,7 +20,8 @@ def _dims(algo_id):
     return MULTI if ALGORITHMS[algo_id].multi_agent else SINGLE
 
 
-def _fill(learner, steps, seed=0):
+def _fill(learner, steps, seed=0, update=True):
+    """Stores ``steps`` random transitions, each followed by the learner's ``update`` (unless not ``update``)."""
     rng = np.random.default_rng(seed)
     d = learner.dims
     losses = []
@@ -29,7 +30,7 @@ def _fill(learner, steps, seed=0):
         state = rng.normal(size=d.state_dim).astype(np.float32)
         action = learner.act(obs, explore=True)
         learner.store(Transition(obs, state, action, float(rng.normal()), obs * 0.9, state * 0.9, bool(rng.random() < 0.05)))
-        out = learner.update()
+        out = learner.update() if update else None
         if out:
             losses.append(out)
     return losses
@@ -100,6 +101,25 @@ def test_update_schedule_follows_train_every_and_gradient_steps():
     learner = make_learner("maddpg", MULTI, SMALL.replace(train_every=4, gradient_steps=3), seed=0)
     _fill(learner, SMALL.warmup_steps + 19)  # update rounds at env steps 64, 68, ..., 80
     assert learner.updates == 5 * 3
+
+
+def test_stacked_learners_update_on_their_own_schedule_and_only_at_equal_env_steps():
+    """``update_together`` is the learners' own schedule, stacked: each learner's diagnostics and update count equal
+    its own ``update``'s, step after step; learners whose env steps differ (not due together) are refused."""
+    from algorithms.learner import update_together
+
+    config = SMALL.replace(train_every=4, gradient_steps=3)
+    alone = [make_learner("maddpg", MULTI, config, seed=s) for s in (0, 1)]
+    stacked = [make_learner("maddpg", MULTI, config, seed=s) for s in (0, 1)]
+    for step in range(SMALL.warmup_steps + 9):  # update rounds at env steps 64, 68 and 72
+        own = [_fill(learner, 1, seed=step) or [{}] for learner in alone]
+        for learner in stacked:
+            _fill(learner, 1, seed=step, update=False)
+        assert update_together(stacked) == [losses[-1] for losses in own]
+    assert [lr.updates for lr in stacked] == [lr.updates for lr in alone] == [9, 9]
+    _fill(stacked[0], 1, update=False)
+    with pytest.raises(ValueError, match="equal env steps"):
+        update_together(stacked)
 
 
 def test_target_networks_move_by_tau():

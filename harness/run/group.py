@@ -2,7 +2,7 @@
 
 Each seed keeps everything of its own - env, learner (replay, optimizers, random streams), evaluation targets,
 rows, trial folder and checkpoint - and steps its env once per tick, starting its next episode when one ends; the
-learners' networks run as one stack (:func:`algorithms.learner.act_together`, :func:`algorithms.learner.gradient_step`),
+learners' networks run as one stack (:func:`algorithms.learner.act_together`, :func:`algorithms.learner.update_together`),
 which shares the per-call cost of small matrix products K ways. A seed's results do not depend on its group-mates:
 a seed trained in a group equals it trained alone, bit for bit (tests/test_group.py), and alone is a group of one.
 
@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from algorithms import DivergenceError, OffPolicyLearner, Transition
-from algorithms.learner import act_together, gradient_step
+from algorithms.learner import act_together, update_together
 from envs import UR5SuctionEnv
 from envs.parallel import agent_observations
 from envs.rollout import Episode
@@ -203,23 +203,18 @@ def _act(members: list[Member], stacked: bool) -> list[np.ndarray]:
 
 
 def _update(members: list[Member], stacked: bool) -> list[dict[str, float]]:
-    """Each seed's update after its env step: with ``stacked``, one stacked gradient step of all learners when due
-    (their env steps are equal, so they are due together); else each agent's own ``update``."""
+    """Each seed's update after its env step, on the learners' own schedule: with ``stacked``, their updates as one
+    stack (:func:`algorithms.learner.update_together`); else each agent's own ``update``."""
     agents = [m.agent for m in members]
-    if not stacked:
-        diagnostics = []
-        for i, agent in enumerate(agents):
-            try:
-                diagnostics.append(agent.update())
-            except DivergenceError as error:
-                error.learner = i
-                raise
-        return diagnostics
-    if not agents[0].update_due():
-        return [{} for _ in agents]
-    diagnostics: list[dict[str, float]] = [{} for _ in agents]
-    for _ in range(agents[0].config.gradient_steps):
-        diagnostics = gradient_step(agents)
+    if stacked:
+        return update_together(agents)
+    diagnostics = []
+    for i, agent in enumerate(agents):
+        try:
+            diagnostics.append(agent.update())
+        except DivergenceError as error:
+            error.learner = i
+            raise
     return diagnostics
 
 

@@ -15,6 +15,7 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from algorithms import Dims, LearnerConfig, Transition, make_learner
 from algorithms.buffers import PrioritizedReplayBuffer
+from algorithms.learner import gradient_step
 from algorithms.networks import StackedMLP
 from envs import UR5SuctionEnv, forward_kinematics
 
@@ -108,10 +109,10 @@ def _ready_learner(algo: str, config: LearnerConfig = LearnerConfig()):
 def test_learner_update(benchmark, algo):
     learner = _ready_learner(algo)
     with FlopCounterMode(display=False) as counter:
-        learner._gradient_step()
+        gradient_step([learner])
     benchmark.group = "one gradient step, default sizes"
     benchmark.extra_info["flops"] = counter.get_total_flops()
-    benchmark(learner._gradient_step)
+    benchmark(gradient_step, [learner])
 
 
 def _loop_forward_backward(nets, x):
@@ -226,8 +227,6 @@ def _ready_group(algo: str, k: int) -> list:
 @pytest.mark.parametrize("algo", list(LEARNERS))
 def test_stacked_gradient_step(benchmark, algo, k):
     """One gradient step of K seeds' learners as one stack (algorithms.learner.gradient_step)."""
-    from algorithms.learner import gradient_step
-
     learners = _ready_group(algo, k)
     with FlopCounterMode(display=False) as counter:
         gradient_step(learners)
