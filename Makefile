@@ -51,7 +51,7 @@ LEARNER_ARGS := $(foreach learner,$(LEARNERS),--learner $(learner))
 MACHINE_OUT := $(if $(ROOT),$(ROOT),build/reproduce)
 reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 STACK=3 [SEEDS=0-4] [ALGOS=all] [ROOT=dir] [LEARNERS=pkg.mod:factory]: run or resume the sweep, then tables and figures; changes no committed file (with ROOT: a store of its own)
 	@$(PY) -m harness run --profile $(PROFILE) --algos $(ALGOS) $(if $(SEEDS),--seeds $(SEEDS)) --dry-run $(ROOT_ARG) > /dev/null
-	$(PY) -m envs.report --out $(MACHINE_OUT)/env_report.json
+	$(PY) -m harness env-report --out $(MACHINE_OUT)/env_report.json
 	$(PY) -m harness run --profile $(PROFILE) --algos $(ALGOS) --jobs $(JOBS) --stack $(STACK) $(if $(SEEDS),--seeds $(SEEDS)) $(ROOT_ARG)
 	$(PY) -m harness aggregate --profile $(PROFILE) $(ROOT_ARG)
 	$(PY) -m harness tolerance --profile $(PROFILE) $(ROOT_ARG) $(LEARNER_ARGS) --out $(MACHINE_OUT)/tables
@@ -81,9 +81,11 @@ TUNE_ALGOS ?= ddpg_single,ddpg,maddpg,cd_maddpg
 tune: $(STAMP)  ## TUNE_ALGOS=a,b: run or resume the pre-registered tuning study (harness/protocol.py), one trial at a time
 	$(PY) -m harness tune --algos $(TUNE_ALGOS)
 	$(PY) -m harness tuning
+	$(PY) -m harness report --profile paper
 
 tuning: $(STAMP)  ## the tuning study as data (results/tables/tuning_*.csv, figures/tuning_search), its section in paper_repro.md and, once complete, the paper_tuned reading
 	$(PY) -m harness tuning
+	$(PY) -m harness report --profile paper
 
 figures: $(STAMP)  ## figures/<PROFILE>_fig5..9 and the tolerance figure (from files), and the scene figures 3-4 (rendered), PNG and PDF
 	$(PY) -m harness figures --profile $(PROFILE)

@@ -11,9 +11,8 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from .buffers import Batch, PrioritizedReplayBuffer, ReplayBuffer, SumTree, Transition
-    from .config import LearnerConfig
-    from .learner import Dims, DivergenceError, OffPolicyLearner
-    from .registry import ALGORITHMS, PAPER_ALGORITHMS, AlgorithmSpec, get_spec, make_learner
+    from .config import LearnerConfig, Wiring
+    from .learner import Dims, DivergenceError, OffPolicyLearner, make_learner
 
 _HOMES = {
     "Batch": "buffers",
@@ -22,19 +21,13 @@ _HOMES = {
     "SumTree": "buffers",
     "Transition": "buffers",
     "LearnerConfig": "config",
+    "Wiring": "config",
     "Dims": "learner",
     "DivergenceError": "learner",
     "OffPolicyLearner": "learner",
-    "ALGORITHMS": "registry",
-    "PAPER_ALGORITHMS": "registry",
-    "AlgorithmSpec": "registry",
-    "get_spec": "registry",
-    "make_learner": "registry",
+    "make_learner": "learner",
 }
 __all__ = [
-    "ALGORITHMS",
-    "PAPER_ALGORITHMS",
-    "AlgorithmSpec",
     "Batch",
     "Dims",
     "DivergenceError",
@@ -44,7 +37,7 @@ __all__ = [
     "ReplayBuffer",
     "SumTree",
     "Transition",
-    "get_spec",
+    "Wiring",
     "make_learner",
 ]
 

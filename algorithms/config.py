@@ -17,6 +17,26 @@ ADDED_LATER = {
 }  # field -> its default (see LearnerConfig.to_dict)
 
 
+PRIORITIES = (None, "td", "curiosity")
+
+
+@dataclass(frozen=True)
+class Wiring:
+    """How a variant wires the one core (:mod:`algorithms.learner`): all that tells DDPG, DDPG-Single, MADDPG,
+    CD-MADDPG and the ablations apart. The harness's cast (``harness/cast.py``) names each variant's wiring."""
+
+    multi_agent: bool
+    """One agent per joint on agent observations (True) or one agent on the global observation (False)."""
+    centralized_critic: bool
+    """Critics see the global state and every agent's action (CTDE)."""
+    priority: str | None = None
+    """Replay priority: None (uniform), 'td' (|TD error|) or 'curiosity' (forward-model residual)."""
+
+    def __post_init__(self) -> None:
+        if self.priority not in PRIORITIES:
+            raise ValueError(f"priority must be None, 'td' or 'curiosity', got {self.priority!r}")
+
+
 @dataclass(frozen=True)
 class LearnerConfig:
     """Settings of the off-policy core. Steps count environment steps."""

@@ -1,7 +1,7 @@
 """The one off-policy core behind DDPG, DDPG-Single, MADDPG and CD-MADDPG.
 
 ``n_agents`` actors and ``n_agents`` critics live in stacked networks (one batched matmul per layer).
-What tells the variants apart is wiring only (see :mod:`algorithms.registry`):
+What tells the variants apart is wiring only (:class:`algorithms.config.Wiring`; the harness's cast names them):
 
 - the critic's input: its own agent's ``(obs_i, a_i)`` (independent learners, and the single agent), or
   the global ``(state, a_1..a_n)`` (centralized critics, MADDPG);
@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from .buffers import Batch, ObsFromState, PrioritizedReplayBuffer, ReplayBuffer, Transition, linear_schedule
-from .config import LearnerConfig
+from .config import LearnerConfig, Wiring
 from .forward_model import ForwardDynamicsModel
 from .networks import StackedMLP, polyak_update, stacked_forward
 
@@ -221,6 +221,15 @@ class OffPolicyLearner:
 
     def load_policy_state_dict(self, state: dict[str, Any]) -> None:
         self.actor.load_state_dict(state["actor"])
+
+
+def make_learner(
+    wiring: Wiring, dims: Dims, config: LearnerConfig, seed: int, obs_from_state: ObsFromState | None = None
+) -> OffPolicyLearner:
+    """The core wired as ``wiring`` says, for the given sizes (``obs_from_state``: see :class:`ReplayBuffer`)."""
+    if not wiring.multi_agent and dims.n_agents != 1:
+        raise ValueError(f"a single-agent wiring needs dims.n_agents 1, got {dims.n_agents}")
+    return OffPolicyLearner(dims, config, seed, wiring.centralized_critic, wiring.priority, obs_from_state)
 
 
 class _Wiring:

@@ -1,11 +1,10 @@
-"""The one rollout loop: K envs stepped in lockstep, one episode each, with a hook after every step; and the
-:class:`Episode` it is made of, which a trial group steps itself (K seeds' envs, each reset anew when its episode
-ends) and can replay to resume an episode mid-way.
+"""One episode's row, made once: :class:`Episode` (an episode in progress, which a trial group steps itself for K
+seeds' envs in lockstep and can replay to resume mid-way) and :func:`run_episode`, the plain Gymnasium loop over it
+with a hook after every step.
 
-Training (store and update in the hook), evaluation, the tolerance study (per-step metrics in the hook), the
-scene renders and the task report all run their episodes through :func:`run_episodes`, so an episode's row
-means the same everywhere. With K = 1 it is the plain Gymnasium loop: reset, then act and step until the
-episode terminates or is truncated.
+Training (the group's loop over :class:`Episode`), evaluation, the tolerance study (per-step metrics in the hook),
+the scene renders and the task report all build their rows with :class:`Episode`, so an episode's row means the
+same everywhere.
 """
 
 from __future__ import annotations
@@ -17,8 +16,6 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-# act(indices of the envs still running, their observations) -> their actions, in the same order
-Act = Callable[[list[int], list[np.ndarray]], list[np.ndarray]]
 ROW_KEYS = (
     "return",
     "success",
@@ -29,7 +26,7 @@ ROW_KEYS = (
     "final_angle_deg",
     "length",
 )
-# on_step(env index, obs, action, reward, next_obs, terminated, truncated, info), after each env step
+# on_step(env index (0: one env), obs, action, reward, next_obs, terminated, truncated, info), after each env step
 OnStep = Callable[[int, np.ndarray, np.ndarray, float, np.ndarray, bool, bool, dict[str, Any]], None]
 
 
@@ -78,31 +75,6 @@ class Episode:
         return episode
 
 
-def run_episodes(
-    envs: Sequence[gymnasium.Env],
-    act: Act,
-    resets: Sequence[dict[str, Any]],
-    on_step: OnStep | None = None,
-    clock: Any | None = None,
-) -> list[dict[str, Any]]:
-    """Runs one episode in each env (reset with ``resets[k]``) in lockstep; returns one row per env
-    (:meth:`Episode.result`). ``clock`` (anything with an ``env_s`` attribute) accumulates the seconds inside
-    ``env.step``."""
-    if len(envs) != len(resets):
-        raise ValueError(f"{len(envs)} envs but {len(resets)} reset arguments")
-    episodes = [Episode(env, reset) for env, reset in zip(envs, resets)]
-    running = list(range(len(envs)))
-    while running:
-        actions = act(running, [episodes[k].obs for k in running])
-        for k, action in zip(running, actions):
-            obs = episodes[k].obs
-            next_obs, reward, terminated, truncated, info = episodes[k].step(action, clock)
-            if on_step is not None:
-                on_step(k, obs, action, reward, next_obs, terminated, truncated, info)
-        running = [k for k in running if not episodes[k].done]
-    return [{key: e.result()[key] for key in ROW_KEYS} for e in episodes]
-
-
 def run_episode(
     env: gymnasium.Env,
     policy: Callable[[np.ndarray], np.ndarray],
@@ -110,5 +82,14 @@ def run_episode(
     on_step: OnStep | None = None,
     clock: Any | None = None,
 ) -> dict[str, Any]:
-    """One episode of one env under ``policy(obs) -> action`` (:func:`run_episodes` with K = 1)."""
-    return run_episodes([env], lambda _, batch: [policy(batch[0])], [reset], on_step, clock)[0]
+    """One episode of ``env`` under ``policy(obs) -> action``, reset with ``reset``, calling ``on_step`` after each
+    step; returns its row (:meth:`Episode.result`, in :data:`ROW_KEYS` order). ``clock`` (anything with an ``env_s``
+    attribute) accumulates the seconds inside ``env.step``."""
+    episode = Episode(env, reset)
+    while not episode.done:
+        obs = episode.obs
+        action = policy(obs)
+        next_obs, reward, terminated, truncated, info = episode.step(action, clock)
+        if on_step is not None:
+            on_step(0, obs, action, reward, next_obs, terminated, truncated, info)
+    return {key: episode.result()[key] for key in ROW_KEYS}

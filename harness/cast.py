@@ -1,8 +1,10 @@
-"""Every entrant the harness runs or shows - learners, ablations and references - named once: id, label, colour, role.
+"""Every entrant the harness runs or shows - learners, ablations, peers and references - named once: id, label,
+colour, role, what it is, and what builds it (a learner's wiring of the core, or a factory's entry point).
 
-A new entrant is one line in :data:`ENTRANTS` (a learner also needs its entry in :mod:`algorithms.registry`).
-Pure data: both wings import it, and it imports nothing of theirs. An id not listed here (an outside learner's
-results) is shown under its own id, in grey, or under the label it gave itself (:func:`show_as`).
+A new entrant is one line in :data:`ENTRANTS`, like a BenchMARL registry entry. Pure data: both wings import it,
+and it imports nothing of theirs (the learners' :class:`~algorithms.config.Wiring` is torch-free). An id not listed
+here (an outside learner's results) is shown under its own id, in grey, or under the label it gave itself
+(:func:`show_as`).
 """
 
 from __future__ import annotations
@@ -10,10 +12,12 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from algorithms.config import Wiring
+
 
 @dataclass(frozen=True)
 class Entrant:
-    """How one entrant is named and drawn."""
+    """How one entrant is named, drawn and built."""
 
     id: str
     label: str
@@ -22,38 +26,105 @@ class Entrant:
     role: str
     """'paper' (the paper's four learners), 'ablation', 'peer' (off-the-shelf learners: peers/) or 'reference'
     (fixed policies: the ceiling and the floor)."""
+    description: str
+    wiring: Wiring | None = None
+    """A learner's wiring of the one core (:func:`algorithms.make_learner` builds it); None for the others."""
+    entry_point: str | None = None
+    """What builds a peer or a reference: ``package.module:factory``, called as ``factory(env, config, seed)``
+    (``harness.run.agents.load_factory``); None for the learners."""
 
 
 SCRIPTED, RANDOM = "scripted_ik", "random"
+PEER_NOTE = "its defaults but our width and update schedule (pip install -e .[peers])"
 ENTRANTS: dict[str, Entrant] = {
     e.id: e
     for e in (
-        Entrant("ddpg", "DDPG", "#E69F00", "paper"),
-        Entrant("ddpg_single", "DDPG-Single", "#56B4E9", "paper"),
-        Entrant("maddpg", "MADDPG", "#009E73", "paper"),
-        Entrant("cd_maddpg", "CD-MADDPG", "#D55E00", "paper"),
-        Entrant("maddpg_td_per", "MADDPG + TD-PER", "#CC79A7", "ablation"),
-        Entrant("ddpg_single_cd_per", "DDPG-Single + CD-PER", "#0072B2", "ablation"),
-        Entrant("sb3_ddpg", "SB3 DDPG", "#8C564B", "peer"),
-        Entrant("sb3_td3", "SB3 TD3", "#BCBD22", "peer"),
-        Entrant(SCRIPTED, "scripted IK", "#000000", "reference"),
-        Entrant(RANDOM, "random", "#999999", "reference"),
+        Entrant(
+            "ddpg",
+            "DDPG",
+            "#E69F00",
+            "paper",
+            "six independent per-joint DDPG learners, each critic on its own obs and action",
+            Wiring(multi_agent=True, centralized_critic=False),
+        ),
+        Entrant(
+            "ddpg_single",
+            "DDPG-Single",
+            "#56B4E9",
+            "paper",
+            "one DDPG agent driving all six joints from the global observation",
+            Wiring(multi_agent=False, centralized_critic=False),
+        ),
+        Entrant(
+            "maddpg",
+            "MADDPG",
+            "#009E73",
+            "paper",
+            "six per-joint actors, centralized critics Q_i(s, a_1..a_6), uniform replay",
+            Wiring(multi_agent=True, centralized_critic=True),
+        ),
+        Entrant(
+            "cd_maddpg",
+            "CD-MADDPG",
+            "#D55E00",
+            "paper",
+            "MADDPG with curiosity-driven prioritized replay (CD-PER)",
+            Wiring(multi_agent=True, centralized_critic=True, priority="curiosity"),
+        ),
+        Entrant(
+            "maddpg_td_per",
+            "MADDPG + TD-PER",
+            "#CC79A7",
+            "ablation",
+            "ablation: MADDPG with TD-error prioritized replay",
+            Wiring(multi_agent=True, centralized_critic=True, priority="td"),
+        ),
+        Entrant(
+            "ddpg_single_cd_per",
+            "DDPG-Single + CD-PER",
+            "#0072B2",
+            "ablation",
+            "ablation: the single agent with CD-PER",
+            Wiring(multi_agent=False, centralized_critic=False, priority="curiosity"),
+        ),
+        Entrant(
+            "sb3_ddpg", "SB3 DDPG", "#8C564B", "peer", f"stable-baselines3 DDPG, {PEER_NOTE}", entry_point="peers.sb3:sb3_ddpg"
+        ),
+        Entrant("sb3_td3", "SB3 TD3", "#BCBD22", "peer", f"stable-baselines3 TD3, {PEER_NOTE}", entry_point="peers.sb3:sb3_td3"),
+        Entrant(
+            SCRIPTED,
+            "scripted IK",
+            "#000000",
+            "reference",
+            "damped-least-squares reference controller (the ceiling)",
+            entry_point="harness.run.agents:scripted_ik",
+        ),
+        Entrant(
+            RANDOM,
+            "random",
+            "#999999",
+            "reference",
+            "uniform random actions (the floor)",
+            entry_point="harness.run.agents:random_policy",
+        ),
     )
 }
 PAPER_ALGORITHMS = tuple(e.id for e in ENTRANTS.values() if e.role == "paper")
 ABLATIONS = tuple(e.id for e in ENTRANTS.values() if e.role == "ablation")
 PEERS = tuple(e.id for e in ENTRANTS.values() if e.role == "peer")
 REFERENCES = tuple(e.id for e in ENTRANTS.values() if e.role == "reference")
-PEER_ENTRY_POINTS = {"sb3_ddpg": "peers.sb3:sb3_ddpg", "sb3_td3": "peers.sb3:sb3_td3"}
+LEARNERS = tuple(e.id for e in ENTRANTS.values() if e.wiring is not None)
+PEER_ENTRY_POINTS = {e.id: e.entry_point for e in ENTRANTS.values() if e.role == "peer"}
 """How the harness builds each peer: as an outside learner (``harness.run.agents.load_factory``)."""
-DESCRIPTIONS = {
-    SCRIPTED: "damped-least-squares reference controller (the ceiling)",
-    RANDOM: "uniform random actions (the floor)",
-    "sb3_ddpg": "stable-baselines3 DDPG, its defaults but our width and update schedule (pip install -e .[peers])",
-    "sb3_td3": "stable-baselines3 TD3, its defaults but our width and update schedule (pip install -e .[peers])",
-}
-"""What each entrant outside the learner registry is (the registry describes its own)."""
 UNKNOWN_COLOUR = "#555555"
+
+
+def wiring(algo: str) -> Wiring:
+    """A learner's wiring of the core; a ValueError naming the learners for any other id."""
+    entrant = ENTRANTS.get(algo)
+    if entrant is None or entrant.wiring is None:
+        raise ValueError(f"unknown learner {algo!r}; known: {', '.join(LEARNERS)}")
+    return entrant.wiring
 
 
 OUTSIDE_LABELS: dict[str, str] = {}

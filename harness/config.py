@@ -23,6 +23,7 @@ from typing import Any
 from algorithms.config import LearnerConfig
 from envs.config import EnvConfig
 
+from .protocol import worst_carry_on_return
 from .store import config_hash
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
@@ -189,10 +190,11 @@ def load_run_config(profile: str, overrides: list[str] | tuple[str, ...] = ()) -
 
 
 def _check_crash_never_pays(config: RunConfig) -> None:
-    """A collision reward must be below the worst discounted return of carrying on (every remaining step at the
-    largest step penalty, for the learner's gamma): otherwise crashing pays, and the reward knob changed the task."""
+    """A collision reward must be below the worst discounted return of carrying on
+    (:func:`harness.protocol.worst_carry_on_return`, the one statement of that bound) for the learner's gamma:
+    otherwise crashing pays, and the reward knob changed the task."""
     env, gamma = config.env, config.learner.gamma
-    worst = -env.max_step_penalty * (1 - gamma**env.max_episode_steps) / (1 - gamma)
+    worst = worst_carry_on_return(env.max_step_penalty, gamma, env.max_episode_steps)
     if env.collision_reward > worst:
         raise ValueError(
             f"env.collision_reward_value={env.collision_reward_value}: a crash would pay; with gamma={gamma} carrying on "

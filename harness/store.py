@@ -454,6 +454,12 @@ def completed_trials(root: Path, profile: str) -> list[tuple[str, int, Path]]:
     return sorted(found, key=lambda t: (t[0], t[1]))
 
 
+def stale_trials(trials: list[tuple[str, int, Path]], config: dict[str, Any]) -> list[str]:
+    """The complete trials (of :func:`completed_trials`) whose recorded config is not ``config``, as 'algo seed N'."""
+    expected = config_hash(config)
+    return [f"{algo} seed {seed}" for algo, seed, folder in trials if read_json(folder / MANIFEST)["config_hash"] != expected]
+
+
 RATES = ("success", "collision", "success_rate", "collision_rate")
 NON_NEGATIVE = ("min_horizontal_distance_m", "final_horizontal_distance_m", "final_angle_deg", "length", "env_steps")
 KEYS = {"episodes": ["episode"], "evals": ["episode"], "eval_targets": ["episode", "target"], "diagnostics": ["episode"]}

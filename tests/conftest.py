@@ -16,9 +16,10 @@ def env():
     environment.close()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def small_store(tmp_path_factory):
-    """Two complete ddpg_single trials of one configuration, in the store's layout."""
+    """Two complete ddpg_single trials of one configuration, in the store's layout: built once, changed by no test
+    (a test that damages a store damages a copy: ``copy``)."""
     from harness_helpers import tiny_config
 
     from harness.run.sweep import plan, run_sweep
@@ -27,6 +28,14 @@ def small_store(tmp_path_factory):
     config = tiny_config("train.episodes=4")
     assert run_sweep(config, plan(config, ["ddpg_single"], [0, 1], root), jobs=1, show_progress=False).ok
     return root
+
+
+@pytest.fixture
+def copy(small_store, tmp_path):
+    """A copy of ``small_store`` a test may damage, and its ddpg_single seed 0 folder."""
+    from harness_helpers import copied_store
+
+    return copied_store(small_store, tmp_path)
 
 
 @pytest.fixture

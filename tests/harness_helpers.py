@@ -1,7 +1,14 @@
 """A tiny run configuration for harness tests (seconds per trial, the real code paths), and made-up trials and
 results for the analysis wing."""
 
+import contextlib
 import dataclasses
+import json
+import resource
+import shutil
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -116,3 +123,36 @@ def assert_resumes_bit_identically(algo: str, root: Path, max_episode_steps: int
     for name in ("episodes", "evals", "diagnostics"):
         a, b = (pd.read_parquet(root / f / f"{name}.parquet") for f in ("whole", "resumed"))
         assert tables_equal_but_wall_time(a, b), f"{algo}: {name} differ after resuming"
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def harness_cli(*args, cwd=None) -> subprocess.CompletedProcess:
+    """``python -m harness ARGS`` in a fresh process (from the repository unless ``cwd``), its output captured."""
+    return subprocess.run([sys.executable, "-m", "harness", *map(str, args)], cwd=cwd or ROOT, capture_output=True, text=True)
+
+
+def copied_store(store: Path, tmp_path: Path) -> tuple[Path, Path]:
+    """A copy of ``store`` (the shared ``small_store``, which no test changes) and its ddpg_single seed 0 folder."""
+    shutil.copytree(store, tmp_path / "copy")
+    return tmp_path / "copy", tmp_path / "copy" / "smoke" / "ddpg_single" / "seed_0"
+
+
+def rewrite_manifest(folder: Path, **changes) -> None:
+    manifest = json.loads((folder / "manifest.json").read_text())
+    (folder / "manifest.json").write_text(json.dumps(manifest | changes))
+
+
+@contextlib.contextmanager
+def file_size_limit(limit: int):
+    """This process may write no file beyond ``limit`` bytes (a full disk, as a writer sees it): an over-long write
+    fails with EFBIG instead of SIGXFSZ killing the process, as it would kill a trial or ``harness report``."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    previous = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, previous)

@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
-from algorithms import Transition, get_spec, make_learner
+from algorithms import Transition, make_learner
 from envs.parallel import agent_observations
+from harness.cast import wiring
 from harness.run.agents import dims_for
 
 
 def train(env, algo_id: str, config, seed: int, episodes: int) -> tuple[object, list[bool], list[dict]]:
     """Trains for a number of episodes; returns the learner, per-episode success and the update diagnostics."""
-    spec = get_spec(algo_id)
+    spec = wiring(algo_id)
     n = env.action_space.shape[0]
-    learner = make_learner(algo_id, dims_for(env, spec.multi_agent), config, seed)
+    learner = make_learner(spec, dims_for(env, spec.multi_agent), config, seed)
     view = (lambda o: agent_observations(o, n)) if spec.multi_agent else (lambda o: o)
     successes, diagnostics = [], []
     for episode in range(episodes):

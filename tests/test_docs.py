@@ -178,7 +178,7 @@ def test_committed_env_report_matches_todays_code(tmp_path):
     import sys
 
     out = tmp_path / "env_report.json"
-    subprocess.run([sys.executable, "-m", "envs.report", "--out", str(out)], cwd=ROOT, check=True, capture_output=True)
+    subprocess.run([sys.executable, "-m", "harness", "env-report", "--out", str(out)], cwd=ROOT, check=True, capture_output=True)
     fresh, committed = json.loads(out.read_text()), json.loads((ROOT / "results/reference/env_report.json").read_text())
 
     def differences(a, b, path=""):
@@ -190,7 +190,7 @@ def test_committed_env_report_matches_todays_code(tmp_path):
         return [] if a == b else [f"{path}: {a} != {b}"]
 
     stale = differences(fresh, committed)
-    assert not stale, f"results/reference/env_report.json is stale ({stale}); run make reproduce or python -m envs.report"
+    assert not stale, f"results/reference/env_report.json is stale ({stale}); run make reproduce or python -m harness env-report"
 
 
 @pytest.mark.slow

@@ -1,5 +1,7 @@
 """The Gymnasium contract, seeding, both control modes, input validation and configuration validation."""
 
+import pickle
+
 import gymnasium
 import numpy as np
 import pytest
@@ -169,3 +171,53 @@ def test_render_rgb_array_headless():
     assert UR5SuctionEnv().render() is None
     with pytest.raises(ValueError, match="render_mode"):
         UR5SuctionEnv(render_mode="human")
+
+
+def test_bad_env_input_is_refused_by_name(env):
+    import numpy as np
+
+    env.reset(seed=0)
+    for action in (np.ones(6, bool), np.ones(6, np.complex64), np.array(["a"] * 6), np.ones(6, np.float16)):
+        with pytest.raises(ValueError, match="action must be real numbers"):
+            env.step(action)
+    with pytest.raises(ValueError, match=r"unknown reset option\(s\) \['targte_xy'\]"):
+        env.reset(options={"targte_xy": (0.3, 0.3)})
+    from envs import EnvConfig
+
+    with pytest.raises(TypeError, match="EnvConfig.home_q_deg=.*expected numbers"):
+        EnvConfig(home_q_deg=("0",) * 6)
+
+
+def test_copies_and_pickles_are_fresh_envs_and_a_closed_env_says_so():
+    import copy
+
+    import numpy as np
+
+    from envs import UR5SuctionEnv
+
+    original = UR5SuctionEnv()
+    original.reset(seed=0, options={"target_xy": (0.4, 0.3)})
+    tip = original.robot.tip_pose()[0].copy()
+    for twin in (copy.deepcopy(original), pickle.loads(pickle.dumps(original))):
+        assert twin.sim.client != original.sim.client and twin.config == original.config
+        twin.reset(seed=1)
+        twin.step(np.ones(6, np.float32))
+        twin.close()
+    assert np.array_equal(original.robot.tip_pose()[0], tip)  # stepping a copy never moves the original
+    original.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        original.step(np.zeros(6, np.float32))
+
+
+def test_an_env_dropped_without_close_releases_its_client():
+    import gc
+
+    import pybullet as p
+
+    from envs import UR5SuctionEnv
+
+    env = UR5SuctionEnv()
+    client = env.sim.client
+    del env
+    gc.collect()
+    assert not p.isConnected(client)

@@ -1,6 +1,6 @@
 """Seed stacking: a seed trained in a group equals it trained alone, bit for bit; groups resume after a kill, train
 only their unfinished seeds, and leave every trial folder as alone (config hash included). At the paper's network
-sizes the same holds against the committed trials (tests/test_reproduction.py)."""
+sizes the same holds against the committed trials (tests/test_guard.py)."""
 
 import pandas as pd
 import pytest

@@ -5,8 +5,10 @@ import dataclasses
 
 import numpy as np
 import pytest
+from harness_helpers import harness_cli
 
-from harness.__main__ import build_parser, parse_algos, parse_seeds
+from harness.__main__ import build_parser
+from harness.cli.options import parse_algos, parse_seeds
 from harness.config import available_profiles, load_run_config, parse_override
 
 
@@ -202,3 +204,26 @@ def test_every_commands_help_states_each_default_once_and_never_as_none():
         for action in parser._actions:
             if action.help and "default" in action.help:
                 assert " ".join(action.help.split()) + " (default:" not in text, (name, action.dest)
+
+
+def test_run_settings_that_cannot_work_are_refused_when_built():
+    from harness.config import load_run_config
+
+    for override, message in (
+        ("train.eval_seed=-1", "eval_seed=-1: must be >= 0"),
+        ("learner.device='cuda'", "no usable CUDA device"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            load_run_config("smoke", [override])
+
+
+def test_a_profile_name_cannot_reach_outside_and_a_bad_toml_is_named(tmp_path):
+    escape = harness_cli("aggregate", "--profile", "../../elsewhere/x")
+    assert escape.returncode == 2 and "a name is up to 100 letters, digits" in escape.stderr
+    broken = tmp_path / "mine.toml"
+    broken.write_text("[train\nepisodes = 3\n")
+    bad = harness_cli("run", "--profile", broken, "--dry-run")
+    assert bad.returncode == 2 and str(broken) in bad.stderr and "not valid TOML" in bad.stderr
+    broken.write_text('extends = "smoke"\n[train]\nepisodes = 3\ncheckpoint_every = 1\n')
+    plan = harness_cli("run", "--profile", broken, "--dry-run", "--root", tmp_path / "runs")
+    assert plan.returncode == 0 and str(tmp_path / "runs" / "mine" / "ddpg" / "seed_0") in plan.stdout

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 import torch
 
-from algorithms import ALGORITHMS, Dims, DivergenceError, LearnerConfig, Transition, make_learner
+from algorithms import Dims, DivergenceError, LearnerConfig, Transition, Wiring, make_learner
 from algorithms.forward_model import ForwardDynamicsModel
 from algorithms.learner import _Wiring
+from harness.cast import LEARNERS, wiring
 
 SMALL = LearnerConfig(
     hidden_sizes=(16, 16), forward_hidden_sizes=(16,), batch_size=32, buffer_size=2048, warmup_steps=64, train_every=1
@@ -17,7 +18,12 @@ MULTI, SINGLE = Dims(n_agents=3, obs_dim=7, state_dim=5, act_dim=1), Dims(n_agen
 
 
 def _dims(algo_id):
-    return MULTI if ALGORITHMS[algo_id].multi_agent else SINGLE
+    return MULTI if wiring(algo_id).multi_agent else SINGLE
+
+
+def _learner(algo_id, dims, config, seed):
+    """The learner the cast wires as ``algo_id``."""
+    return make_learner(wiring(algo_id), dims, config, seed)
 
 
 def _fill(learner, steps, seed=0, update=True):
@@ -36,23 +42,23 @@ def _fill(learner, steps, seed=0, update=True):
     return losses
 
 
-@pytest.mark.parametrize("algo_id", list(ALGORITHMS))
+@pytest.mark.parametrize("algo_id", list(LEARNERS))
 def test_same_seed_same_losses_to_the_last_bit(algo_id):
-    a = _fill(make_learner(algo_id, _dims(algo_id), SMALL, seed=3), 200)
-    b = _fill(make_learner(algo_id, _dims(algo_id), SMALL, seed=3), 200)
-    c = _fill(make_learner(algo_id, _dims(algo_id), SMALL, seed=4), 200)
+    a = _fill(_learner(algo_id, _dims(algo_id), SMALL, seed=3), 200)
+    b = _fill(_learner(algo_id, _dims(algo_id), SMALL, seed=3), 200)
+    c = _fill(_learner(algo_id, _dims(algo_id), SMALL, seed=4), 200)
     assert len(a) == 200 - SMALL.warmup_steps + 1
     assert a == b
     assert a != c
 
 
-@pytest.mark.parametrize("algo_id", list(ALGORITHMS))
+@pytest.mark.parametrize("algo_id", list(LEARNERS))
 def test_save_load_round_trips_and_resumes_identically(algo_id):
-    original = make_learner(algo_id, _dims(algo_id), SMALL, seed=1)
+    original = _learner(algo_id, _dims(algo_id), SMALL, seed=1)
     _fill(original, 150, seed=0)
     saved = copy.deepcopy(original.state_dict())
     continued = _fill(original, 60, seed=1)
-    resumed = make_learner(algo_id, _dims(algo_id), SMALL, seed=99)  # a different seed: the checkpoint must override it
+    resumed = _learner(algo_id, _dims(algo_id), SMALL, seed=99)  # a different seed: the checkpoint must override it
     resumed.load_state_dict(saved)
     assert _fill(resumed, 60, seed=1) == continued
     for p, q in zip(original.actor.parameters(), resumed.actor.parameters()):
@@ -68,7 +74,7 @@ def _critic_q(learner, obs, state, actions):
 
 @pytest.mark.parametrize("algo_id, centralized", [("maddpg", True), ("cd_maddpg", True), ("ddpg", False)])
 def test_centralized_critics_receive_the_joint_action_of_all_agents(algo_id, centralized):
-    learner = make_learner(algo_id, MULTI, SMALL, seed=0)
+    learner = _learner(algo_id, MULTI, SMALL, seed=0)
     n, b = MULTI.n_agents, 4
     expected_in = MULTI.state_dim + n * MULTI.act_dim if centralized else MULTI.obs_dim + MULTI.act_dim
     assert learner.critic.layers[0].weight.shape[1] == expected_in
@@ -85,7 +91,7 @@ def test_centralized_critics_receive_the_joint_action_of_all_agents(algo_id, cen
 
 @pytest.mark.parametrize("actor_others", ["replay", "current"])
 def test_maddpg_actor_loss_puts_each_agents_own_policy_in_its_slot(actor_others):
-    learner = make_learner("maddpg", MULTI, SMALL.replace(actor_others=actor_others), seed=0)
+    learner = _learner("maddpg", MULTI, SMALL.replace(actor_others=actor_others), seed=0)
     policy, replay = torch.full((3, 2, 1), 0.5, requires_grad=True), torch.full((3, 2, 1), -0.25)
     joint = _Wiring([learner]).actor_loss_actions(policy, replay)  # [member, batch, n_agents * act_dim]
     other = 0.5 if actor_others == "current" else -0.25
@@ -98,7 +104,7 @@ def test_maddpg_actor_loss_puts_each_agents_own_policy_in_its_slot(actor_others)
 
 
 def test_update_schedule_follows_train_every_and_gradient_steps():
-    learner = make_learner("maddpg", MULTI, SMALL.replace(train_every=4, gradient_steps=3), seed=0)
+    learner = _learner("maddpg", MULTI, SMALL.replace(train_every=4, gradient_steps=3), seed=0)
     _fill(learner, SMALL.warmup_steps + 19)  # update rounds at env steps 64, 68, ..., 80
     assert learner.updates == 5 * 3
 
@@ -109,8 +115,8 @@ def test_stacked_learners_update_on_their_own_schedule_and_only_at_equal_env_ste
     from algorithms.learner import update_together
 
     config = SMALL.replace(train_every=4, gradient_steps=3)
-    alone = [make_learner("maddpg", MULTI, config, seed=s) for s in (0, 1)]
-    stacked = [make_learner("maddpg", MULTI, config, seed=s) for s in (0, 1)]
+    alone = [_learner("maddpg", MULTI, config, seed=s) for s in (0, 1)]
+    stacked = [_learner("maddpg", MULTI, config, seed=s) for s in (0, 1)]
     for step in range(SMALL.warmup_steps + 9):  # update rounds at env steps 64, 68 and 72
         own = [_fill(learner, 1, seed=step) or [{}] for learner in alone]
         for learner in stacked:
@@ -123,7 +129,7 @@ def test_stacked_learners_update_on_their_own_schedule_and_only_at_equal_env_ste
 
 
 def test_target_networks_move_by_tau():
-    learner = make_learner("maddpg", MULTI, SMALL, seed=0)
+    learner = _learner("maddpg", MULTI, SMALL, seed=0)
     _fill(learner, SMALL.warmup_steps - 1)
     actor_target = copy.deepcopy(learner.actor_target)
     critic_target = copy.deepcopy(learner.critic_target)
@@ -138,7 +144,7 @@ def test_target_networks_move_by_tau():
 
 
 def test_curiosity_refreshes_the_sampled_priorities_from_forward_model_residuals():
-    learner = make_learner("cd_maddpg", MULTI, SMALL.replace(warmup_steps=10_000), seed=0)
+    learner = _learner("cd_maddpg", MULTI, SMALL.replace(warmup_steps=10_000), seed=0)
     _fill(learner, 200)
     leaves = learner.buffer.tree.leaves(np.arange(200))
     np.testing.assert_allclose(leaves, learner.buffer.max_priority)  # before any update: all at the max priority
@@ -176,13 +182,13 @@ def test_forward_model_residual_falls_on_fixed_dynamics():
 
 
 def test_diverging_training_stops_with_the_step_and_the_loss():
-    learner = make_learner("maddpg", MULTI, SMALL, seed=0)
+    learner = _learner("maddpg", MULTI, SMALL, seed=0)
     _fill(learner, SMALL.warmup_steps + 5)
     with torch.no_grad():
         learner.critic.layers[0].weight[1, 0, 0] = float("nan")
     with pytest.raises(DivergenceError, match=r"update \d+ \(env step \d+\): critic_loss = nan"):
         _fill(learner, 1)
-    fresh = make_learner("maddpg", MULTI, SMALL, seed=0)
+    fresh = _learner("maddpg", MULTI, SMALL, seed=0)
     with torch.no_grad():
         fresh.critic.layers[1].bias[0, 0, 3] = float("inf")
     with pytest.raises(DivergenceError, match="parameter critic.layers.1.bias is not finite"):
@@ -190,22 +196,26 @@ def test_diverging_training_stops_with_the_step_and_the_loss():
 
 
 def test_acting_shapes_bounds_and_warmup():
-    multi = make_learner("cd_maddpg", MULTI, SMALL, seed=0)
+    multi = _learner("cd_maddpg", MULTI, SMALL, seed=0)
     obs = np.zeros((MULTI.n_agents, MULTI.obs_dim), np.float32)
     a = multi.act(obs, explore=True)
     assert a.shape == (3, 1) and np.all(np.abs(a) <= 1)
     np.testing.assert_array_equal(multi.act(obs, explore=False), multi.act(obs, explore=False))
-    single = make_learner("ddpg_single", SINGLE, SMALL, seed=0)
+    single = _learner("ddpg_single", SINGLE, SMALL, seed=0)
     assert single.act(np.zeros(5, np.float32), explore=False).shape == (3,)
     with pytest.raises(ValueError, match="observation shape"):
         single.act(np.zeros(6, np.float32), explore=False)
 
 
-def test_registry_refuses_unknown_ids_and_wrong_agent_counts():
-    with pytest.raises(ValueError, match="unknown algorithm 'td3'; known: ddpg"):
-        make_learner("td3", SINGLE, SMALL, 0)
-    with pytest.raises(ValueError, match="single-agent"):
-        make_learner("ddpg_single", MULTI, SMALL, 0)
+def test_wirings_refuse_unknown_ids_priorities_and_wrong_agent_counts():
+    with pytest.raises(ValueError, match="unknown learner 'td3'; known: ddpg"):
+        wiring("td3")
+    with pytest.raises(ValueError, match="unknown learner 'random'"):  # an entrant, but no learner
+        wiring("random")
+    with pytest.raises(ValueError, match="priority must be"):
+        Wiring(multi_agent=True, centralized_critic=True, priority="rank")
+    with pytest.raises(ValueError, match="single-agent wiring needs dims.n_agents 1"):
+        _learner("ddpg_single", MULTI, SMALL, 0)
 
 
 @pytest.mark.parametrize(
@@ -239,8 +249,8 @@ def test_gradient_clipping_can_be_turned_off_and_still_reports_the_norms():
 
 @pytest.mark.parametrize("algo_id", ["ddpg_single", "maddpg"])
 def test_a_small_actor_output_init_rescales_only_the_actors_last_layer(algo_id):
-    default = make_learner(algo_id, _dims(algo_id), SMALL, seed=3)
-    small = make_learner(algo_id, _dims(algo_id), SMALL.replace(actor_output_init=3e-3), seed=3)
+    default = _learner(algo_id, _dims(algo_id), SMALL, seed=3)
+    small = _learner(algo_id, _dims(algo_id), SMALL.replace(actor_output_init=3e-3), seed=3)
     last = small.actor.layers[-1]
     assert last.weight.abs().max() <= 3e-3 and last.bias.abs().max() <= 3e-3 and last.weight.abs().max() > 1e-3
     torch.testing.assert_close(last.weight / 3e-3, default.actor.layers[-1].weight * 16**0.5, rtol=1e-6, atol=0)
@@ -252,7 +262,7 @@ def test_a_small_actor_output_init_rescales_only_the_actors_last_layer(algo_id):
 @pytest.mark.parametrize("algo_id", ["ddpg_single", "maddpg", "cd_maddpg"])
 def test_the_pre_tanh_penalty_pulls_saturated_actions_back(algo_id):
     def pre_tanh_after_steps(action_l2):
-        learner = make_learner(algo_id, _dims(algo_id), SMALL.replace(action_l2=action_l2, actor_lr=1e-2), seed=0)
+        learner = _learner(algo_id, _dims(algo_id), SMALL.replace(action_l2=action_l2, actor_lr=1e-2), seed=0)
         with torch.no_grad():  # saturate the actors: huge output weights
             learner.actor.layers[-1].weight.mul_(50.0)
         _fill(learner, 200)
@@ -281,7 +291,7 @@ def test_the_forward_model_can_score_raw_state_changes():
     assert torch.equal(raw.standardized_input(s, a)[:, :3], s)
     torch.testing.assert_close(raw.standardized_target(s, s + 1.0), torch.ones(4, 3))
     assert not torch.equal(normalized.standardized_input(s, a), raw.standardized_input(s, a))
-    learner = make_learner("cd_maddpg", MULTI, SMALL.replace(forward_normalization="none"), seed=0)
+    learner = _learner("cd_maddpg", MULTI, SMALL.replace(forward_normalization="none"), seed=0)
     assert learner.forward_model.normalize is False and len(_fill(learner, 100)) > 0
     with pytest.raises(ValueError, match="forward_normalization"):
         LearnerConfig(forward_normalization="batch")

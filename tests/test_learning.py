@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 from learning import evaluate, train
+from planar import PlanarReachEnv
 
-from algorithms import ALGORITHMS, PAPER_ALGORITHMS, LearnerConfig, get_spec
-from envs.planar import PlanarReachEnv
+from algorithms import LearnerConfig
+from harness.cast import ABLATIONS, PAPER_ALGORITHMS, wiring
 
 # The planar task is tiny: pinned to one gradient step per 4 env steps, the schedule these budgets were set with.
 CONFIG = LearnerConfig(warmup_steps=500, noise_decay_steps=5_000, per_beta_steps=10_000, train_every=4)
-ABLATIONS = [a for a in ALGORITHMS if a not in PAPER_ALGORITHMS]
 
 
 def _random_policy_success(env, episodes=50):
@@ -28,7 +28,7 @@ def _random_policy_success(env, episodes=50):
 def _learns(algo_id):
     env = PlanarReachEnv(n_joints=2)
     learner, successes, diagnostics = train(env, algo_id, CONFIG, seed=0, episodes=200)
-    success = evaluate(env, learner, get_spec(algo_id).multi_agent, episodes=50)
+    success = evaluate(env, learner, wiring(algo_id).multi_agent, episodes=50)
     assert _random_policy_success(env) <= 0.2
     assert success >= 0.6, f"{algo_id}: evaluation success {success:.2f} after {learner.env_steps} steps"
     assert all(np.isfinite(v) for d in diagnostics for v in d.values())

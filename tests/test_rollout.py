@@ -1,32 +1,27 @@
-"""The one rollout loop: K envs in lockstep give each env's episode exactly as it runs alone."""
+"""The one rollout loop: an episode's row, its hook after every step, and its replay from the reset and actions."""
 
 import numpy as np
 
 from envs import EnvConfig, ScriptedIKPolicy, UR5SuctionEnv
-from envs.rollout import ROW_KEYS, run_episode, run_episodes
+from envs.rollout import ROW_KEYS, Episode, run_episode
 
 
-def test_lockstep_episodes_equal_episodes_run_alone_and_the_hook_sees_every_step(env):
+def test_the_hook_sees_every_step_and_a_replayed_episode_is_the_episode_itself(env):
+    """The row's return is the sum of the rewards the hook saw; an episode rebuilt from its reset and first actions
+    (how a group resumes mid-episode) stands where the original stood, and runs on to the same row."""
     policy = ScriptedIKPolicy(env.config)
-    resets = [{"seed": 3}, {"seed": 4, "options": {"target_xy": (0.45, 0.3)}}, {"seed": 5}]
-    alone, lengths = [], []
-    for reset in resets:
-        steps = []
-        alone.append(run_episode(env, policy.act, reset, lambda k, *step: steps.append(step[2])))
-        lengths.append(len(steps))
-        assert alone[-1]["return"] == sum(steps)  # the row's return is the sum the hook saw
-    envs = [UR5SuctionEnv(EnvConfig()) for _ in resets]
-    seen = {k: 0 for k in range(len(resets))}
-
-    def act(running, observations):
-        assert running == sorted(running) and len(running) == len(observations)
-        return [policy.act(o) for o in observations]
-
-    together = run_episodes(envs, act, resets, lambda k, *step: seen.__setitem__(k, seen[k] + 1))
-    for e in envs:
-        e.close()
-    assert together == alone and list(seen.values()) == lengths
-    assert all(list(row) == list(ROW_KEYS) for row in together) and any(row["success"] for row in together)
+    reset = {"seed": 4, "options": {"target_xy": (0.45, 0.3)}}
+    rewards = []
+    row = run_episode(env, policy.act, reset, lambda k, *step: rewards.append(step[2]))
+    assert row["return"] == sum(rewards) and row["length"] == len(rewards) and list(row) == list(ROW_KEYS)
+    first = Episode(env, reset)
+    for _ in range(3):
+        first.step(policy.act(first.obs))
+    again = Episode.replay(UR5SuctionEnv(EnvConfig()), reset, first.actions)
+    np.testing.assert_array_equal(again.obs, first.obs)
+    while not again.done:
+        again.step(policy.act(again.obs))
+    assert {key: again.result()[key] for key in ROW_KEYS} == row and row["success"]
     from harness.store import EPISODE_VALUES
 
     assert list(ROW_KEYS) == EPISODE_VALUES  # the store names an episode's values as the rollout does

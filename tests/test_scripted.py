@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from envs import EnvConfig, ScriptedIKPolicy
-from envs.report import scripted_summary
+from harness.run.env_report import scripted_summary
 
 
 def test_scripted_controller_succeeds_on_99_percent_of_drawn_targets():

@@ -1,12 +1,24 @@
-"""Atomic writes: a killed or failed write never leaves a half-written file that looks complete."""
+"""harness.store: atomic writes (a killed or failed write never leaves a half-written file that looks complete), and
+the readers' checks (a manifest checks every file and row of a trial; nothing tampered, mixed or out of range reaches a
+table)."""
 
 import json
+import shutil
 
 import pandas as pd
 import pytest
-from harness_helpers import fake_trial
+from harness_helpers import copied_store, fake_trial, rewrite_manifest, tiny_config
 
-from harness.store import completed_trials, is_complete, load_tables, write_json, write_table, write_torch
+from harness.store import (
+    StoreError,
+    completed_trials,
+    is_complete,
+    load_tables,
+    verify_trial,
+    write_json,
+    write_table,
+    write_torch,
+)
 
 
 def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch):
@@ -63,3 +75,151 @@ def test_one_aggregate_of_the_paper_store_hashes_each_of_its_files_once(tmp_path
     manifests = sorted((store.RUNS_DIR / "paper").glob(f"*/seed_*/{store.MANIFEST}"))
     listed = [m.parent / name for m in manifests for name in json.loads(m.read_text())["files"]]
     assert len(manifests) >= 50 and sorted(hashed) == sorted(listed)
+
+
+@pytest.mark.parametrize(
+    "tamper",
+    [
+        "halve_episodes",
+        "force_success",
+        "drop_column",
+        "relabel_algo",
+        "relabel_seed",
+        "truncate_meta",
+        "delete_policy",
+    ],
+)
+def test_a_tampered_trial_never_reaches_a_table(small_store, tmp_path, tamper):
+    import json
+
+    from harness.analysis.tables import write_tables
+    from harness.store import StoreError
+
+    root, folder = copied_store(small_store, tmp_path)
+    episodes = pd.read_parquet(folder / "episodes.parquet")
+    meta = json.loads((folder / "meta.json").read_text())
+    if tamper == "halve_episodes":
+        episodes.head(len(episodes) // 2).to_parquet(folder / "episodes.parquet")
+    elif tamper == "force_success":
+        episodes.assign(success=True).to_parquet(folder / "episodes.parquet")
+    elif tamper == "drop_column":
+        episodes.drop(columns="success").to_parquet(folder / "episodes.parquet")
+    elif tamper in ("relabel_algo", "relabel_seed"):
+        meta["algo" if tamper == "relabel_algo" else "seed"] = "maddpg" if tamper == "relabel_algo" else 7
+        (folder / "meta.json").write_text(json.dumps(meta))
+    elif tamper == "truncate_meta":
+        (folder / "meta.json").write_text((folder / "meta.json").read_text()[:40])
+    else:
+        (folder / "policy.pt").unlink()
+    with pytest.raises(StoreError, match=str(folder)):
+        write_tables(root, "smoke", tmp_path / "tables")
+
+
+def test_trials_of_two_configs_are_never_averaged(small_store, tmp_path):
+    from harness.analysis.tables import write_tables
+    from harness.run.group import run_trial as run
+    from harness.store import StoreError, trial_dir
+
+    root, _ = copied_store(small_store, tmp_path)
+    other = tiny_config("train.episodes=4", "learner.batch_size=8")
+    assert run("ddpg_single", 2, other, trial_dir(root, "smoke", "ddpg_single", 2)) == "complete"
+    with pytest.raises(StoreError, match=r"2 configurations.*differ in learner\.batch_size"):
+        write_tables(root, "smoke", tmp_path / "tables")
+    assert write_tables(small_store, "smoke", tmp_path / "clean")  # the untouched store still aggregates
+
+
+def test_a_planted_lock_link_reaches_nothing(copy, tmp_path):
+    from harness.run.group import run_group
+
+    root, folder = copy
+    victim = tmp_path / "precious.txt"
+    victim.write_text("keep me")
+    (folder / ".lock").unlink(missing_ok=True)
+    (folder / ".lock").symlink_to(victim)
+    with pytest.raises(StoreError, match="cannot be opened as a plain file"):
+        run_group("ddpg_single", [0], tiny_config("train.episodes=4"), [folder])
+    assert victim.read_text() == "keep me"
+
+
+@pytest.mark.parametrize(
+    "tamper",
+    ["empty_files", "listed_outside", "listed_device", "rows_wrong", "file_deleted", "truncated_rows", "folder_link"],
+)
+def test_a_manifest_checks_every_file_a_trial_has_and_its_rows(copy, tmp_path, tamper):
+    root, folder = copy
+    manifest = json.loads((folder / "manifest.json").read_text())
+    if tamper == "empty_files":
+        rewrite_manifest(folder, files={})
+    elif tamper == "listed_outside":
+        rewrite_manifest(folder, files={**manifest["files"], "../../../../etc/hostname": "0" * 64})
+    elif tamper == "listed_device":
+        rewrite_manifest(folder, files={**manifest["files"], "/dev/zero": "0" * 64})
+    elif tamper == "rows_wrong":
+        rewrite_manifest(folder, rows={**manifest["rows"], "episodes": manifest["rows"]["episodes"] + 1})
+    elif tamper == "file_deleted":
+        (folder / "evals.parquet").unlink()
+    elif tamper == "truncated_rows":  # two of the episodes kept, the manifest recomputed to match them
+        from harness.store import write_manifest, write_table
+
+        write_table(folder / "episodes.parquet", pd.read_parquet(folder / "episodes.parquet").head(2))
+        write_manifest(folder)
+    else:
+        moved = tmp_path / "elsewhere"
+        shutil.move(folder, moved)
+        folder.symlink_to(moved)
+    with pytest.raises(StoreError):
+        verify_trial(folder)
+    with pytest.raises(StoreError):
+        load_tables(root, "smoke", "episodes")
+
+
+def test_migrate_never_blesses_rows_that_do_not_match_the_budget(copy):
+    from harness.store import migrate, write_table
+
+    root, folder = copy
+    write_table(folder / "episodes.parquet", pd.read_parquet(folder / "episodes.parquet").head(2))
+    (folder / "manifest.json").unlink()
+    with pytest.raises(StoreError, match="rows where its recorded config gives"):
+        migrate(root)
+    assert not (folder / "manifest.json").exists()
+
+
+@pytest.mark.parametrize(
+    ("table", "column", "value", "says"),
+    [
+        ("evals", "success_rate", float("nan"), "missing or non-finite"),
+        ("evals", "success_rate", 9.0, "rate outside"),
+        ("episodes", "min_horizontal_distance_m", -0.1, "negative"),
+        ("episodes", "duplicate", None, "repeated|rows where its recorded config gives"),
+        ("evals", "empty", None, "rows"),
+        ("episodes", "drop", "success", "columns differ from the other ddpg_single trials' in \\['success'\\]"),
+    ],
+)
+def test_a_value_no_trial_writes_is_refused_even_with_a_recomputed_manifest(copy, table, column, value, says):
+    from harness.store import write_manifest, write_table
+
+    root, folder = copy
+    frame = pd.read_parquet(folder / f"{table}.parquet")
+    if column == "duplicate":
+        frame = pd.concat([frame, frame.tail(1)], ignore_index=True)
+    elif column == "empty":
+        frame = frame.head(0)
+    elif column == "drop":
+        frame = frame.drop(columns=value)
+    else:
+        frame.loc[frame.index[-1], column] = value
+    write_table(folder / f"{table}.parquet", frame)
+    write_manifest(folder)  # the careful forger: the manifest matches the edited file
+    with pytest.raises(StoreError, match=says):
+        load_tables(root, "smoke", table)
+
+
+def test_a_name_held_by_a_started_trial_of_another_configuration_is_refused_before_training(tmp_path):
+    from harness.store import STARTED, check_same_config, write_json
+
+    first, second = tiny_config("train.episodes=4"), tiny_config("train.episodes=4", "learner.batch_size=8")
+    folder = tmp_path / "smoke" / "ddpg" / "seed_0"
+    write_json(folder / STARTED, first.to_dict())  # the first run is training there
+    check_same_config(tmp_path, "smoke", first.to_dict())
+    with pytest.raises(StoreError, match="has started training"):
+        check_same_config(tmp_path, "smoke", second.to_dict())

@@ -5,7 +5,7 @@ import numpy as np
 from envs import EnvConfig, ScriptedIKPolicy, UR5SuctionEnv
 from harness.config import load_run_config
 from harness.run.agents import ReferenceAgent
-from harness.run.rollout import evaluate, evaluation_targets
+from harness.run.rollout import evaluate_per_target, evaluation_targets, summarize_evaluation
 from harness.run.tolerance import GRID, NEVER_SUCCEEDS, rollout_metrics, success_under, tolerance_rows
 
 
@@ -27,7 +27,7 @@ def test_scripted_rollouts_agree_with_evaluation_and_rates_grow_with_the_thresho
     env = UR5SuctionEnv(config.env)
     agent = ReferenceAgent(ScriptedIKPolicy(env.config).act)
     targets = evaluation_targets(env, 6, seed=3)
-    evaluated = evaluate(env, agent, False, targets, seed=11)["success_rate"]
+    evaluated = summarize_evaluation(evaluate_per_target(env, agent, False, targets, seed=11))["success_rate"]
     rollout_env = UR5SuctionEnv(config.env.replace(**NEVER_SUCCEEDS))
     assert rollout_env.region == env.region  # the same targets are drawn
     metrics = rollout_metrics(rollout_env, agent, False, targets, seed=11)

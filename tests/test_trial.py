@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from harness_helpers import tables_equal_but_wall_time, tiny_config, tiny_run_command
+from harness_helpers import assert_resumes_bit_identically, tables_equal_but_wall_time, tiny_config, tiny_run_command
 
+from harness.cast import ENTRANTS, PEERS
 from harness.config import RunConfig
 from harness.cpukind import cpu_kind, recorded_kind
 from harness.run import sweep as sweep_module
@@ -180,3 +181,10 @@ def test_training_diagnostics_are_recorded_per_evaluation_interval(tmp_path):
     assert "per_ess" not in single and "forward_loss" not in single and len(single)
     assert pd.read_parquet(trial_dir(tmp_path, "smoke", "random", 0) / "diagnostics.parquet").empty
     assert "smoke_diagnostics.png" in {p.name for p in write_figures(tmp_path, "smoke", tmp_path / "figures")}
+
+
+@pytest.mark.parametrize("algo", [a for a in ENTRANTS if a not in PEERS])
+def test_every_entrant_resumes_bit_identically(tmp_path, algo):
+    """A trial stopped after a checkpoint and resumed equals the uninterrupted one (the random floor once did not:
+    its generator was not checkpointed). The optional peers have theirs in tests/test_peers.py."""
+    assert_resumes_bit_identically(algo, tmp_path)

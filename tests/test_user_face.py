@@ -151,7 +151,7 @@ def test_a_replay_shows_exactly_the_final_evaluation(outside_store, tmp_path):
 
 
 def test_a_running_trial_can_be_watched_from_its_files(tmp_path):
-    from harness.analysis.live import live_rows, running_trials
+    from harness.analysis.live import running_trials
     from harness.run.group import run_trial
 
     seen = {}
@@ -159,7 +159,7 @@ def test_a_running_trial_can_be_watched_from_its_files(tmp_path):
     def look(episode: int) -> None:  # called after each episode, in the trial's process
         if episode == 5:  # after the checkpoint at episode 4
             seen["table"] = running_trials(tmp_path, "smoke")
-            seen["live"] = live_rows(tmp_path / "smoke" / "ddpg" / "seed_0", "episodes")
+            seen["live"] = pd.read_parquet(tmp_path / "smoke" / "ddpg" / "seed_0" / "episodes.live.parquet")
 
     run_trial("ddpg", 0, tiny_config("train.checkpoint_every=4"), tmp_path / "smoke" / "ddpg" / "seed_0", look)
     row = seen["table"].iloc[0]

@@ -6,8 +6,7 @@ import sys
 import textwrap
 from pathlib import Path
 
-from algorithms import ALGORITHMS, PAPER_ALGORITHMS
-from harness.cast import DESCRIPTIONS, ENTRANTS, PEER_ENTRY_POINTS, PEERS, REFERENCES, colour, label
+from harness.cast import ENTRANTS, LEARNERS, PAPER_ALGORITHMS, PEER_ENTRY_POINTS, PEERS, REFERENCES, colour, label
 
 ROOT = Path(__file__).resolve().parents[1]
 HARNESS = ROOT / "harness"
@@ -140,11 +139,12 @@ def test_tables_claims_figures_report_and_check_run_with_torch_and_pybullet_unim
         assert (tmp_path / doc).read_text() == (ROOT / doc).read_text()
 
 
-def test_every_learner_and_reference_is_named_once_in_the_cast():
-    learners = {a for a, e in ENTRANTS.items() if e.role not in ("reference", "peer")}
-    assert learners == set(ALGORITHMS) and set(REFERENCES) == {"scripted_ik", "random"}
-    assert set(PEERS) == set(PEER_ENTRY_POINTS) == {"sb3_ddpg", "sb3_td3"}
-    assert set(DESCRIPTIONS) == set(REFERENCES) | set(PEERS)
-    assert tuple(a for a, e in ENTRANTS.items() if e.role == "paper") == PAPER_ALGORITHMS
+def test_every_learner_peer_and_reference_is_named_once_in_the_cast_with_what_builds_it():
+    """One registry: a learner has a wiring and no entry point, a peer or reference an entry point and no wiring."""
+    assert all((e.wiring is None) != (e.entry_point is None) for e in ENTRANTS.values())
+    assert set(LEARNERS) == {a for a, e in ENTRANTS.items() if e.role in ("paper", "ablation")}
+    assert set(REFERENCES) == {"scripted_ik", "random"} and set(PEERS) == set(PEER_ENTRY_POINTS) == {"sb3_ddpg", "sb3_td3"}
+    assert PAPER_ALGORITHMS == ("ddpg", "ddpg_single", "maddpg", "cd_maddpg") and all(e.description for e in ENTRANTS.values())
+    assert len({e.wiring for e in ENTRANTS.values() if e.wiring}) == len(LEARNERS)  # no two learners wired alike
     assert len({e.label for e in ENTRANTS.values()}) == len({e.colour for e in ENTRANTS.values()}) == len(ENTRANTS)
     assert label("my_sac") == "my_sac" and colour("my_sac") not in {e.colour for e in ENTRANTS.values()}

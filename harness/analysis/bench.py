@@ -107,10 +107,6 @@ STACKED_STEP, STACKED_TRIAL = "test_stacked_gradient_step", "test_stacked_trial"
 LEARNERS = ("ddpg", "ddpg_single", "maddpg", "cd_maddpg")
 
 
-def _stacked(median: dict, kind: str, algo: str, k: int) -> float | None:
-    return median.get(f"{kind}[{algo}-{k}]")
-
-
 def stacked_throughput_ratio(by_name: dict, median: dict, algo: str, k: int) -> float:
     """Env steps per second of a group of K seeds over that of one seed alone (same run): what stacking buys."""
     one, many = by_name[f"{STACKED_TRIAL}[{algo}-1]"], by_name[f"{STACKED_TRIAL}[{algo}-{k}]"]

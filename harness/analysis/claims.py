@@ -16,7 +16,7 @@ Every table states the task its rows rest on (column ``task``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -158,20 +158,25 @@ def _least_detectable(pairs: pd.DataFrame, unit: str) -> str:
     return "-" if not np.isfinite(value) else f"{value * 100:.3g}{unit}"
 
 
-def claims_table(results: Results) -> pd.DataFrame:
-    """One row per claim: the paper's statement and value, ours with interval and n, the verdict, a note and the task."""
-    env, profile = paper.common_task(config.env for config in results.configs.values()), results.name
-    differences = paper.task_differences(env)
-    episodes, budget, present = results.episodes, results.budget, set(results.arms)
-    rows: list[dict] = []
+@dataclass
+class _ClaimRows:
+    """The claims table as it is built: one row per claim, each judged "not testable" where too few seeds or no trials
+    stand behind it, and none judged on a task other than the paper's."""
 
-    def add(claim: str, claimed: str, ours: str, n: str, result: str, note: str, detectable: str = "-", tests: str = "-") -> None:
+    present: set[str]
+    profile: str
+    differences: list[str]
+    rows: list[dict] = field(default_factory=list)
+
+    def add(
+        self, claim: str, claimed: str, ours: str, n: str, result: str, note: str, detectable: str = "-", tests: str = "-"
+    ) -> None:
         counts = [int(v) for v in n.split("/") if v.strip().isdigit()]
         if counts and min(counts) < MIN_SEEDS and result != "not testable":
             result, note = "not testable", f"fewer than {MIN_SEEDS} seeds: too few to judge by; {note}"
-        if differences and result != "not testable":
+        if self.differences and result != "not testable":
             result = NOT_THE_PAPERS_TASK
-        rows.append(
+        self.rows.append(
             {
                 "claim": claim,
                 "paper": claimed,
@@ -184,106 +189,146 @@ def claims_table(results: Results) -> pd.DataFrame:
             }
         )
 
-    def available(claims: tuple[tuple[str, str], ...], *algos: str) -> bool:
+    def available(self, claims: tuple[tuple[str, str], ...], *algos: str) -> bool:
         """True when every algorithm has trials; otherwise each claim gets a "not testable" row naming what is missing."""
-        missing = [label(a) for a in algos if a not in present]
+        missing = [label(a) for a in algos if a not in self.present]
         for claim, claimed in claims if missing else ():
-            add(claim, claimed, "-", "0", "not testable", f"no complete trial of {', '.join(missing)} in profile `{profile}` yet")
+            self.add(
+                claim,
+                claimed,
+                "-",
+                "0",
+                "not testable",
+                f"no complete trial of {', '.join(missing)} in profile `{self.profile}` yet",
+            )
         return not missing
 
+
+def claims_table(results: Results) -> pd.DataFrame:
+    """One row per claim: the paper's statement and value, ours with interval and n, the verdict, a note and the task."""
+    env = paper.common_task(config.env for config in results.configs.values())
+    table = _ClaimRows(set(results.arms), results.name, paper.task_differences(env))
     evaluated = evaluate(results, CLAIM_COMPARISONS).set_index("id")
+    _comparison_rows(table, evaluated)
+    _descent_row(table, results, evaluated)
+    _ddpg_fails_row(table, evaluated)
+    _best_row(table, results, evaluated)
+    _late_rows(table, results, evaluated)
+    return pd.DataFrame(table.rows).assign(task=paper.task_description(env), task_differences="; ".join(table.differences))
+
+
+def _comparison_rows(table: _ClaimRows, evaluated: pd.DataFrame) -> None:
+    """The claims that are one registered comparison each (:data:`CLAIMS`), group by group."""
     for group in _claimed_groups():
-        if available(tuple((w.claim, w.paper) for w in group), *group[0].arms):
+        if table.available(tuple((w.claim, w.paper) for w in group), *group[0].arms):
             for w in group:
                 r = evaluated.loc[w.comparison.id]
                 note = w.note if r["verdict"] != "not testable" or not r["reason"] else f"{r['reason']}; {w.note}"
                 note = r["reason"] if not r["defined"] else note  # an undefined quantity: the reason is all there is
-                add(w.claim, w.paper, _ours(r, w.unit), _n(r), r["verdict"], note, _shown_detectable(r, w.unit), _tests(r))
+                table.add(w.claim, w.paper, _ours(r, w.unit), _n(r), r["verdict"], note, _shown_detectable(r, w.unit), _tests(r))
 
-    if available(((CLAIM_DESCENT, ORDER_TEXT),), *PAPER_ORDER):
-        pairs = evaluated.loc[[c.id for c in DESCENT_PAIRS]]
-        drop = {algo: results.scores(algo, "initial_descent", "min_horizontal_distance_m") for algo in PAPER_ORDER}
-        ours_order = sorted(PAPER_ORDER, key=lambda algo: -drop[algo].mean())
-        add(
-            CLAIM_DESCENT,
-            ORDER_TEXT,
-            " > ".join(f"{label(a)} {drop[a].mean() * 100:.1f} cm" for a in ours_order),
-            "/".join(str(drop[a].size) for a in ours_order),
-            _ordering(pairs),
-            f"drop of the smoothed minimum distance over the first {DESCENT_FRACTION:.0%} of training; verdict from the "
-            "six pairwise intervals",
-            _least_detectable(pairs, " cm (least detectable pair)"),
-            _improvements(results, pairs),
-        )
 
-    if available(((CLAIM_DDPG_FAILS, "no better than random"),), "ddpg", RANDOM):
-        r = evaluated.loc[DDPG_FAILS.id]  # positive = DDPG closer; the claim reads DDPG's distance minus random's
-        farther, low, high = -r["estimate"], -r["ci_high"], -r["ci_low"]
-        add(
-            CLAIM_DDPG_FAILS,
-            "no better than random",
-            f"DDPG minus random {format_ci(farther, low, high, 100, '+.3g', ' cm')}",
-            _n(r),
-            verdict(low, high, 0.0, True),
-            "converged minimum distance against the uniform random policy run as a trial",
-            _shown_detectable(r, " cm"),
-            _tests(r, sign=-1.0),
-        )
+def _descent_row(table: _ClaimRows, results: Results, evaluated: pd.DataFrame) -> None:
+    """The paper's order of the four by how fast their distance falls early, from the six pairwise intervals."""
+    if not table.available(((CLAIM_DESCENT, ORDER_TEXT),), *PAPER_ORDER):
+        return
+    pairs = evaluated.loc[[c.id for c in DESCENT_PAIRS]]
+    drop = {algo: results.scores(algo, "initial_descent", "min_horizontal_distance_m") for algo in PAPER_ORDER}
+    ours_order = sorted(PAPER_ORDER, key=lambda algo: -drop[algo].mean())
+    table.add(
+        CLAIM_DESCENT,
+        ORDER_TEXT,
+        " > ".join(f"{label(a)} {drop[a].mean() * 100:.1f} cm" for a in ours_order),
+        "/".join(str(drop[a].size) for a in ours_order),
+        _ordering(pairs),
+        f"drop of the smoothed minimum distance over the first {DESCENT_FRACTION:.0%} of training; verdict from the "
+        "six pairwise intervals",
+        _least_detectable(pairs, " cm (least detectable pair)"),
+        _improvements(results, pairs),
+    )
 
-    if available(((CLAIM_BEST, "best"),), *PAPER_ORDER):
-        pairs = evaluated.loc[[c.id for c in BEST_PAIRS]]
-        anyone = any(np.any(results.scores(a, "final_eval", "success") > 0) for a in PAPER_ORDER)
-        add(
-            CLAIM_BEST,
-            "best",
-            ", ".join(f"vs {label(r['against'])} {r['estimate'] * 100:+.3g} points" for _, r in pairs.iterrows()),
-            str(pairs["n"].iloc[0]),
-            _ordering(pairs) if anyone else "not testable",
-            "final evaluation success, CD-MADDPG minus each other algorithm"
-            if anyone
-            else "no algorithm succeeds at this budget",
-            _least_detectable(pairs, " points (least detectable pair)"),
-            _improvements(results, pairs) if anyone else "-",
-        )
 
-    convergence = (("return", "reward"), ("final_angle_deg", "angular error"), ("final_height_m", "height"))
+def _ddpg_fails_row(table: _ClaimRows, evaluated: pd.DataFrame) -> None:
+    """The paper's DDPG ends no closer than random: DDPG's converged distance minus the random floor's."""
+    if not table.available(((CLAIM_DDPG_FAILS, "no better than random"),), "ddpg", RANDOM):
+        return
+    r = evaluated.loc[DDPG_FAILS.id]  # positive = DDPG closer; the claim reads DDPG's distance minus random's
+    farther, low, high = -r["estimate"], -r["ci_high"], -r["ci_low"]
+    table.add(
+        CLAIM_DDPG_FAILS,
+        "no better than random",
+        f"DDPG minus random {format_ci(farther, low, high, 100, '+.3g', ' cm')}",
+        _n(r),
+        verdict(low, high, 0.0, True),
+        "converged minimum distance against the uniform random policy run as a trial",
+        _shown_detectable(r, " cm"),
+        _tests(r, sign=-1.0),
+    )
+
+
+def _best_row(table: _ClaimRows, results: Results, evaluated: pd.DataFrame) -> None:
+    """CD-MADDPG the best of the four: its final success minus each other's, judged as an ordering."""
+    if not table.available(((CLAIM_BEST, "best"),), *PAPER_ORDER):
+        return
+    pairs = evaluated.loc[[c.id for c in BEST_PAIRS]]
+    anyone = any(np.any(results.scores(a, "final_eval", "success") > 0) for a in PAPER_ORDER)
+    table.add(
+        CLAIM_BEST,
+        "best",
+        ", ".join(f"vs {label(r['against'])} {r['estimate'] * 100:+.3g} points" for _, r in pairs.iterrows()),
+        str(pairs["n"].iloc[0]),
+        _ordering(pairs) if anyone else "not testable",
+        "final evaluation success, CD-MADDPG minus each other algorithm" if anyone else "no algorithm succeeds at this budget",
+        _least_detectable(pairs, " points (least detectable pair)"),
+        _improvements(results, pairs) if anyone else "-",
+    )
+
+
+CONVERGING_VALUES = (("return", "reward"), ("final_angle_deg", "angular error"), ("final_height_m", "height"))
+
+
+def _late_rows(table: _ClaimRows, results: Results, evaluated: pd.DataFrame) -> None:
+    """CD-MADDPG's late training: its success peak near episode 13,000 and a steady band after it, and its reward,
+    angular error and height converging."""
     late_claims = (
         (CLAIM_PEAK, PEAK_TEXT),
-        *((CLAIM_CONVERGES.format(what), "converges (values lost)") for _, what in convergence),
+        *((CLAIM_CONVERGES.format(what), "converges (values lost)") for _, what in CONVERGING_VALUES),
     )
-    if available(late_claims, "cd_maddpg"):
-        if budget < PEAK_EPISODE:
-            add(CLAIM_PEAK, PEAK_TEXT, "-", "-", "not testable", f"profile `{profile}` trains {budget:,} episodes")
-        else:
-            x, success_curves = curves(episodes, "cd_maddpg", "success")
-            mean_curve = success_curves.mean(axis=0)
-            peak = int(x[int(np.argmax(mean_curve))])
-            after = mean_curve[x >= peak]
-            inside = PEAK_BAND[0] <= after.min() and after.max() <= PEAK_BAND[1]
-            near = abs(peak - PEAK_EPISODE) <= 0.2 * PEAK_EPISODE
-            add(
-                CLAIM_PEAK,
-                PEAK_TEXT,
-                f"peak at episode {peak:,} ({mean_curve.max():.2f}); after it {after.min():.2f}-{after.max():.2f}",
-                str(success_curves.shape[0]),
-                "reproduced" if inside and near else "not reproduced",
-                "seed-mean of the smoothed training success; 'near' = within 20% of 13,000 episodes",
-            )
-        for (column, what), comparison in zip(convergence, CONVERGES):
-            r = evaluated.loc[comparison.id]
-            scale, unit = (100, " cm") if column == "final_height_m" else (1, "")
-            add(
-                CLAIM_CONVERGES.format(what),
-                "converges (values lost)",
-                f"change over the last {CONVERGENCE_FRACTION:.0%}: "
-                + format_ci(r["estimate"], r["ci_low"], r["ci_high"], scale, ".3g", unit),
-                str(r["n"]),
-                "within CI" if r["ci_low"] <= 0 <= r["ci_high"] else "not reproduced",
-                "converged = no change between the last two tenths of training: the claim is the value 0, so at best within CI",
-                "-" if not np.isfinite(r["detectable_t"]) else f"{r['detectable_t'] * scale:.3g}{unit}",
-                _tests(r, scale=scale),
-            )
-    return pd.DataFrame(rows).assign(task=paper.task_description(env), task_differences="; ".join(differences))
+    if not table.available(late_claims, "cd_maddpg"):
+        return
+    if results.budget < PEAK_EPISODE:
+        table.add(
+            CLAIM_PEAK, PEAK_TEXT, "-", "-", "not testable", f"profile `{table.profile}` trains {results.budget:,} episodes"
+        )
+    else:
+        x, success_curves = curves(results.episodes, "cd_maddpg", "success")
+        mean_curve = success_curves.mean(axis=0)
+        peak = int(x[int(np.argmax(mean_curve))])
+        after = mean_curve[x >= peak]
+        inside = PEAK_BAND[0] <= after.min() and after.max() <= PEAK_BAND[1]
+        near = abs(peak - PEAK_EPISODE) <= 0.2 * PEAK_EPISODE
+        table.add(
+            CLAIM_PEAK,
+            PEAK_TEXT,
+            f"peak at episode {peak:,} ({mean_curve.max():.2f}); after it {after.min():.2f}-{after.max():.2f}",
+            str(success_curves.shape[0]),
+            "reproduced" if inside and near else "not reproduced",
+            "seed-mean of the smoothed training success; 'near' = within 20% of 13,000 episodes",
+        )
+    for (column, what), comparison in zip(CONVERGING_VALUES, CONVERGES):
+        r = evaluated.loc[comparison.id]
+        scale, unit = (100, " cm") if column == "final_height_m" else (1, "")
+        table.add(
+            CLAIM_CONVERGES.format(what),
+            "converges (values lost)",
+            f"change over the last {CONVERGENCE_FRACTION:.0%}: "
+            + format_ci(r["estimate"], r["ci_low"], r["ci_high"], scale, ".3g", unit),
+            str(r["n"]),
+            "within CI" if r["ci_low"] <= 0 <= r["ci_high"] else "not reproduced",
+            "converged = no change between the last two tenths of training: the claim is the value 0, so at best within CI",
+            "-" if not np.isfinite(r["detectable_t"]) else f"{r['detectable_t'] * scale:.3g}{unit}",
+            _tests(r, scale=scale),
+        )
 
 
 CLAIMS_INTRO = (

@@ -46,9 +46,3 @@ def running_trials(root: Path, profile: str) -> pd.DataFrame:
 def _number(value: object) -> float | None:
     """A progress file's number, or None where it holds something else (a garbled or older file shows blanks)."""
     return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
-
-
-def live_rows(run_dir: Path, table: str = "evals") -> pd.DataFrame:
-    """The rows a running trial has written at its last checkpoint (``episodes`` or ``evals``); empty before one."""
-    path = Path(run_dir) / f"{table}.live.parquet"
-    return pd.read_parquet(path) if path.exists() else pd.DataFrame()

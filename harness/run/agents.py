@@ -11,11 +11,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from algorithms import Dims, Transition, get_spec, make_learner
+from algorithms import Dims, Transition, make_learner
 from envs import ScriptedIKPolicy, UR5SuctionEnv
 from envs.parallel import agent_observations
 
-from ..cast import LABEL, RANDOM, SCRIPTED
+from ..cast import ENTRANTS, LABEL, wiring
 from ..config import RunConfig
 
 
@@ -70,13 +70,12 @@ def stored_agent(meta: dict[str, Any], trusted: tuple[str, ...] = ()) -> str:
     """What builds a stored trial's agent again (for a replay or a rollout): its registered id, or its outside
     learner's entry point when that is one the code registers (the SB3 peers) or one the user named (``trusted``,
     from the command line). A name read from a store never chooses code to import on its own: a StoreError else."""
-    from ..cast import PEER_ENTRY_POINTS
     from ..store import StoreError
 
     source = meta.get("entry_point", meta.get("algo"))
     if not isinstance(source, str):
         raise StoreError("meta.json names no learner")
-    if is_entry_point(source) and source not in (*PEER_ENTRY_POINTS.values(), *trusted):
+    if is_entry_point(source) and source not in (*(e.entry_point for e in ENTRANTS.values()), *trusted):
         raise StoreError(
             f"meta.json names the outside learner {source!r}: its code runs only when you name it (--learner {source})"
         )
@@ -152,25 +151,33 @@ def observation_view(dims: Dims, multi_agent: bool) -> Callable[[np.ndarray], np
     return functools.partial(np.expand_dims, axis=1)
 
 
+def scripted_ik(env: UR5SuctionEnv, config: RunConfig, seed: int) -> ReferenceAgent:
+    """The ceiling: the damped-least-squares controller of :mod:`envs.scripted`."""
+    return ReferenceAgent(ScriptedIKPolicy(env.config).act)
+
+
+def random_policy(env: UR5SuctionEnv, config: RunConfig, seed: int) -> ReferenceAgent:
+    """The floor: uniform random actions from the seed's own generator."""
+    rng = np.random.default_rng(seed)
+    return ReferenceAgent(lambda obs: rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32), rng)
+
+
 def build_agent(algo: str, env: UR5SuctionEnv, config: RunConfig, seed: int) -> tuple[Any, bool]:
-    """The learner (a registered one, a reference or an outside one) for ``algo``, and whether it takes per-joint
-    observations."""
-    if is_entry_point(algo):
-        agent = load_factory(algo)(env, config, seed)
-        missing = [name for name in AGENT_MEMBERS if not hasattr(agent, name)]
-        if missing:
-            kind = type(agent).__name__
-            raise TypeError(f"{algo} returned a {kind} without {', '.join(missing)} (see harness.run.agents.Agent)")
-        if hasattr(agent, "label") and not (isinstance(agent.label, str) and LABEL.fullmatch(agent.label)):
-            raise ValueError(f"{algo}: label {agent.label!r} is not up to 40 letters, digits, spaces and _.,+()-")
-        return agent, bool(getattr(agent, "multi_agent", False))
-    if algo == SCRIPTED:
-        return ReferenceAgent(ScriptedIKPolicy(env.config).act), False
-    if algo == RANDOM:
-        rng = np.random.default_rng(seed)
-        return ReferenceAgent(lambda obs: rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32), rng), False
-    spec = get_spec(algo)
-    dims = dims_for(env, spec.multi_agent)
-    return make_learner(
-        algo, dims, config.learner, seed, obs_from_state=observation_view(dims, spec.multi_agent)
-    ), spec.multi_agent
+    """What acts for ``algo``, and whether it takes per-joint observations: a learner of the cast wired to the env's
+    sizes, or what an entry point builds (an entrant's of the cast, a reference or a peer, or an outside learner's)."""
+    entrant = ENTRANTS.get(algo)
+    if entrant is not None and entrant.entry_point is not None:
+        algo = entrant.entry_point
+    if not is_entry_point(algo):
+        learner = wiring(algo)
+        dims = dims_for(env, learner.multi_agent)
+        view = observation_view(dims, learner.multi_agent)
+        return make_learner(learner, dims, config.learner, seed, obs_from_state=view), learner.multi_agent
+    agent = load_factory(algo)(env, config, seed)
+    missing = [name for name in AGENT_MEMBERS if not hasattr(agent, name)]
+    if missing:
+        kind = type(agent).__name__
+        raise TypeError(f"{algo} returned a {kind} without {', '.join(missing)} (see harness.run.agents.Agent)")
+    if hasattr(agent, "label") and not (isinstance(agent.label, str) and LABEL.fullmatch(agent.label)):
+        raise ValueError(f"{algo}: label {agent.label!r} is not up to 40 letters, digits, spaces and _.,+()-")
+    return agent, bool(getattr(agent, "multi_agent", False))

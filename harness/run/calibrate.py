@@ -27,6 +27,7 @@ from algorithms import LearnerConfig, Transition, make_learner
 from envs.config import EnvConfig
 
 from .. import calibration as plan
+from ..cast import wiring
 from ..config import RunConfig, TrainConfig
 from ..cpukind import cpu_kind, cpu_model
 from ..store import claim_trial, is_complete, tidy, write_json, write_manifest, write_table, write_torch
@@ -106,7 +107,7 @@ def build_side(side: str, env: FlatReach, seed: int) -> Any:
     """The agent of one side (:data:`harness.calibration.SIDES`), behind the Agent protocol."""
     if side == "ddpg_single":
         dims = dims_for(env, False)
-        return make_learner("ddpg_single", dims, learner_config(), seed, obs_from_state=observation_view(dims, False))
+        return make_learner(wiring("ddpg_single"), dims, learner_config(), seed, obs_from_state=observation_view(dims, False))
     from stable_baselines3 import DDPG
 
     from peers.sb3 import SB3Peer

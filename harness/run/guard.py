@@ -81,3 +81,21 @@ def write_reference(runs: Path = RUNS_DIR, reference: Path = REFERENCE_PATH) -> 
     columns = KEYS + [c for c in table.columns if c not in KEYS and c != "wall_time_s"]
     write_table(reference, table[columns].sort_values([*KEYS, "episode"]).reset_index(drop=True))
     return reference
+
+
+def check_guarded(runs: Path = RUNS_DIR, reference: Path = REFERENCE_PATH) -> list[tuple[str, bool]]:
+    """Each guarded trial's verdict: one line saying what its retrained prefix was compared with, and whether it is
+    equal (every column but the wall time); a trial with no reference for this CPU kind counts as not equal."""
+    verdicts = []
+    for profile, algo, seed in GUARDED:
+        name = f"{profile} {algo} seed {seed}"
+        expected = expected_prefix(profile, algo, seed, runs, reference)
+        if expected is None:
+            verdicts.append((f"{name}: no reference for this CPU (run with --write)", False))
+            continue
+        rows, source = expected
+        retrained = retrain_prefix(runs / profile / algo / f"seed_{seed}")
+        columns = [c for c in rows.columns if c != "wall_time_s"]
+        same = retrained[columns].equals(rows[columns])
+        verdicts.append((f"{name}: {'equal to' if same else 'DIFFERS from'} {source}", same))
+    return verdicts

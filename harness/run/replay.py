@@ -65,7 +65,7 @@ def replay_frames(
 
         for i, xy in enumerate(evaluation_targets(env, config.train.eval_episodes, seed)[:targets]):
             reset = {"seed": seed + i, "options": {"target_xy": xy}}  # as in the trial's evaluations
-            rows.append(run_episode(env, agent, multi_agent, False, reset, on_step=capture))
+            rows.append(run_episode(env, agent, multi_agent, reset, on_step=capture))
             frames += [frames[-1]] * HOLD_FRAMES
         return frames, rows
     finally:

@@ -1,16 +1,13 @@
-"""Episodes: the seeds of training episodes, the fixed evaluation targets, one episode, one evaluation."""
+"""Episodes: the seeds of training episodes, the fixed evaluation targets, one policy episode, one evaluation."""
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from algorithms import Transition
 from envs import UR5SuctionEnv, rollout
 from envs.parallel import agent_observations
 
@@ -57,43 +54,15 @@ class EpisodeTimes:
     update_s: float = 0.0
 
 
-def run_episode(
-    env,
-    agent,
-    multi_agent: bool,
-    explore: bool,
-    reset_kwargs: dict,
-    times: EpisodeTimes | None = None,
-    on_update: Callable[[dict[str, float]], None] | None = None,
-    on_step: rollout.OnStep | None = None,
-) -> dict[str, Any]:
-    """Runs one episode of ``agent`` through :func:`envs.rollout.run_episode`; when exploring it stores every transition
-    and lets the agent update after each step, handing what an update reports to ``on_update``; otherwise it calls
-    ``on_step`` after each step (a replay renders there). Returns the row values."""
+def run_episode(env, agent, multi_agent: bool, reset_kwargs: dict, on_step: rollout.OnStep | None = None) -> dict[str, Any]:
+    """One episode of ``agent``'s deterministic policy through :func:`envs.rollout.run_episode`, calling ``on_step``
+    after each step (a replay renders there); returns the row values. (Training episodes are the group's own loop.)"""
     n = env.action_space.shape[0]
-    last: list = [None, None]  # the last global observation and its per-joint view: each is computed once a step
-
-    def view(obs: np.ndarray) -> np.ndarray:
-        if not multi_agent:
-            return obs
-        if last[0] is not obs:
-            last[0], last[1] = obs, agent_observations(obs, n)
-        return last[1]
 
     def policy(obs: np.ndarray) -> np.ndarray:
-        return agent.act(view(obs), explore).reshape(n)
+        return agent.act(agent_observations(obs, n) if multi_agent else obs, False).reshape(n)
 
-    def learn(_: int, obs, action, reward, next_obs, terminated, truncated, info) -> None:
-        action = action.reshape(n, 1) if multi_agent else action
-        agent.store(Transition(view(obs), obs, action, reward, view(next_obs), next_obs, terminated))
-        start = time.perf_counter()
-        diagnostics = agent.update()
-        if times is not None:
-            times.update_s += time.perf_counter() - start
-        if diagnostics and on_update is not None:
-            on_update(diagnostics)
-
-    return rollout.run_episode(env, policy, reset_kwargs, learn if explore else on_step, times)
+    return rollout.run_episode(env, policy, reset_kwargs, on_step)
 
 
 def evaluate_per_target(env, agent, multi_agent: bool, targets: np.ndarray, seed: int) -> list[dict[str, Any]]:
@@ -103,7 +72,7 @@ def evaluate_per_target(env, agent, multi_agent: bool, targets: np.ndarray, seed
             "target": i,
             "target_x_m": float(xy[0]),
             "target_y_m": float(xy[1]),
-            **run_episode(env, agent, multi_agent, False, {"seed": seed + i, "options": {"target_xy": xy}}),
+            **run_episode(env, agent, multi_agent, {"seed": seed + i, "options": {"target_xy": xy}}),
         }
         for i, xy in enumerate(targets)
     ]
@@ -115,8 +84,3 @@ def summarize_evaluation(rows: list[dict[str, Any]]) -> dict[str, float]:
     out = {k: float(frame[k].mean()) for k in rollout.ROW_KEYS if k not in ("success", "collision")}
     out.update(success_rate=float(frame["success"].mean()), collision_rate=float(frame["collision"].mean()))
     return out
-
-
-def evaluate(env, agent, multi_agent: bool, targets: np.ndarray, seed: int) -> dict[str, float]:
-    """Means over the fixed targets of the deterministic policy's episodes."""
-    return summarize_evaluation(evaluate_per_target(env, agent, multi_agent, targets, seed))

@@ -55,6 +55,18 @@ class SweepReport:
             by_status.setdefault(status, []).append(f"{algo} seed {seed}")
         return "\n".join(f"{status}: {', '.join(names)}" for status, names in sorted(by_status.items()))
 
+    def count(self, status: str) -> int:
+        return list(self.statuses.values()).count(status)
+
+    def counts(self) -> str:
+        """One line: how many trials ran, were already complete, busy elsewhere, diverged or failed."""
+        n = self.count
+        return (
+            f"{len(self.statuses)} trial(s): {n('complete')} run, {n('skipped')} already complete, "
+            f"{n('busy')} being trained by another process, {n('diverged')} diverged (written as they stood), "
+            f"{n('failed')} failed"
+        )
+
 
 def plan(config: RunConfig, algos: list[str], seeds: list[int], root: Path) -> list[TrialSpec]:
     """Every (algorithm, seed) trial of the sweep, seed by seed (a sweep cut short has balanced seeds across algorithms)."""

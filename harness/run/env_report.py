@@ -1,24 +1,23 @@
 """Measures the task's reference numbers: the reachable region, and the scripted IK controller's success.
 
-``python -m envs.report --out results/reference/env_report.json`` (what ``make reproduce`` runs for the task).
+``python -m harness env-report --out results/reference/env_report.json`` (what ``make reproduce`` runs for the task).
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
-import platform
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .config import EnvConfig
-from .rollout import run_episode
-from .scripted import ScriptedIKPolicy
-from .ur5_env import UR5SuctionEnv
+from envs import ScriptedIKPolicy, UR5SuctionEnv
+from envs.config import EnvConfig
+from envs.rollout import run_episode
+
+from ..cpukind import cpu_kind
+from ..store import write_json
 
 
 def scripted_summary(config: EnvConfig, episodes: int, first_seed: int = 0) -> dict[str, Any]:
@@ -58,29 +57,13 @@ def env_report(episodes: int = 1000, dynamic_episodes: int = 200) -> dict[str, A
     }
 
 
-def write_json_atomic(path: Path, payload: dict[str, Any]) -> None:
-    """Writes JSON to a temporary file beside ``path`` and renames it over, so readers never see half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(payload, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, path)
-
-
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", type=Path, default=Path("results/reference/env_report.json"))
-    parser.add_argument("--episodes", type=int, default=1000, help="seeded targets per kinematic evaluation")
-    parser.add_argument("--dynamic-episodes", type=int, default=200, help="seeded targets for the dynamic mode")
-    args = parser.parse_args(argv)
-    if args.episodes < 1 or args.dynamic_episodes < 1:
-        parser.error("--episodes and --dynamic-episodes must be >= 1")
+def write_env_report(out: Path, episodes: int = 1000, dynamic_episodes: int = 200) -> dict[str, Any]:
+    """Measures :func:`env_report`, with its wall time and the machine (CPU kind and cores), into ``out``; returns it."""
+    if episodes < 1 or dynamic_episodes < 1:
+        raise ValueError("--episodes and --dynamic-episodes must be >= 1")
     start = time.perf_counter()
-    report = env_report(args.episodes, args.dynamic_episodes)
+    report = env_report(episodes, dynamic_episodes)
     report["wall_time_s"] = round(time.perf_counter() - start, 1)
-    report["host"] = {"machine": platform.machine(), "processor": platform.processor(), "cpus": os.cpu_count()}
-    write_json_atomic(args.out, report)
-    print(json.dumps({k: v for k, v in report.items() if k != "config"}, indent=2))
-
-
-if __name__ == "__main__":
-    main()
+    report["host"] = {"cpu_kind": cpu_kind(), "cpus": os.cpu_count()}
+    write_json(out, report)
+    return report

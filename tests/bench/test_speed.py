@@ -18,6 +18,7 @@ from algorithms.buffers import PrioritizedReplayBuffer
 from algorithms.learner import gradient_step
 from algorithms.networks import StackedMLP
 from envs import UR5SuctionEnv, forward_kinematics
+from harness.cast import wiring
 
 pytestmark = pytest.mark.bench
 torch.set_num_threads(1)
@@ -95,7 +96,7 @@ def test_per_update_256(benchmark, full_buffer):
 
 def _ready_learner(algo: str, config: LearnerConfig = LearnerConfig()):
     dims = LEARNERS[algo]
-    learner = make_learner(algo, dims, config.replace(warmup_steps=0, buffer_size=4096), seed=0)
+    learner = make_learner(wiring(algo), dims, config.replace(warmup_steps=0, buffer_size=4096), seed=0)
     rng = np.random.default_rng(0)
     for _ in range(2048):
         obs = rng.normal(size=(dims.n_agents, dims.obs_dim)).astype(np.float32)
