@@ -301,11 +301,16 @@ def replay(args: argparse.Namespace) -> int:
     return 0
 
 
-def animations_options(parser: argparse.ArgumentParser) -> None:
+def _policies_options(parser: argparse.ArgumentParser, where: str) -> None:
+    """The options of a command that rolls out a profile's stored policies: which, from where, written where."""
     profile_arg(parser)
     root_arg(parser)
-    out_arg(parser, "figures/, or <root>/figures")
+    out_arg(parser, where)
     learner_arg(parser)
+
+
+def animations_options(parser: argparse.ArgumentParser) -> None:
+    _policies_options(parser, "figures/, or <root>/figures")
 
 
 def animations(args: argparse.Namespace) -> int:
@@ -318,10 +323,7 @@ def animations(args: argparse.Namespace) -> int:
 
 
 def tolerance_options(parser: argparse.ArgumentParser) -> None:
-    profile_arg(parser)
-    root_arg(parser)
-    out_arg(parser, "results/tables, or <root>/tables")
-    learner_arg(parser)
+    _policies_options(parser, "results/tables, or <root>/tables")
 
 
 def tolerance(args: argparse.Namespace) -> int:
