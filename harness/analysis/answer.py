@@ -20,18 +20,18 @@ from .tuned_reading import trials_in
 from .verdict import paper_budget, selected_trials
 
 DEFAULT = (
-    "1. **Default settings, the paper's budget** ({episodes:,} episodes, {seeds} seeds per learner): CD-MADDPG "
+    "**Default settings, the paper's budget** ({episodes:,} episodes, {seeds} seeds per learner): CD-MADDPG "
     "reached {cd} final success (95% interval {cd_low:.0f}-{cd_high:.0f}%) against the paper's {paper:.0%} and the "
     "single-agent DDPG-Single's {single}; of the paper's {claims} claims, {tally}."
 )
 HELDOUT = (
-    "2. **Tuned, {episodes:,} episodes, held-out seeds**: after one equal, pre-registered search per learner, on seeds "
+    "**Tuned, {episodes:,} episodes, held-out seeds**: after one equal, pre-registered search per learner, on seeds "
     "and targets the search never saw, {learners}."
 )
 TUNED_PENDING = (
-    '3. **Tuned, the paper\'s budget**: pending, {done} of {total} trials in (pre-registered: paper_repro.md, "paper_tuned").'
+    '**Tuned, the paper\'s budget**: pending, {done} of {total} trials in (pre-registered: paper_repro.md, "paper_tuned").'
 )
-TUNED = "3. **Tuned, the paper's budget** ({n} seeds per learner, read by the rule committed before the runs): {questions}."
+TUNED = "**Tuned, the paper's budget** ({n} seeds per learner, read by the rule committed before the runs): {questions}."
 QUESTION = "{words} {estimate:+.0f}{unit} (95% interval {low:+.0f} to {high:+.0f}; Holm-adjusted p = {p:.2g}): {reading}{paper}"
 AGAINST_PAPER = ", against the paper's {value:+.0f}{unit}: {magnitude}"
 QUESTION_WORDS = {
@@ -42,10 +42,15 @@ QUESTION_WORDS = {
 READINGS = {"better": "CD-MADDPG better", "worse": "CD-MADDPG worse", NO_DIFFERENCE: "no difference detected"}
 
 
-def answer_section(tables_dir: Path, runs_root: Path) -> str:
+def answer_sentences(tables_dir: Path, runs_root: Path) -> list[str]:
     """The three sentences, from the committed `paper` tables, the held-out check and the `paper_tuned` reading."""
     episodes, _ = paper_budget(runs_root)
-    return "\n".join((_default(tables_dir, episodes), _heldout(tables_dir), _tuned(tables_dir, runs_root))) + "\n"
+    return [_default(tables_dir, episodes), _heldout(tables_dir), _tuned(tables_dir, runs_root)]
+
+
+def answer_section(tables_dir: Path, runs_root: Path) -> str:
+    """README's first screen: the three sentences as a numbered list."""
+    return "".join(f"{i}. {sentence}\n" for i, sentence in enumerate(answer_sentences(tables_dir, runs_root), 1))
 
 
 def _default(tables_dir: Path, episodes: int) -> str:
