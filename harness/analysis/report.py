@@ -184,7 +184,10 @@ def runtime_section(tables_dir: Path, profiles: list[str]) -> str:
             f"| {profile} | {int(runtime['trials'].sum())} | {runtime['total_wall_s'].sum() / 60:.0f} | "
             f"{runtime['median_trial_wall_s'].max() / 60:.1f} | {cpus} |"
         )
-    return "\n".join(lines) + "\n" + "\nWith `JOBS=2` two trials run at once, so a sweep takes about half the sum.\n"
+    return "\n".join(lines) + "\n" + RUNTIME_NOTE
+
+
+RUNTIME_NOTE = "\nWith `JOBS=2` two trials run at once, so a sweep takes about half the sum.\n"
 
 
 def figures_section(tables_dir: Path, profile: str) -> str:
@@ -196,8 +199,7 @@ def figures_section(tables_dir: Path, profile: str) -> str:
         for a in PAPER_ORDER
     )
     lines = [
-        f"Profile `{profile}`; ours: mean over seeds of the last 10% of training episodes [95% bootstrap interval]; "
-        f"seeds: {seeds}.",
+        FIGURES_INTRO.format(profile=profile, seeds=seeds),
         "",
         "| figure | the paper's text | ours | our figure |",
         "|---|---|---|---|",
@@ -214,6 +216,9 @@ def figures_section(tables_dir: Path, profile: str) -> str:
     return "\n".join(lines) + "\n\n" + FIGURES_NOTE.format(profile=profile)
 
 
+FIGURES_INTRO = (
+    "Profile `{profile}`; ours: mean over seeds of the last 10% of training episodes [95% bootstrap interval]; seeds: {seeds}."
+)
 FIGURES_NOTE = (
     "Figure 5 plots training success (the exploring policy's episodes, a trailing mean); beside it, "
     "[`{profile}_fig5_evaluation_success.png`](figures/{profile}_fig5_evaluation_success.png) plots the deterministic "
@@ -261,6 +266,15 @@ def diagnostics_section(runs_root: Path, profile: str) -> str:
     return DIAGNOSTICS.format(profile=profile, clip=clip, seeds=seeds, shares=shares, reading=MOSTLY_CLIPPED if mostly else ".")
 
 
+ANIMATIONS_INTRO = (
+    "Each learner's final policy on the first {targets} evaluation targets of profile `{profile}` (the same targets for "
+    "every algorithm, reset as in the evaluations). The seed shown is the one whose final evaluation success is the "
+    "algorithm's median over its seeds (the lower middle one for an even number; ties by seed). Regenerate with "
+    "`make animations PROFILE={profile}`; replay any other trial with `python -m harness replay RUN_DIR`."
+)
+ANIMATIONS_PER_TARGET = "Per target, in order (final horizontal distance, cup angle):"
+
+
 def animations_section(tables_dir: Path, profile: str) -> str:
     """The README's animations (``<profile>_animations.csv``, written by ``make animations``): each learner's final
     policy of its median seed on the profile's first evaluation targets, with the rule that chose them."""
@@ -282,17 +296,11 @@ def animations_section(tables_dir: Path, profile: str) -> str:
                 for r in rows.itertuples()
             )
         )
-    lines = [
-        f"Each learner's final policy on the first {targets} evaluation targets of profile `{profile}` (the same targets for "
-        "every algorithm, reset as in the evaluations). The seed shown is the one whose final evaluation success is the "
-        "algorithm's median over its seeds (the lower middle one for an even number; ties by seed). Regenerate with "
-        f"`make animations PROFILE={profile}`; replay any other trial with `python -m harness replay RUN_DIR`.",
-        "",
-    ]
+    lines = [ANIMATIONS_INTRO.format(targets=targets, profile=profile), ""]
     for start in range(0, len(cells), 2):
         pair = cells[start : start + 2]
         lines += ["| " + " | ".join(pair) + " |", "|" + "---|" * len(pair)] if start == 0 else ["| " + " | ".join(pair) + " |"]
-    lines += ["", "Per target, in order (final horizontal distance, cup angle):", ""]
+    lines += ["", ANIMATIONS_PER_TARGET, ""]
     lines += [f"- {table[table.algo == a].iloc[0].label}: {o}" for a, o in zip(order, outcomes)]
     return "\n".join(lines) + "\n"
 
@@ -346,6 +354,12 @@ def bench_section(bench_dir: Path) -> str:
     return f"From `results/bench/{runs[-1].name}` (`make bench`):\n\n" + summary
 
 
+TOLERANCE_INTRO = (
+    "Profile `{profile}`: mean over seeds of the final policies' success on the evaluation targets "
+    "([figure](figures/{profile}_tolerance.png); table `results/tables/{profile}_tolerance.csv`)."
+)
+
+
 def tolerance_section(tables_dir: Path, profile: str, runs_root: Path) -> str:
     """Final-policy success at the profile's thresholds and with each threshold doubled (from the tolerance table)."""
     table = pd.read_csv(tables_dir / f"{profile}_tolerance.csv")
@@ -356,8 +370,7 @@ def tolerance_section(tables_dir: Path, profile: str, runs_root: Path) -> str:
         return f"{rows['success_rate'].mean():.2f}" if len(rows) else "-"
 
     lines = [
-        f"Profile `{profile}`: mean over seeds of the final policies' success on the evaluation targets "
-        f"([figure](figures/{profile}_tolerance.png); table `results/tables/{profile}_tolerance.csv`).",
+        TOLERANCE_INTRO.format(profile=profile),
         "",
         f"| algorithm | thresholds as set ({base['horizontal_m'] * 100:g} cm, 0-{base['height_max_m'] * 100:g} cm, "
         f"{base['angle_deg']:g} deg) "
