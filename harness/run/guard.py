@@ -33,6 +33,7 @@ GUARDED = (
     ("paper", "random", 0),
     # The tuned configurations at the paper's budget exercise knobs the default ones never use (no gradient clipping,
     # the pre-tanh penalty, the small output init, the raw forward model).
+    ("paper_tuned-ddpg-014", "ddpg", 0),
     ("paper_tuned-ddpg_single-013", "ddpg_single", 0),
     ("paper_tuned-maddpg-009", "maddpg", 0),
     ("paper_tuned-cd_maddpg-015", "cd_maddpg", 0),
