@@ -184,7 +184,7 @@ def _reading_store(root, tables):
 def test_the_reading_writes_nothing_until_every_seed_is_in_then_its_tables_and_figures(tmp_path):
     import pandas as pd
 
-    from harness.analysis.tuned_reading import trials_in, write_reading
+    from harness.analysis.tuned_reading import reading_section, trials_in, write_reading
 
     root, tables, figures = tmp_path / "runs", tmp_path / "tables", tmp_path / "figures"
     tables.mkdir(parents=True)
@@ -194,6 +194,7 @@ def test_the_reading_writes_nothing_until_every_seed_is_in_then_its_tables_and_f
     (last / "manifest.json").rename(last / "manifest.json.away")  # one trial still training
     assert trials_in(root, selected) == 39 and write_reading(root, tables, figures) == []
     assert not list(tables.glob("paper_tuned_*")) and not figures.exists()
+    assert reading_section(tables, root).startswith("Pending: 39 of 40 trials are in.")
     (last / "manifest.json.away").rename(last / "manifest.json")
     names = {p.name for p in write_reading(root, tables, figures)}
     assert {"paper_tuned_primary.md", "paper_tuned_flips.csv", "paper_tuned_claims.csv", "paper_tuned_final.csv"} <= names
@@ -207,6 +208,12 @@ def test_the_reading_writes_nothing_until_every_seed_is_in_then_its_tables_and_f
     assert flips.loc[points, "flipped"]
     assert flips.loc["DDPG-Single: final evaluation success", "ours_default"].endswith("(n=10)")
     assert "**flipped**" in (tables / "paper_tuned_flips.md").read_text()
+    exploratory = pd.read_csv(tables / "paper_tuned_exploratory.csv").set_index("id")  # P1, P2 against the default
+    assert list(exploratory.index) == ["E1", "E2"] and set(exploratory["against"]) == {"ddpg_single_default"}
+    assert exploratory.loc["E1", "estimate"] == pytest.approx(0.05, abs=0.02)  # 95% against the default's 90%
+    section = reading_section(tables, root)
+    assert "| P1 | CD-MADDPG - DDPG-Single |" in section and "| E1 | CD-MADDPG - DDPG-Single (default) |" in section
+    assert section.index("| P3 |") < section.index("**Not pre-registered**") < section.index("| E2 |")
     before = {p.name: p.read_bytes() for p in tables.glob("paper_tuned_*")}
     write_reading(root, tables, figures)
     assert {p.name: p.read_bytes() for p in tables.glob("paper_tuned_*")} == before  # regenerates byte for byte

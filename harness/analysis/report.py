@@ -17,7 +17,7 @@ import pandas as pd
 from ..cast import RANDOM, label
 from ..store import load_meta, write_text
 from ..thresholds import thresholds_of
-from . import ablation_reading, ablations, heldout, paper, summary, tuning, verdict
+from . import ablation_reading, ablations, heldout, paper, summary, tuned_reading, tuning, verdict
 from .answer import answer_section
 from .bench import summarize as summarize_bench
 from .calibration import calibration_section
@@ -460,6 +460,7 @@ def section_builders(tables_dir: Path, profile: str, runs_root: Path | None = No
         "tuning_heldout": lambda: heldout.heldout_section(tables_dir),
         "paper_tuned_preregistration": lambda: verdict.preregistration_section(tables_dir),
         "paper_tuned_progress": lambda: verdict.progress_section(tables_dir, runs),
+        "paper_tuned_reading": lambda: tuned_reading.reading_section(tables_dir, runs),
         "answer": lambda: answer_section(tables_dir, runs),
         "summary_compute": lambda: summary.compute_section(runs, tables_dir, tables_dir.parent / "calibration"),
         "summary_results": lambda: summary.results_section(tables_dir, runs),

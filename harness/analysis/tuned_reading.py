@@ -72,6 +72,43 @@ def primary_comparisons() -> tuple[Comparison, ...]:
     )
 
 
+DEFAULT_SINGLE = "ddpg_single_default"
+"""The arm of `paper`'s default DDPG-Single in the exploratory reading."""
+EXPLORATORY_NAMES = {DEFAULT_SINGLE: "DDPG-Single (default)"}
+
+
+def exploratory_comparisons() -> tuple[Comparison, ...]:
+    """E1-E2, **not pre-registered** (chosen after the flips table showed DDPG-Single's tuned configuration doing worse
+    at this budget than its default): P1 and P2 against the better of DDPG-Single's two measured configurations, its
+    default, so that no verdict rests on a learner handicapped by its own selection."""
+    return tuple(
+        Comparison(
+            q.id.replace("P", "E"),
+            q.better,
+            q.source,
+            q.metric,
+            higher_is_better=not q.lower_is_better,
+            against=DEFAULT_SINGLE,
+            relative=q.relative,
+            paper=q.paper_value,
+            rule="interval",
+            what=f"{q.says}; DDPG-Single at its default configuration",
+        )
+        for q in plan.QUESTIONS
+        if q.baseline == "ddpg_single"
+    )
+
+
+def exploratory_table(runs_root: Path, selected: dict[str, int], seeds: tuple[int, ...] = plan.SEEDS) -> pd.DataFrame:
+    """E1-E2 evaluated as P1-P3 are (Holm over the two; Welch for the absolute difference only), on the tuned runs and
+    `paper`'s default DDPG-Single, same seeds."""
+    joined = Results.join(runs_root, plan.NAME, arms(selected) | {DEFAULT_SINGLE: Arm(plan.BASE_PROFILE, "ddpg_single")})
+    comparisons = exploratory_comparisons()
+    table = read_directions(evaluate(joined.of_seeds(seeds), comparisons), {c.id: "exploratory" for c in comparisons}, plan.ALPHA)
+    table.loc[table["relative"], ["welch_low", "welch_high"]] = np.nan
+    return table.rename(columns={"verdict": "magnitude"})
+
+
 def primary_table(results: Results) -> pd.DataFrame:
     """The evaluated P1-P3 with the pre-registered reading: ``p_holm`` (Holm over the three permutation p-values),
     ``direction`` (the estimate's sign where p_holm < ALPHA, else "no difference detected") and ``magnitude`` (the
@@ -123,6 +160,12 @@ PRIMARY_NOTE = (
     "the adjusted p < {alpha}, else no difference detected; magnitude: the interval against the paper's value; "
     "detectable: the true difference these seeds would flag at p < 0.05 with 80% power (t quantiles)."
 )
+EXPLORATORY_NOTE = (
+    "**Not pre-registered**: chosen after the table below showed DDPG-Single's tuned configuration doing worse at "
+    "this budget than its default. P1 and P2 again, with DDPG-Single at the better of its two measured "
+    "configurations (its default `paper` run, same seeds), so that no reading rests on a learner handicapped by its "
+    "own selection; the same tests and rules, Holm over the two, read as exploratory."
+)
 FLIPS_NOTE = (
     "Every claim under the default (`paper`, untuned) and the tuned (`paper_tuned`) configurations, same seeds, same "
     "rule; `flipped`: the verdict changed. Below the claims, each learner's headline numbers under both (mean [95% "
@@ -130,15 +173,16 @@ FLIPS_NOTE = (
 )
 
 
-def primary_markdown(table: pd.DataFrame) -> str:
-    """P1-P3 in words and numbers, one row each."""
+def primary_markdown(table: pd.DataFrame, names: dict[str, str] | None = None) -> str:
+    """P1-P3 (or E1-E2) in words and numbers, one row each; ``names``: how an arm outside the cast is shown."""
+    show = lambda arm: (names or {}).get(arm, label(arm))  # noqa: E731
     rows = []
     for r in table.itertuples():
         scale, unit = (100, "%") if r.relative else (100, " points") if r.metric == "success" else (100, " cm")
         welch = "-" if not np.isfinite(r.welch_low) else f"[{r.welch_low * scale:+.3g}, {r.welch_high * scale:+.3g}]"
         paper_value = "-" if pd.isna(r.paper) else f"{r.paper * scale:+.3g}{unit}"
         rows.append(
-            f"| {r.id} | {label(r.arm)} - {label(r.against)} | {format_ci(r.estimate, r.ci_low, r.ci_high, scale, '+.3g', unit)} "
+            f"| {r.id} | {show(r.arm)} - {show(r.against)} | {format_ci(r.estimate, r.ci_low, r.ci_high, scale, '+.3g', unit)} "
             f"| {welch} | {r.n} / {r.n_against} | {r.p_permutation:.3g} | {r.p_holm:.3g} | {r.direction} | {paper_value} "
             f"| {r.magnitude or '-'} | {r.detectable_t * scale:.3g}{unit} |"
         )
@@ -152,8 +196,9 @@ def primary_markdown(table: pd.DataFrame) -> str:
 def write_reading(runs_root: Path, tables_dir: Path, figures_dir: Path, seeds: tuple[int, ...] = plan.SEEDS) -> list[Path]:
     """Once every `paper_tuned` run holds ``seeds`` (nothing before: an interim table would invite an early reading):
     the `paper_tuned` tables and figures 5-9 (as for a profile), ``paper_tuned_primary`` (P1-P3),
-    ``paper_tuned_flips`` (against `paper`'s committed tables in ``tables_dir``) and the figure of each learner's
-    default and tuned training success. Returns the paths written."""
+    ``paper_tuned_exploratory`` (E1-E2, not pre-registered), ``paper_tuned_flips`` (against `paper`'s committed tables
+    in ``tables_dir``) and the figure of each learner's default and tuned training success. Returns the paths
+    written."""
     selected = selected_trials(tables_dir)
     if not complete(runs_root, selected, seeds):
         return []
@@ -170,6 +215,12 @@ def write_reading(runs_root: Path, tables_dir: Path, figures_dir: Path, seeds: t
             primary,
             "paper_tuned: the primary questions P1-P3",
             PRIMARY_NOTE.format(alpha=plan.ALPHA) + "\n\n" + primary_markdown(primary),
+        ),
+        (
+            "exploratory",
+            exploratory := exploratory_table(runs_root, selected, seeds),
+            "paper_tuned: P1 and P2 against the default DDPG-Single (exploratory)",
+            EXPLORATORY_NOTE + "\n\n" + primary_markdown(exploratory, EXPLORATORY_NAMES),
         ),
         ("flips", flips, "Default against tuned: what changed", FLIPS_NOTE + "\n\n" + shown.to_markdown(index=False)),
     ):
@@ -188,3 +239,33 @@ def write_reading(runs_root: Path, tables_dir: Path, figures_dir: Path, seeds: t
         default.episodes, results.episodes, "success", "training success (trailing mean)", window, title
     )
     return paths + save_figure(figure[0], figures_dir, f"{plan.NAME}_default_tuned")
+
+
+READING_PENDING = (
+    "Pending: {done} of {total} trials are in. The reading is written once all are: no interim table, which would "
+    "invite an early reading.\n"
+)
+READING_FIGURES = (
+    "Figures: training success of each learner under its default and its tuned configuration "
+    "([`paper_tuned_default_tuned.png`](figures/paper_tuned_default_tuned.png)), and figures 5-9 of the tuned runs "
+    "([`paper_tuned_fig5_success_rate.png`](figures/paper_tuned_fig5_success_rate.png), "
+    "[`paper_tuned_fig5_evaluation_success.png`](figures/paper_tuned_fig5_evaluation_success.png), "
+    "`figures/paper_tuned_fig6`-`fig9`); the claims table under the tuned configurations: "
+    "`results/tables/paper_tuned_claims.md`.\n"
+)
+
+
+def reading_section(tables_dir: Path, runs_root: Path) -> str:
+    """The generated section: P1-P3, the default-against-tuned table and E1-E2 once written, else how many trials are
+    in."""
+    primary, exploratory, flips = (tables_dir / f"{plan.NAME}_{name}.md" for name in ("primary", "exploratory", "flips"))
+    if not primary.exists():
+        selected = selected_trials(tables_dir)
+        return READING_PENDING.format(done=trials_in(runs_root, selected), total=len(selected) * len(plan.SEEDS))
+    return "\n".join((_untitled(primary), _untitled(flips), _untitled(exploratory), READING_FIGURES))
+
+
+def _untitled(path: Path) -> str:
+    """A written table's Markdown without its title line (the document's own heading stands above it)."""
+    lines = path.read_text().splitlines()
+    return "\n".join(lines[2:] if lines and lines[0].startswith("# ") else lines) + "\n"
