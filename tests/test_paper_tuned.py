@@ -239,4 +239,6 @@ def test_the_readmes_third_sentence_is_pending_until_the_reading_exists_then_giv
     write_reading(root, tables, tmp_path / "figures")
     third = answer_section(tables, root).splitlines()[2]
     assert "CD-MADDPG's final success minus DDPG-Single's +45 points" in third and "CD-MADDPG better" in third
-    assert "against the paper's +19 points: reproduced" in third and third.count("Holm-adjusted p") == 3
+    assert "against the paper's +19 points: reproduced" in third and third.count("Holm-adjusted p") == 5
+    exploratory = third[third.index("Not pre-registered, read as exploratory") :]  # E1-E2 after P1-P3, labelled so
+    assert "at its default configuration (final success 92%, tuned 52%)" in exploratory and exploratory.count("p =") == 2

@@ -34,10 +34,16 @@ TUNED_PENDING = (
 TUNED = "**Tuned, the paper's budget** ({n} seeds per learner, read by the rule committed before the runs): {questions}."
 QUESTION = "{words} {estimate:+.0f}{unit} (95% interval {low:+.0f} to {high:+.0f}; Holm-adjusted p = {p:.2g}): {reading}{paper}"
 AGAINST_PAPER = ", against the paper's {value:+.0f}{unit}: {magnitude}"
+EXPLORATORY = (
+    " Not pre-registered, read as exploratory: against DDPG-Single at its default configuration (final success "
+    "{default:.0%}, tuned {tuned:.0%}), {questions}."
+)
 QUESTION_WORDS = {
     "P1": ("CD-MADDPG's final success minus DDPG-Single's", " points"),
     "P2": ("CD-MADDPG's converged distance better than DDPG-Single's by", "%"),
     "P3": ("CD-MADDPG's final success minus MADDPG's", " points"),
+    "E1": ("CD-MADDPG's final success minus DDPG-Single's", " points"),
+    "E2": ("CD-MADDPG's converged distance better by", "%"),
 }
 READINGS = {"better": "CD-MADDPG better", "worse": "CD-MADDPG worse", NO_DIFFERENCE: "no difference detected"}
 
@@ -86,9 +92,23 @@ def _tuned(tables_dir: Path, runs_root: Path) -> str:
     primary_csv = tables_dir / f"{plan.NAME}_primary.csv"
     if not primary_csv.exists():
         return TUNED_PENDING.format(done=trials_in(runs_root, selected), total=len(selected) * len(plan.SEEDS))
-    primary = pd.read_csv(primary_csv)
+    sentence = TUNED.format(n=int(pd.read_csv(primary_csv)["n"].min()), questions=_questions(primary_csv))
+    exploratory_csv = tables_dir / f"{plan.NAME}_exploratory.csv"
+    if exploratory_csv.exists():
+        default, tuned = (
+            pd.read_csv(tables_dir / f"{name}_final.csv")
+            .set_index(["algo", "source", "metric"])
+            .loc[("ddpg_single", "final_eval", "success"), "mean"]
+            for name in (plan.BASE_PROFILE, plan.NAME)
+        )
+        sentence += EXPLORATORY.format(default=default, tuned=tuned, questions=_questions(exploratory_csv))
+    return sentence
+
+
+def _questions(csv: Path) -> str:
+    """Each evaluated question of a reading's table in words: estimate, interval, Holm-adjusted p and the reading."""
     questions = []
-    for row in primary.itertuples():
+    for row in pd.read_csv(csv).itertuples():
         words, unit = QUESTION_WORDS[row.id]
         questions.append(
             QUESTION.format(
@@ -104,4 +124,4 @@ def _tuned(tables_dir: Path, runs_root: Path) -> str:
                 else AGAINST_PAPER.format(value=100 * row.paper, unit=unit, magnitude=row.magnitude),
             )
         )
-    return TUNED.format(n=int(primary["n"].min()), questions="; ".join(questions))
+    return "; ".join(questions)
