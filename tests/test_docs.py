@@ -55,7 +55,7 @@ def test_committed_tables_match_the_committed_runs(tmp_path):
     from harness.analysis.tables import write_tables
 
     tables = ROOT / "results/tables"
-    for profile in sorted({p.name.split("_final.csv")[0] for p in tables.glob("*_final.csv")}):
+    for profile in sorted({p.name.split("_final.csv")[0] for p in tables.glob("*_final.csv")} - set(READINGS)):
         paths = write_tables(ROOT / "results/runs", profile, tmp_path / profile)
         stale = [p.name for p in paths if not filecmp.cmp(p, tables / p.name, shallow=False)]
         assert not stale, f"{stale} differ from results/runs; run make tables PROFILE={profile}"
@@ -69,7 +69,14 @@ def test_committed_sensitivity_table_matches_the_committed_runs(tmp_path):
     assert not stale, f"{stale} differ from results/runs; run python -m harness sensitivity"
 
 
-FIGURED = sorted(p.name.removesuffix("_fig5_success_rate.png") for p in (ROOT / "figures").glob("*_fig5_success_rate.png"))
+READINGS = ("paper_tuned",)
+"""Tables and figures of runs joined by a pre-registered reading, not of one profile: their own test regenerates them
+(tests/test_paper_tuned.py)."""
+FIGURED = sorted(
+    name
+    for name in (p.name.removesuffix("_fig5_success_rate.png") for p in (ROOT / "figures").glob("*_fig5_success_rate.png"))
+    if name not in READINGS
+)
 """The profiles with committed figures 5-9; ``paper``'s take minutes to draw (20,000 episodes of bootstrap bands)."""
 
 
@@ -97,6 +104,7 @@ REGENERATING = (
     "tests/test_docs.py::test_committed_sensitivity_table_matches_the_committed_runs",
     "tests/test_docs.py::test_committed_figures_regenerate_byte_for_byte[smoke]",
     "tests/test_tuning.py::test_the_committed_tuning_tables_are_those_of_the_committed_studies",
+    "tests/test_paper_tuned.py::test_the_committed_reading_regenerates_byte_for_byte_from_the_store",
 )
 WITHOUT_AVX512 = "X86_V4 AVX512_ICL AVX512_SPR"
 

@@ -242,3 +242,21 @@ def test_the_readmes_third_sentence_is_pending_until_the_reading_exists_then_giv
     assert "against the paper's +19 points: reproduced" in third and third.count("Holm-adjusted p") == 5
     exploratory = third[third.index("Not pre-registered, read as exploratory") :]  # E1-E2 after P1-P3, labelled so
     assert "at its default configuration (final success 92%, tuned 52%)" in exploratory and exploratory.count("p =") == 2
+
+
+def test_the_committed_reading_regenerates_byte_for_byte_from_the_store(tmp_path):
+    """The committed `paper_tuned` tables (P1-P3, E1-E2, the flips table and the tables of a profile) are what
+    today's code reads from the committed trials and `paper`'s committed tables (figures: the slow suite)."""
+    import filecmp
+    import shutil
+
+    from harness.analysis.tuned_reading import write_reading
+
+    tables = tmp_path / "tables"
+    shutil.copytree(TABLES, tables)
+    for path in tables.glob("paper_tuned_*"):
+        path.unlink()
+    written = write_reading(ROOT / "results" / "runs", tables, None)
+    committed = {p.name for p in TABLES.glob("paper_tuned_*") if not p.name.startswith("paper_tuned_tolerance")}
+    assert {p.name for p in written} == committed
+    assert [p.name for p in written if not filecmp.cmp(p, TABLES / p.name, shallow=False)] == []

@@ -161,9 +161,10 @@ PRIMARY_NOTE = (
     "detectable: the true difference these seeds would flag at p < 0.05 with 80% power (t quantiles)."
 )
 EXPLORATORY_NOTE = (
-    "**Not pre-registered**: chosen after the table below showed DDPG-Single's tuned configuration doing worse at "
-    "this budget than its default. P1 and P2 again, with DDPG-Single at the better of its two measured "
-    "configurations (its default `paper` run, same seeds), so that no reading rests on a learner handicapped by its "
+    "**Not pre-registered**: chosen after the default-against-tuned table above showed DDPG-Single's tuned "
+    "configuration doing worse at this budget than its default. P1 and P2 again, with DDPG-Single at the better of "
+    "its two measured configurations (its default `paper` run, same seeds), so that no reading rests on a learner "
+    "handicapped by its "
     "own selection; the same tests and rules, Holm over the two, read as exploratory."
 )
 FLIPS_NOTE = (
@@ -193,12 +194,12 @@ def primary_markdown(table: pd.DataFrame, names: dict[str, str] | None = None) -
     return "\n".join([header, *rows])
 
 
-def write_reading(runs_root: Path, tables_dir: Path, figures_dir: Path, seeds: tuple[int, ...] = plan.SEEDS) -> list[Path]:
+def write_reading(runs_root: Path, tables_dir: Path, figures_dir: Path | None, seeds: tuple[int, ...] = plan.SEEDS) -> list[Path]:
     """Once every `paper_tuned` run holds ``seeds`` (nothing before: an interim table would invite an early reading):
     the `paper_tuned` tables and figures 5-9 (as for a profile), ``paper_tuned_primary`` (P1-P3),
     ``paper_tuned_exploratory`` (E1-E2, not pre-registered), ``paper_tuned_flips`` (against `paper`'s committed tables
-    in ``tables_dir``) and the figure of each learner's default and tuned training success. Returns the paths
-    written."""
+    in ``tables_dir``) and (unless ``figures_dir`` is None: the tables alone, in seconds) the figure of each learner's
+    default and tuned training success. Returns the paths written."""
     selected = selected_trials(tables_dir)
     if not complete(runs_root, selected, seeds):
         return []
@@ -228,6 +229,8 @@ def write_reading(runs_root: Path, tables_dir: Path, figures_dir: Path, seeds: t
         write_csv(csv_path, frame)
         write_text(md_path, f"# {title}\n\n{text}\n")
         paths += [csv_path, md_path]
+    if figures_dir is None:
+        return paths
     paths += draw_figures(results, figures_dir, tables_dir)
     default = Results.open(runs_root, plan.BASE_PROFILE).of_seeds(seeds)
     window = smoothing_window(results.budget)
