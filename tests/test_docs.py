@@ -5,6 +5,8 @@ from pathlib import Path
 
 import pytest
 
+from harness import paper_tuned
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -69,7 +71,7 @@ def test_committed_sensitivity_table_matches_the_committed_runs(tmp_path):
     assert not stale, f"{stale} differ from results/runs; run python -m harness sensitivity"
 
 
-READINGS = ("paper_tuned",)
+READINGS = (paper_tuned.NAME,)
 """Tables and figures of runs joined by a pre-registered reading, not of one profile: their own test regenerates them
 (tests/test_paper_tuned.py)."""
 FIGURED = sorted(

@@ -92,7 +92,8 @@ def _tuned(tables_dir: Path, runs_root: Path) -> str:
     primary_csv = tables_dir / f"{plan.NAME}_primary.csv"
     if not primary_csv.exists():
         return TUNED_PENDING.format(done=trials_in(runs_root, selected), total=len(selected) * len(plan.SEEDS))
-    sentence = TUNED.format(n=int(pd.read_csv(primary_csv)["n"].min()), questions=_questions(primary_csv))
+    primary = pd.read_csv(primary_csv)
+    sentence = TUNED.format(n=int(primary["n"].min()), questions=_questions(primary))
     exploratory_csv = tables_dir / f"{plan.NAME}_exploratory.csv"
     if exploratory_csv.exists():
         default, tuned = (
@@ -101,14 +102,14 @@ def _tuned(tables_dir: Path, runs_root: Path) -> str:
             .loc[("ddpg_single", "final_eval", "success"), "mean"]
             for name in (plan.BASE_PROFILE, plan.NAME)
         )
-        sentence += EXPLORATORY.format(default=default, tuned=tuned, questions=_questions(exploratory_csv))
+        sentence += EXPLORATORY.format(default=default, tuned=tuned, questions=_questions(pd.read_csv(exploratory_csv)))
     return sentence
 
 
-def _questions(csv: Path) -> str:
+def _questions(table: pd.DataFrame) -> str:
     """Each evaluated question of a reading's table in words: estimate, interval, Holm-adjusted p and the reading."""
     questions = []
-    for row in pd.read_csv(csv).itertuples():
+    for row in table.itertuples():
         words, unit = QUESTION_WORDS[row.id]
         questions.append(
             QUESTION.format(

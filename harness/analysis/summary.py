@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from .. import paper_tuned, protocol, tuned_ablations
 from ..store import load_meta
 from .answer import answer_sentences
 from .costs import trial_cost_s
@@ -19,10 +20,10 @@ COMPUTE = (
 )
 PART = "{name} {hours:,.1f}"
 FAMILIES = (
-    ("paper_tuned", "`paper_tuned`"),
-    ("tune_test", "the held-out check"),
-    ("ablation", "the ablations at the tuning budget"),
-    ("paper", "the default `paper` sweep"),
+    (paper_tuned.NAME, "`paper_tuned`"),
+    (protocol.TEST_PROFILE, "the held-out check"),
+    (tuned_ablations.ARM_PREFIX, "the ablations at the tuning budget"),
+    (paper_tuned.BASE_PROFILE, "the default `paper` sweep"),
     ("", "the smaller profiles"),
 )
 """How the store's runs are grouped in the compute sentence: the first name prefix a run's name starts with."""

@@ -75,7 +75,7 @@ def stored_agent(meta: dict[str, Any], trusted: tuple[str, ...] = ()) -> str:
     source = meta.get("entry_point", meta.get("algo"))
     if not isinstance(source, str):
         raise StoreError("meta.json names no learner")
-    if is_entry_point(source) and source not in (*(e.entry_point for e in ENTRANTS.values()), *trusted):
+    if is_entry_point(source) and source not in {e.entry_point for e in ENTRANTS.values() if e.entry_point} | set(trusted):
         raise StoreError(
             f"meta.json names the outside learner {source!r}: its code runs only when you name it (--learner {source})"
         )
