@@ -382,7 +382,9 @@ def test_the_compute_spent_adds_each_learners_heldout_runs_to_its_search_and_cou
             for m in ("success", "min_horizontal_distance_m")  # one row per metric: each run counted once
         ]
     )
-    line = analysis.spent_line(trials, checked)
+    assert analysis.spent_line(trials, checked, complete=False).startswith("Spent so far (core-hours")
+    line = analysis.spent_line(trials, checked, complete=True)
+    assert line.startswith("Spent (core-hours")
     assert "DDPG 0.0 + 0.0, DDPG-Single 0.1 + 0.3, MADDPG 0.6 + 0.5, CD-MADDPG 0.0 + 0.0" in line
     assert line.endswith("the SB3 peers 0.3; 1.8 in all.")  # 0.7 searching + 1.1 held out
 

@@ -249,17 +249,18 @@ def results_section(tables_dir: Path) -> str:
         "the seeds.",
     ]
     checked = pd.read_csv(tables_dir / "tuning_heldout.csv")
-    lines += ["", spent_line(trials, checked)]
+    studies_complete = all((trials["algo"] == algo).sum() >= protocol.TRIALS for algo in protocol.ALGORITHMS)
+    lines += ["", spent_line(trials, checked, studies_complete)]
     left = remaining_line(trials, checked)
     if left:
         lines += ["", left]
     selected = pd.read_csv(tables_dir / "tuning_selected.csv")
     if not selected.empty:
         algos = [a for a in protocol.ALGORITHMS if a in set(selected["algo"])]
+        provisional = f" so far; a study with fewer than {protocol.TRIALS} trials is provisional"
         lines += [
             "",
-            "Selected so far (today's value -> the selected trial's; a study with fewer than "
-            f"{protocol.TRIALS} trials is provisional):",
+            f"Selected (today's value -> the selected trial's{'' if studies_complete else provisional}):",
             "",
             "| knob | " + " | ".join(label(a) for a in algos) + " |",
             "|---|" + "---|" * len(algos),
@@ -279,10 +280,10 @@ def results_section(tables_dir: Path) -> str:
     return "\n".join(lines) + "\n" + paired_lines(trials)
 
 
-def spent_line(trials: pd.DataFrame, checked: pd.DataFrame) -> str:
-    """The tuning budget each learner has used so far, in core-hours: its search and its held-out runs (the SB3
-    peers' runs are counted apart); ``checked`` is the held-out table (:func:`harness.analysis.heldout.heldout_table`),
-    one row per metric, so each run's entrant is counted once."""
+def spent_line(trials: pd.DataFrame, checked: pd.DataFrame, complete: bool) -> str:
+    """The tuning budget each learner has used, in core-hours: its search and its held-out runs (the SB3 peers' runs
+    are counted apart); ``checked`` is the held-out table (:func:`harness.analysis.heldout.heldout_table`), one row per
+    metric, so each run's entrant is counted once; "so far" unless every study is ``complete``."""
     costs = checked.drop_duplicates(["run", "entrant"])
     own = costs[costs["algo"] == costs["entrant"]].groupby("algo")["core_hours"].sum()
     parts = [
@@ -292,7 +293,7 @@ def spent_line(trials: pd.DataFrame, checked: pd.DataFrame) -> str:
     peers = costs.loc[costs["algo"] != costs["entrant"], "core_hours"].sum()
     total = trials["core_hours"].sum() + costs["core_hours"].sum()
     return (
-        "Spent so far (core-hours, the search + its held-out runs): "
+        f"Spent{'' if complete else ' so far'} (core-hours, the search + its held-out runs): "
         + ", ".join(parts)
         + f"; the SB3 peers {peers:.1f}; {total:.1f} in all."
     )
