@@ -145,7 +145,11 @@ def heldout_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seeds", type=parse_seeds, default=None, help="of 2000-2009 (default: the committed test seeds, 2000-2004)"
     )
-    parser.add_argument("--peers", action="store_true", help="with ddpg_single's selected config: SB3 DDPG and TD3 on 3 seeds")
+    parser.add_argument(
+        "--peers",
+        action="store_true",
+        help="with ddpg_single's selected config: SB3 DDPG and TD3 beside it (on --seeds; default: the first 3 test seeds)",
+    )
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--stack", type=int, default=5, help="seeds per process (the peers always train alone)")
     parser.add_argument("--no-progress", action="store_true")
