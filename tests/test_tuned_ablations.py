@@ -104,3 +104,22 @@ def test_the_reading_waits_for_every_arms_ten_seeds_then_writes_its_tables_and_s
     assert list(confirmation["id"]) == ["C1", "C2"] and set(confirmation["n"]) == {5}
     section = reading_section(tables, root)
     assert "| A1 | curiosity against uniform replay" in section and "| S3 * |" in section and "confirmation" in section
+
+
+def test_the_committed_reading_regenerates_byte_for_byte_from_the_store(tmp_path):
+    """The committed tables of this reading are what today's code reads from the committed trials and the tuning
+    study's committed selection; while any trial it needs is missing, none is committed and none is written."""
+    import filecmp
+    import shutil
+
+    from harness.analysis.ablation_reading import write_reading
+    from harness.store import TABLES_DIR
+
+    names = [f"{table}.{ext}" for table in ("tuned_ablations", "tuned_ablations_confirmation") for ext in ("csv", "md")]
+    tables = tmp_path / "tables"
+    shutil.copytree(TABLES_DIR, tables)
+    for name in names:
+        (tables / name).unlink(missing_ok=True)
+    written = write_reading(ROOT / "results" / "runs", tables)
+    assert sorted(p.name for p in written) == sorted(n for n in names if (TABLES_DIR / n).exists())
+    assert [p.name for p in written if not filecmp.cmp(p, TABLES_DIR / p.name, shallow=False)] == []
