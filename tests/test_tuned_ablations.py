@@ -84,7 +84,8 @@ def test_the_reading_waits_for_every_arms_ten_seeds_then_writes_its_tables_and_s
         arm = every[name]
         for seed in plan.SEEDS:
             evals = pd.DataFrame({"episode": [0, 1], "success_rate": [0.0, min(1.0, rate + 0.01 * (seed % 3))]})
-            evals = evals.assign(**{m: 0.0 for m in ("return", "min_horizontal_distance_m", "final_horizontal_distance_m")})
+            evals = evals.assign(**{m: 0.0 for m in ("return", "final_horizontal_distance_m")})
+            evals = evals.assign(min_horizontal_distance_m=[0.1, 0.05 * (1 - rate)])  # the better arm closer
             evals = evals.assign(final_angle_deg=0.0, final_height_m=0.0)
             episodes = evals.drop(columns="success_rate").iloc[1:].assign(success=0.0)
             meta = {"algo": arm.algo, "seed": seed, "profile": arm.run}
@@ -100,9 +101,12 @@ def test_the_reading_waits_for_every_arms_ten_seeds_then_writes_its_tables_and_s
     pooled = pd.read_csv(tables / "tuned_ablations.csv").set_index("id")
     assert set(pooled.index) == {"A1", "A2", "A3", "A4", "S1", "S2", "S3", "C1", "C2"} and set(pooled["n"]) == {10}
     assert pooled.loc["S1", "direction"] == "better" and pooled.loc["C1", "estimate"] == pytest.approx(-0.1, abs=0.02)
+    assert pooled.loc["S1", "distance_estimate"] == pytest.approx(0.03)  # beside, positive = closer: 0.05 * (1 - 0.4)
+    assert pooled.loc["A1", "distance_estimate"] == pytest.approx(-0.0025)  # cd_maddpg (0.9) farther than cd_uniform
     confirmation = pd.read_csv(tables / "tuned_ablations_confirmation.csv")
     assert list(confirmation["id"]) == ["C1", "C2"] and set(confirmation["n"]) == {5}
     section = reading_section(tables, root)
+    assert "| detectable | distance (cm closer) [bootstrap] |" in section and "| +3.0 [+3.0, +3.0] |" in section
     assert "| A1 | curiosity against uniform replay" in section and "| S3 * |" in section and "confirmation" in section
 
 

@@ -6,8 +6,10 @@ within the primary family (A1-A4) and within the confirmation (C1-C2), the secon
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from .. import protocol
@@ -37,15 +39,24 @@ def contrasts() -> tuple[Comparison, ...]:
     return tuple(Comparison(c.id, c.better, "final_eval", plan.METRIC, True, c.baseline, rule="none", what=c.says) for c in every)
 
 
-def contrast_table(results: Results) -> pd.DataFrame:
-    """The contrasts whose two arms ``results`` holds, with the pre-registered reading (``p_holm``, ``direction``)."""
-    return read_directions(evaluate(results, contrasts()), FAMILIES, plan.ALPHA)
+DISTANCE = "min_horizontal_distance_m"
+"""Shown beside each contrast's success, never read: the final minimum horizontal distance, positive = closer."""
+
+
+def contrast_table(results: Results, ids: set[str] | None = None) -> pd.DataFrame:
+    """The contrasts (all, or those in ``ids``) whose two arms ``results`` holds, with the pre-registered reading
+    (``p_holm``, ``direction``, Holm within each family of those read) and the distance beside (``distance_*``)."""
+    chosen = [c for c in contrasts() if ids is None or c.id in ids]
+    table = read_directions(evaluate(results, chosen), FAMILIES, plan.ALPHA)
+    distance = evaluate(results, [dataclasses.replace(c, metric=DISTANCE, higher_is_better=False) for c in chosen])
+    beside = distance.set_index("id")[["estimate", "ci_low", "ci_high"]].add_prefix("distance_")
+    return table.join(beside, on="id")
 
 
 def confirmation_on_new_seeds(results: Results) -> pd.DataFrame:
     """The confirmation contrasts read on the 5 new seeds alone, with the same test."""
-    confirmation = [c for c in contrasts() if FAMILIES[c.id] == "confirmation"]
-    return read_directions(evaluate(results.of_seeds(plan.NEW_SEEDS), confirmation), FAMILIES, plan.ALPHA)
+    confirmation = {c.id for c in plan.CONFIRMATION}
+    return contrast_table(results.of_seeds(plan.NEW_SEEDS), confirmation)
 
 
 def _expected(selected: dict[str, int]) -> dict[str, Arm]:
@@ -73,15 +84,17 @@ def side_label(side: str) -> str:
 
 HEADER = (
     "| contrast | what it isolates | better - baseline | success (points) [bootstrap] | Welch | n | p | p (Holm) | "
-    "direction |\n|---|---|---|---|---|---|---|---|---|"
+    "direction | detectable | distance (cm closer) [bootstrap] |\n|---|---|---|---|---|---|---|---|---|---|---|"
 )
 NOTE = (
     "Which idea carries the gain, at the tuning budget ({episodes:,} episodes, {targets} held-out targets), by the rule "
     "pre-registered above: final evaluation success, positive = the first side better; interval: 95% percentile "
     "bootstrap; Welch: Welch's t interval; p: two-sided exact permutation test, Holm-adjusted within the primary "
     "contrasts (A1-A4) and within the confirmation (C1-C2), the secondary ones (S) uncorrected; direction: the "
-    "estimate's sign where that p < {alpha}, else no difference detected. A row marked * compares two different "
-    "selected configurations. `quick`'s ablation table stays the 1,000-episode reading."
+    "estimate's sign where that p < {alpha}, else no difference detected; detectable: the true difference these "
+    "seeds would flag at p < 0.05 with 80% power (Welch t quantiles); distance: the final minimum horizontal "
+    "distance, shown beside and not read. A row marked * compares two different selected configurations. `quick`'s "
+    "ablation table stays the 1,000-episode reading."
 )
 
 
@@ -93,10 +106,12 @@ def contrast_markdown(table: pd.DataFrame, seeds: str) -> str:
         c = says[r.id]
         welch = f"[{100 * r.welch_low:+.0f}, {100 * r.welch_high:+.0f}]"
         holm = "-" if pd.isna(r.family) else f"{r.p_holm:.2g}"
+        detectable = f"{100 * r.detectable_t:.0f}" if np.isfinite(r.detectable_t) else "-"  # - : a side has no spread
         rows.append(
             f"| {r.id}{' *' if c.caveat else ''} | {c.says} | {side_label(c.better)} - {side_label(c.baseline)} | "
             f"{format_ci(r.estimate, r.ci_low, r.ci_high, 100, '+.0f')} | {welch} | {r.n} / {r.n_against} | "
-            f"{r.p_permutation:.2g} | {holm} | {r.direction} |"
+            f"{r.p_permutation:.2g} | {holm} | {r.direction} | {detectable} | "
+            f"{format_ci(r.distance_estimate, r.distance_ci_low, r.distance_ci_high, 100, '+.1f')} |"
         )
     note = NOTE.format(episodes=protocol.EPISODES, targets=protocol.TEST_TARGETS, alpha=plan.ALPHA)
     return f"{note} Seeds: {seeds}.\n\n{HEADER}\n" + "\n".join(rows) + "\n"
