@@ -231,7 +231,7 @@ def test_the_readmes_third_sentence_is_pending_until_the_reading_exists_then_giv
     shutil.copy(TABLES / "tuning_heldout.csv", tables)
     last = root / "paper_tuned-ddpg-014" / "ddpg" / "seed_9"
     (last / "manifest.json").rename(last / "manifest.json.away")
-    first, second, third = answer_section(tables, root).splitlines()
+    first, second, third, _ = answer_section(tables, root).splitlines()
     assert first.startswith("1. **Default settings") and "(400 episodes, 10 seeds per learner)" in first
     assert second.startswith("2. **Tuned, 3,000 episodes") and "MADDPG" in second
     assert third.startswith("3. **Tuned, the paper's budget**: pending, 39 of 40 trials in")

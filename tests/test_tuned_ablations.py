@@ -72,6 +72,7 @@ def test_the_reading_waits_for_every_arms_ten_seeds_then_writes_its_tables_and_s
     from harness_helpers import fake_trial
 
     from harness.analysis.ablation_reading import arms, reading_section, trials_in, write_reading
+    from harness.analysis.answer import ablations_sentence
 
     tables, root = tmp_path / "tables", tmp_path / "runs"
     tables.mkdir()
@@ -94,6 +95,8 @@ def test_the_reading_waits_for_every_arms_ten_seeds_then_writes_its_tables_and_s
     last = root / every["arm:cd_td_per"].run / "maddpg_td_per" / "seed_2009"
     (last / "manifest.json").rename(last / "away")
     assert write_reading(root, tables) == [] and reading_section(tables, root).startswith("Pending: 69 of the 70 trials")
+    assert ablations_sentence(tables, root).endswith("at the tuning budget**: pending, 69 of 70 trials in (pre-registered: "
+                                                     'paper_repro.md, "At the tuning budget: pre-registration").')  # fmt: skip
     (last / "away").rename(last / "manifest.json")
     assert [p.name for p in write_reading(root, tables)] == [
         "tuned_ablations.csv", "tuned_ablations.md", "tuned_ablations_confirmation.csv", "tuned_ablations_confirmation.md"
@@ -107,7 +110,16 @@ def test_the_reading_waits_for_every_arms_ten_seeds_then_writes_its_tables_and_s
     assert list(confirmation["id"]) == ["C1", "C2"] and set(confirmation["n"]) == {5}
     section = reading_section(tables, root)
     assert "| detectable | distance (cm closer) [bootstrap] |" in section and "| +3.0 [+3.0, +3.0] |" in section
-    assert "| A1 | curiosity against uniform replay" in section and "| S3 * |" in section and "confirmation" in section
+    assert "| A1 | curiosity against uniform replay" in section
+    sentence = ablations_sentence(tables, root)  # README's fourth: A1-A4, then C1 pooled and on the new seeds alone
+    assert "(3,000 episodes, 10 held-out seeds per side," in sentence and sentence.count("Holm-adjusted p") == 6
+    assert "curiosity added to DDPG-Single's selected configuration, +0 points (95% interval" in sentence
+    assert (
+        "MADDPG at 10 seeds: -9 points" in sentence
+        and "; on the 5 seeds added after the first five" in sentence
+        and "| S3 * |" in section
+        and "confirmation" in section
+    )
 
 
 def test_the_committed_reading_regenerates_byte_for_byte_from_the_store(tmp_path):

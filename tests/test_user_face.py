@@ -227,8 +227,8 @@ def test_the_readmes_first_screen_answers_then_says_how_to_start_then_defines_it
     places = [text.index(h) for h in headings]
     assert places == sorted(places) and places[-1] < text.index("## Two commands")
     answer = text.split("<!-- BEGIN generated:answer -->\n")[1].split("<!-- END generated:answer -->")[0]
-    assert answer == answer_section(ROOT / "results" / "tables", ROOT / "results" / "runs")  # generated, three lines
-    assert [line[:3] for line in answer.splitlines()] == ["1. ", "2. ", "3. "]
+    assert answer == answer_section(ROOT / "results" / "tables", ROOT / "results" / "runs")  # generated, four lines
+    assert [line[:3] for line in answer.splitlines()] == ["1. ", "2. ", "3. ", "4. "]
     start = text[places[1] :].split("```\n")[1].splitlines()
     assert 1 <= len(start) <= 6 and all(line.startswith(("make ", ".venv/bin/python -m harness ")) for line in start)
     for line in start[1:]:  # each command is one the harness has, with arguments it accepts

@@ -1,8 +1,10 @@
-"""README's first screen: the answer in three plain sentences, generated from the committed tables so that it changes
+"""README's first screen: the answer in four plain sentences, generated from the committed tables so that it changes
 when the results do. (1) The default settings at the paper's budget, (2) the tuned configurations on the held-out
 seeds at the tuning budget, (3) the tuned configurations at the paper's budget: the pre-registered P1-P3 once all
-`paper_tuned` trials are in, until then how many are. The numbers behind each sentence, with every interval and
-test, are in paper_repro.md; this screen is for a reader who wants the answer first.
+`paper_tuned` trials are in, until then how many are, (4) which idea carries the gain at the tuning budget: the
+pre-registered ablations A1-A4 and the held-out CD-MADDPG minus MADDPG at 10 seeds (C1) once their trials are in. The
+numbers behind each sentence, with every interval and test, are in paper_repro.md; this screen is for a reader who
+wants the answer first.
 """
 
 from __future__ import annotations
@@ -13,8 +15,9 @@ import pandas as pd
 
 from .. import paper_tuned as plan
 from .. import protocol
+from .. import tuned_ablations as ablation_plan
 from ..cast import label
-from . import paper
+from . import ablation_reading, paper
 from .comparisons import NO_DIFFERENCE
 from .tuned_reading import trials_in
 from .verdict import paper_budget, selected_trials
@@ -46,16 +49,34 @@ QUESTION_WORDS = {
     "E2": ("CD-MADDPG's converged distance better by", "%"),
 }
 READINGS = {"better": "CD-MADDPG better", "worse": "CD-MADDPG worse", NO_DIFFERENCE: "no difference detected"}
+ABLATIONS_PENDING = (
+    "**Which idea carries the gain, at the tuning budget**: pending, {done} of {total} trials in (pre-registered: "
+    'paper_repro.md, "At the tuning budget: pre-registration").'
+)
+ABLATIONS = (
+    "**Which idea carries the gain, at the tuning budget** ({episodes:,} episodes, {n} held-out seeds per side, "
+    "ablations read by the rule committed before their runs): {contrasts}. The held-out CD-MADDPG minus MADDPG at "
+    "{n} seeds: {confirmation}; on the {new} seeds added after the first five were seen, alone: {new_seeds}."
+)
+CONTRAST = "{says}, {estimate:+.0f} points (95% interval {low:+.0f} to {high:+.0f}; Holm-adjusted p = {p:.2g}): {reading}"
+CURIOSITY_READINGS = {"better": "with curiosity better", "worse": "with curiosity worse", NO_DIFFERENCE: NO_DIFFERENCE}
+"""A1-A4 all put the side with curiosity-driven replay first."""
 
 
 def answer_sentences(tables_dir: Path, runs_root: Path) -> list[str]:
-    """The three sentences, from the committed `paper` tables, the held-out check and the `paper_tuned` reading."""
+    """The four sentences, from the committed `paper` tables, the held-out check, the `paper_tuned` reading and the
+    reading of the ablations at the tuning budget."""
     episodes, _ = paper_budget(runs_root)
-    return [_default(tables_dir, episodes), _heldout(tables_dir), _tuned(tables_dir, runs_root)]
+    return [
+        _default(tables_dir, episodes),
+        _heldout(tables_dir),
+        _tuned(tables_dir, runs_root),
+        ablations_sentence(tables_dir, runs_root),
+    ]
 
 
 def answer_section(tables_dir: Path, runs_root: Path) -> str:
-    """README's first screen: the three sentences as a numbered list."""
+    """README's first screen: the four sentences as a numbered list."""
     return "".join(f"{i}. {sentence}\n" for i, sentence in enumerate(answer_sentences(tables_dir, runs_root), 1))
 
 
@@ -126,3 +147,36 @@ def _questions(table: pd.DataFrame) -> str:
             )
         )
     return "; ".join(questions)
+
+
+def ablations_sentence(tables_dir: Path, runs_root: Path) -> str:
+    """The fourth sentence: A1-A4 and C1 (pooled, then the new seeds alone) once the reading's tables exist, else how
+    many of its trials are in."""
+    pooled_csv = tables_dir / "tuned_ablations.csv"
+    if not pooled_csv.exists():
+        done, total = ablation_reading.trials_in(runs_root, selected_trials(tables_dir))
+        return ABLATIONS_PENDING.format(done=done, total=total)
+    pooled = pd.read_csv(pooled_csv).set_index("id")
+    new_seeds = pd.read_csv(tables_dir / "tuned_ablations_confirmation.csv").set_index("id")
+    says = {c.id: c.says for c in ablation_plan.PRIMARY}
+    contrasts = "; ".join(_contrast(pooled.loc[i], says[i], CURIOSITY_READINGS) for i in says)
+    return ABLATIONS.format(
+        episodes=protocol.EPISODES,
+        n=int(pooled["n"].min()),
+        contrasts=contrasts,
+        confirmation=_contrast(pooled.loc["C1"], "", READINGS).removeprefix(", "),
+        new=len(ablation_plan.NEW_SEEDS),
+        new_seeds=_contrast(new_seeds.loc["C1"], "", READINGS).removeprefix(", "),
+    )
+
+
+def _contrast(row: pd.Series, says: str, readings: dict[str, str]) -> str:
+    """One contrast of the ablation reading in words: estimate in points, interval, Holm-adjusted p, the reading."""
+    return CONTRAST.format(
+        says=says,
+        estimate=100 * row["estimate"],
+        low=100 * row["ci_low"],
+        high=100 * row["ci_high"],
+        p=row["p_holm"],
+        reading=readings[row["direction"]],
+    )

@@ -64,6 +64,6 @@ def compute_section(runs_root: Path, tables_dir: Path, calibration_root: Path) -
 
 
 def results_section(tables_dir: Path, runs_root: Path) -> str:
-    """One paragraph: README's three answer sentences (default settings, tuned on held-out seeds, tuned at the paper's
-    budget), with a pointer to the intervals and tests."""
+    """One paragraph: README's four answer sentences (default settings, tuned on held-out seeds, tuned at the paper's
+    budget, which idea carries the gain), with a pointer to the intervals and tests."""
     return RESULTS.format(sentences=" ".join(answer_sentences(tables_dir, runs_root))) + "\n"
