@@ -156,3 +156,13 @@ def file_size_limit(limit: int):
     finally:
         resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
         signal.signal(signal.SIGXFSZ, previous)
+
+
+def skip_unless_figure_bytes_checked_here() -> None:
+    """Skips a test comparing figure bytes on a CPU kind not in results/reference/figures_cpus.txt (matplotlib's output
+    rests on numpy floats whose last digits differ between CPU kinds)."""
+    from harness.cpukind import cpu_kind
+
+    listed = (Path(__file__).resolve().parents[1] / "results/reference/figures_cpus.txt").read_text().splitlines()
+    if cpu_kind() not in [line for line in listed if line and not line.startswith("#")]:
+        pytest.skip(f"figure bytes are checked only on the CPU kinds in results/reference/figures_cpus.txt, not {cpu_kind()!r}")

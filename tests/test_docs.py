@@ -88,12 +88,11 @@ def test_committed_figures_regenerate_byte_for_byte(tmp_path, profile):
     PDF; the scene renders and the animations come from the simulator and are not among these)."""
     import filecmp
 
-    from harness.analysis.figures import write_figures
-    from harness.cpukind import cpu_kind
+    from harness_helpers import skip_unless_figure_bytes_checked_here
 
-    listed = (ROOT / "results/reference/figures_cpus.txt").read_text().splitlines()
-    if cpu_kind() not in [line for line in listed if line and not line.startswith("#")]:
-        pytest.skip(f"figure bytes are checked only on the CPU kinds in results/reference/figures_cpus.txt, not {cpu_kind()!r}")
+    from harness.analysis.figures import write_figures
+
+    skip_unless_figure_bytes_checked_here()
     paths = write_figures(ROOT / "results/runs", profile, tmp_path)
     assert len(paths) >= 10 and {"smoke", "quick", "paper"} <= set(FIGURED)
     stale = [p.name for p in paths if not filecmp.cmp(p, ROOT / "figures" / p.name, shallow=False)]
@@ -107,6 +106,7 @@ REGENERATING = (
     "tests/test_docs.py::test_committed_figures_regenerate_byte_for_byte[smoke]",
     "tests/test_tuning.py::test_the_committed_tuning_tables_are_those_of_the_committed_studies",
     "tests/test_paper_tuned.py::test_the_committed_reading_regenerates_byte_for_byte_from_the_store",
+    "tests/test_tuned_ablations.py::test_the_committed_reading_regenerates_byte_for_byte_from_the_store",
 )
 WITHOUT_AVX512 = "X86_V4 AVX512_ICL AVX512_SPR"
 

@@ -246,7 +246,7 @@ def test_the_readmes_third_sentence_is_pending_until_the_reading_exists_then_giv
 
 def test_the_committed_reading_regenerates_byte_for_byte_from_the_store(tmp_path):
     """The committed `paper_tuned` tables (P1-P3, E1-E2, the flips table and the tables of a profile) are what
-    today's code reads from the committed trials and `paper`'s committed tables (figures: the slow suite)."""
+    today's code reads from the committed trials and `paper`'s committed tables (figures: the next test, slow)."""
     import filecmp
     import shutil
 
@@ -260,3 +260,22 @@ def test_the_committed_reading_regenerates_byte_for_byte_from_the_store(tmp_path
     committed = {p.name for p in TABLES.glob("paper_tuned_*") if not p.name.startswith("paper_tuned_tolerance")}
     assert {p.name for p in written} == committed
     assert [p.name for p in written if not filecmp.cmp(p, TABLES / p.name, shallow=False)] == []
+
+
+@pytest.mark.slow
+def test_the_committed_reading_figures_regenerate_byte_for_byte(tmp_path):
+    """The committed `paper_tuned` figures are what today's code draws from the committed trials, on a CPU kind where
+    figure bytes were checked (minutes: 20,000 episodes of bootstrap bands)."""
+    import filecmp
+    import shutil
+
+    from harness_helpers import skip_unless_figure_bytes_checked_here
+
+    from harness.analysis.tuned_reading import write_reading
+
+    skip_unless_figure_bytes_checked_here()
+    tables, figures = tmp_path / "tables", tmp_path / "figures"
+    shutil.copytree(TABLES, tables)
+    drawn = [p for p in write_reading(ROOT / "results" / "runs", tables, figures) if p.parent == figures]
+    assert {p.name for p in drawn} == {p.name for p in (ROOT / "figures").glob(f"{plan.NAME}_*")}
+    assert [p.name for p in drawn if not filecmp.cmp(p, ROOT / "figures" / p.name, shallow=False)] == []
