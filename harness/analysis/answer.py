@@ -58,7 +58,7 @@ ABLATIONS = (
     "ablations read by the rule committed before their runs): {contrasts}. The held-out CD-MADDPG minus MADDPG at "
     "{n} seeds: {confirmation}; on the {new} seeds added after the first five were seen, alone: {new_seeds}."
 )
-CONTRAST = "{says}, {estimate:+.0f} points (95% interval {low:+.0f} to {high:+.0f}; Holm-adjusted p = {p:.2g}): {reading}"
+CONTRAST = "{estimate:+.0f} points (95% interval {low:+.0f} to {high:+.0f}; Holm-adjusted p = {p:.2g}): {reading}"
 CURIOSITY_READINGS = {"better": "with curiosity better", "worse": "with curiosity worse", NO_DIFFERENCE: NO_DIFFERENCE}
 """A1-A4 all put the side with curiosity-driven replay first."""
 
@@ -158,22 +158,20 @@ def ablations_sentence(tables_dir: Path, runs_root: Path) -> str:
         return ABLATIONS_PENDING.format(done=done, total=total)
     pooled = pd.read_csv(pooled_csv).set_index("id")
     new_seeds = pd.read_csv(tables_dir / "tuned_ablations_confirmation.csv").set_index("id")
-    says = {c.id: c.says for c in ablation_plan.PRIMARY}
-    contrasts = "; ".join(_contrast(pooled.loc[i], says[i], CURIOSITY_READINGS) for i in says)
+    contrasts = "; ".join(f"{c.says}, {_contrast(pooled.loc[c.id], CURIOSITY_READINGS)}" for c in ablation_plan.PRIMARY)
     return ABLATIONS.format(
         episodes=protocol.EPISODES,
         n=int(pooled["n"].min()),
         contrasts=contrasts,
-        confirmation=_contrast(pooled.loc["C1"], "", READINGS).removeprefix(", "),
+        confirmation=_contrast(pooled.loc["C1"], READINGS),
         new=len(ablation_plan.NEW_SEEDS),
-        new_seeds=_contrast(new_seeds.loc["C1"], "", READINGS).removeprefix(", "),
+        new_seeds=_contrast(new_seeds.loc["C1"], READINGS),
     )
 
 
-def _contrast(row: pd.Series, says: str, readings: dict[str, str]) -> str:
+def _contrast(row: pd.Series, readings: dict[str, str]) -> str:
     """One contrast of the ablation reading in words: estimate in points, interval, Holm-adjusted p, the reading."""
     return CONTRAST.format(
-        says=says,
         estimate=100 * row["estimate"],
         low=100 * row["ci_low"],
         high=100 * row["ci_high"],
