@@ -113,6 +113,8 @@ def test_the_reading_waits_for_every_arms_ten_seeds_then_writes_its_tables_and_s
     assert "| A1 | curiosity against uniform replay" in section
     sentence = ablations_sentence(tables, root)  # README's fourth: A1-A4, then C1 pooled and on the new seeds alone
     assert "(3,000 episodes, 10 held-out seeds per side," in sentence and sentence.count("Holm-adjusted p") == 6
+    assert "Decoupling, a secondary contrast between two different selections: MADDPG minus DDPG-Single +59 points" in sentence
+    assert sentence.count("uncorrected p") == 1
     assert "curiosity added to DDPG-Single's selected configuration, +0 points (95% interval" in sentence
     assert (
         "MADDPG at 10 seeds: -9 points" in sentence

@@ -55,10 +55,12 @@ ABLATIONS_PENDING = (
 )
 ABLATIONS = (
     "**Which idea carries the gain, at the tuning budget** ({episodes:,} episodes, {n} held-out seeds per side, "
-    "ablations read by the rule committed before their runs): {contrasts}. The held-out CD-MADDPG minus MADDPG at "
-    "{n} seeds: {confirmation}; on the {new} seeds added after the first five were seen, alone: {new_seeds}."
+    "ablations read by the rule committed before their runs): {contrasts}. Decoupling, a secondary contrast between "
+    "two different selections: MADDPG minus DDPG-Single {decoupling}. The held-out CD-MADDPG minus MADDPG at {n} "
+    "seeds: {confirmation}; on the {new} seeds added after the first five were seen, alone: {new_seeds}."
 )
-CONTRAST = "{estimate:+.0f} points (95% interval {low:+.0f} to {high:+.0f}; Holm-adjusted p = {p:.2g}): {reading}"
+CONTRAST = "{estimate:+.0f} points (95% interval {low:+.0f} to {high:+.0f}; {p_kind} p = {p:.2g}): {reading}"
+DECOUPLING_READINGS = {"better": "MADDPG better", "worse": "MADDPG worse", NO_DIFFERENCE: NO_DIFFERENCE}
 CURIOSITY_READINGS = {"better": "with curiosity better", "worse": "with curiosity worse", NO_DIFFERENCE: NO_DIFFERENCE}
 """A1-A4 all put the side with curiosity-driven replay first."""
 
@@ -163,6 +165,7 @@ def ablations_sentence(tables_dir: Path, runs_root: Path) -> str:
         episodes=protocol.EPISODES,
         n=int(pooled["n"].min()),
         contrasts=contrasts,
+        decoupling=_contrast(pooled.loc["S1"], DECOUPLING_READINGS),
         confirmation=_contrast(pooled.loc["C1"], READINGS),
         new=len(ablation_plan.NEW_SEEDS),
         new_seeds=_contrast(new_seeds.loc["C1"], READINGS),
@@ -170,8 +173,10 @@ def ablations_sentence(tables_dir: Path, runs_root: Path) -> str:
 
 
 def _contrast(row: pd.Series, readings: dict[str, str]) -> str:
-    """One contrast of the ablation reading in words: estimate in points, interval, Holm-adjusted p, the reading."""
+    """One contrast of the ablation reading in words: estimate in points, interval, p (Holm-adjusted within its
+    family, or uncorrected for a secondary contrast), the reading."""
     return CONTRAST.format(
+        p_kind="uncorrected" if pd.isna(row["family"]) else "Holm-adjusted",
         estimate=100 * row["estimate"],
         low=100 * row["ci_low"],
         high=100 * row["ci_high"],
