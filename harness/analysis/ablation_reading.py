@@ -6,7 +6,6 @@ within the primary family (A1-A4) and within the confirmation (C1-C2), the secon
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +17,7 @@ from ..cast import label
 from ..store import run_name, write_csv, write_text
 from .comparisons import Comparison, evaluate, read_directions
 from .results import Arm, Results, completed_seeds
-from .stats import format_ci
+from .stats import difference_ci, format_ci
 from .verdict import selected_trials
 
 FAMILIES = {c.id: "primary" for c in plan.PRIMARY} | {c.id: None for c in plan.SECONDARY}
@@ -48,8 +47,12 @@ def contrast_table(results: Results, ids: set[str] | None = None) -> pd.DataFram
     (``p_holm``, ``direction``, Holm within each family of those read) and the distance beside (``distance_*``)."""
     chosen = [c for c in contrasts() if ids is None or c.id in ids]
     table = read_directions(evaluate(results, chosen), FAMILIES, plan.ALPHA)
-    distance = evaluate(results, [dataclasses.replace(c, metric=DISTANCE, higher_is_better=False) for c in chosen])
-    beside = distance.set_index("id")[["estimate", "ci_low", "ci_high"]].add_prefix("distance_")
+    closer = {  # the bootstrap alone: nothing is tested on the distance
+        c.id: difference_ci(-results.scores(c.arm, c.source, DISTANCE), -results.scores(c.against, c.source, DISTANCE), False)
+        for c in chosen
+        if c.id in set(table["id"])
+    }
+    beside = pd.DataFrame.from_dict(closer, orient="index")[["estimate", "ci_low", "ci_high"]].add_prefix("distance_")
     return table.join(beside, on="id")
 
 
