@@ -331,7 +331,8 @@ def test_the_readme_sentence_gives_each_learners_heldout_success_under_both_conf
     ).to_csv(tmp_path / "tuning_gains.csv", index=False)
     sentence = heldout.heldout_sentence(tmp_path)  # the paper's comparison only, in success
     assert sentence.endswith(
-        "Between the selected configurations (a reading the pre-registration did not list), success: CD-MADDPG minus "
+        "Between the selected configurations (not in the tuning protocol; pre-registered later as the ablations' C1 and "
+        "C2), success: CD-MADDPG minus "
         "DDPG-Single -60 [-80, -40] points (permutation p = 0.01; larger than the 50 points these seeds would flag with "
         "80% power)."
     )

@@ -197,7 +197,8 @@ def heldout_sentence(tables_dir: Path) -> str:
         + (f"; beside the selected DDPG-Single, {' and '.join(peers)}" if peers else "")
         + "."
         + (
-            f" Between the selected configurations (a reading the pre-registration did not list), success: "
+            " Between the selected configurations (not in the tuning protocol; pre-registered later as the ablations' C1 "
+            "and C2), success: "
             f"{'; '.join(contrasts)}."
             if contrasts
             else ""
@@ -211,13 +212,14 @@ def _table_or_empty(path: Path, columns: list[str]) -> pd.DataFrame:
 
 
 GAINS_INTRO = (
-    "What tuning bought each learner (selected against today), where the selected DDPG-Single stands against the peers "
-    "and, once their checks have run, the paper's two comparisons between selected configurations (CD-MADDPG against "
-    "DDPG-Single and against MADDPG; a reading the pre-registration did not list, at the tuning budget, not the "
-    "paper's). Each: the difference of the means over the test seeds, positive = the first better (success in points; "
-    "distance in cm closer) [95% bootstrap interval, each side's seeds resampled]; p, a two-sided permutation test of "
-    "the difference (exact where the splits are few, uncorrected); Welch's t interval; and the true difference these "
-    "seeds would flag at p < 0.05 with 80% power (t quantiles; - where a side has no spread)."
+    "What tuning bought each learner (selected against today), where the selected DDPG-Single stands against the "
+    "peers and, once their checks have run, the paper's two comparisons between selected configurations (CD-MADDPG "
+    "against DDPG-Single and against MADDPG, at the tuning budget, not the paper's; not in the tuning protocol, they "
+    "were pre-registered later, read at 10 seeds, as the ablations' C1 and C2). Each: the difference of the means "
+    "over the test seeds, positive = the first better (success in points; distance in cm closer) [95% bootstrap "
+    "interval, each side's seeds resampled]; p, a two-sided permutation test of the difference (exact where the "
+    "splits are few, uncorrected); Welch's t interval; and the true difference these seeds would flag at p < 0.05 "
+    "with 80% power (t quantiles; - where a side has no spread)."
 )
 
 
