@@ -141,3 +141,24 @@ def test_the_committed_reading_regenerates_byte_for_byte_from_the_store(tmp_path
     written = write_reading(ROOT / "results" / "runs", tables)
     assert sorted(p.name for p in written) == sorted(n for n in names if (TABLES_DIR / n).exists())
     assert [p.name for p in written if not filecmp.cmp(p, TABLES_DIR / p.name, shallow=False)] == []
+
+
+def test_every_committed_heldout_run_and_arm_has_its_ten_seeds_trained_with_its_rules_configuration():
+    """Each stored held-out run (today's, each selected one, the SB3 peers beside the selected DDPG-Single) and each
+    ablation arm holds exactly the pre-registered seeds, every trial verified against its manifest and trained with
+    the configuration its rule gives now: an edit to ``configs/tune_test.toml`` or to a study, an arm trained from
+    another configuration, or a seed missing or extra, fails here."""
+    from harness.config import load_run_config
+    from harness.run.tune import arm_config, heldout_config
+    from harness.store import completed_trials, stale_trials
+
+    runs = [(load_run_config(plan.PROFILE), protocol.ALGORITHMS)]
+    runs += [(heldout_config(algo), (algo,)) for algo in protocol.ALGORITHMS if algo != "ddpg_single"]
+    runs += [(heldout_config("ddpg_single"), ("ddpg_single", "sb3_ddpg", "sb3_td3"))]
+    runs += [(arm_config(arm), (arm.algo,)) for arm in plan.ARMS]
+    for config, entrants in runs:
+        trials = completed_trials(ROOT / "results" / "runs", config.profile)
+        assert sorted((algo, seed) for algo, seed, _ in trials) == sorted(
+            (algo, seed) for algo in entrants for seed in plan.SEEDS
+        ), config.profile
+        assert stale_trials(trials, config.to_dict()) == [], config.profile
