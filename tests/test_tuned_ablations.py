@@ -148,13 +148,13 @@ def test_every_committed_heldout_run_and_arm_has_its_ten_seeds_trained_with_its_
     ablation arm holds exactly the pre-registered seeds, every trial verified against its manifest and trained with
     the configuration its rule gives now: an edit to ``configs/tune_test.toml`` or to a study, an arm trained from
     another configuration, or a seed missing or extra, fails here."""
+    from harness.cast import PEERS
     from harness.config import load_run_config
     from harness.run.tune import arm_config, heldout_config
     from harness.store import completed_trials, stale_trials
 
     runs = [(load_run_config(plan.PROFILE), protocol.ALGORITHMS)]
-    runs += [(heldout_config(algo), (algo,)) for algo in protocol.ALGORITHMS if algo != "ddpg_single"]
-    runs += [(heldout_config("ddpg_single"), ("ddpg_single", "sb3_ddpg", "sb3_td3"))]
+    runs += [(heldout_config(algo), (algo, *PEERS) if algo == "ddpg_single" else (algo,)) for algo in protocol.ALGORITHMS]
     runs += [(arm_config(arm), (arm.algo,)) for arm in plan.ARMS]
     for config, entrants in runs:
         trials = completed_trials(ROOT / "results" / "runs", config.profile)

@@ -47,10 +47,11 @@ def contrast_table(results: Results, ids: set[str] | None = None) -> pd.DataFram
     (``p_holm``, ``direction``, Holm within each family of those read) and the distance beside (``distance_*``)."""
     chosen = [c for c in contrasts() if ids is None or c.id in ids]
     table = read_directions(evaluate(results, chosen), FAMILIES, plan.ALPHA)
+    read = set(table["id"])  # those whose two arms ``results`` holds
     closer = {  # the bootstrap alone: nothing is tested on the distance
         c.id: difference_ci(-results.scores(c.arm, c.source, DISTANCE), -results.scores(c.against, c.source, DISTANCE), False)
         for c in chosen
-        if c.id in set(table["id"])
+        if c.id in read
     }
     beside = pd.DataFrame.from_dict(closer, orient="index")[["estimate", "ci_low", "ci_high"]].add_prefix("distance_")
     return table.join(beside, on="id")
