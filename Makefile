@@ -49,10 +49,12 @@ comma := ,
 LEARNERS ?= $(foreach algo,$(subst $(comma), ,$(ALGOS)),$(if $(findstring :,$(algo)),$(algo)))
 LEARNER_ARGS := $(foreach learner,$(LEARNERS),--learner $(learner))
 MACHINE_OUT := $(if $(ROOT),$(ROOT),build/reproduce)
-reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 STACK=3 [SEEDS=0-4] [ALGOS=all] [ROOT=dir] [LEARNERS=pkg.mod:factory]: run or resume the sweep, then tables and figures; changes no committed file (with ROOT: a store of its own)
-	@$(PY) -m harness run --profile $(PROFILE) --algos $(ALGOS) $(if $(SEEDS),--seeds $(SEEDS)) --dry-run $(ROOT_ARG) > /dev/null
+YES ?=
+YES_ARG := $(if $(YES),--yes)
+NOT_CONVERGED := profile $(PROFILE) trains fewer episodes than the paper's 20,000: it does not test the paper's converged claims; the answer is README.md's first screen (the paper's budget, default and tuned)
+reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 STACK=3 [SEEDS=0-4] [ALGOS=all] [ROOT=dir] [LEARNERS=pkg.mod:factory] [YES=1]: print the plan and its estimate, run or resume the sweep (a plan over 2 core-hours stops and asks for YES=1), then tables and figures; changes no committed file (with ROOT: a store of its own)
+	$(PY) -m harness run --profile $(PROFILE) --algos $(ALGOS) --jobs $(JOBS) --stack $(STACK) $(if $(SEEDS),--seeds $(SEEDS)) $(ROOT_ARG) $(YES_ARG)
 	$(PY) -m harness env-report --out $(MACHINE_OUT)/env_report.json
-	$(PY) -m harness run --profile $(PROFILE) --algos $(ALGOS) --jobs $(JOBS) --stack $(STACK) $(if $(SEEDS),--seeds $(SEEDS)) $(ROOT_ARG)
 	$(PY) -m harness aggregate --profile $(PROFILE) $(ROOT_ARG)
 	$(PY) -m harness tolerance --profile $(PROFILE) $(ROOT_ARG) $(LEARNER_ARGS) --out $(MACHINE_OUT)/tables
 	$(PY) -m harness report --profile $(PROFILE) $(if $(ROOT),--tables $(ROOT)/tables --out $(ROOT) --root $(ROOT))
@@ -60,6 +62,7 @@ reproduce: $(STAMP)  ## PROFILE=smoke|quick|paper JOBS=2 STACK=3 [SEEDS=0-4] [AL
 	$(PY) -m harness scenes --out $(MACHINE_OUT)/figures
 	@echo; cat $(if $(ROOT),$(ROOT)/tables,results/tables)/$(PROFILE)_headline.md
 	@echo; echo "What depends on this machine's CPU kind (the env report's wall time, the tolerance table, figures) is in $(MACHINE_OUT)/."
+	@$(if $(filter paper,$(PROFILE)),true,echo "$(NOT_CONVERGED).")
 
 tables: $(STAMP)  ## results/tables/<PROFILE>_*.csv and .md from the results store, and the generated sections of the docs [ROOT=dir: <dir>/tables] [LEARNERS=pkg.mod:factory: outside learners whose policies may be rolled out]
 	$(PY) -m harness verify --profile $(PROFILE) $(ROOT_ARG)

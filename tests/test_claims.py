@@ -6,25 +6,10 @@ import numpy as np
 import pandas as pd
 from harness_helpers import fake_trial
 
-from harness.analysis import paper
-from harness.analysis.claims import MIN_SEEDS, claims_markdown, claims_table, ordering_verdict, verdict
+from harness.analysis import paper, words
+from harness.analysis.claims import MIN_SEEDS, claims_markdown, claims_table
 from harness.analysis.results import Results, initial_descent
 from harness.store import load_tables, write_table
-
-
-def test_verdict_rule_in_both_directions():
-    assert verdict(0.97, 0.99, 0.96, higher_is_better=True) == "reproduced"
-    assert verdict(0.90, 0.98, 0.96, higher_is_better=True) == "within CI"
-    assert verdict(0.10, 0.50, 0.96, higher_is_better=True) == "not reproduced"
-    assert verdict(0.010, 0.014, 0.0145, higher_is_better=False) == "reproduced"  # closer than the paper's 1.45 cm
-    assert verdict(0.10, 0.20, 0.0145, higher_is_better=False) == "not reproduced"
-    assert verdict(np.nan, 0.2, 0.5, True) == "not testable"
-
-
-def test_ordering_verdict_needs_every_pair():
-    assert ordering_verdict({("a", "b"): (0.1, 0.3), ("b", "c"): (0.05, 0.2)}) == "reproduced"
-    assert ordering_verdict({("a", "b"): (0.1, 0.3), ("b", "c"): (-0.05, 0.2)}) == "within CI"
-    assert ordering_verdict({("a", "b"): (0.1, 0.3), ("b", "c"): (-0.3, -0.1)}) == "not reproduced"
 
 
 def _store(root, seeds, profile="unit", env=dataclasses.asdict(paper.TASK)):
@@ -73,11 +58,12 @@ def test_claims_on_a_synthetic_store(tmp_path):
     drops = [initial_descent(episodes, algo).mean() for algo in ("cd_maddpg", "ddpg_single", "maddpg", "ddpg")]
     assert drops == sorted(drops, reverse=True) and abs(drops[-1]) < 1e-12
     table = claims_table(Results.open(root, "unit")).set_index("claim")
-    assert table.loc["CD-MADDPG final success rate", "verdict"] == "reproduced"  # 100% >= 96% on every seed
-    assert table.loc["CD-MADDPG converged minimum distance", "verdict"] == "not reproduced"  # 5 cm > 1.45 cm
-    assert table.loc["success rate: CD-MADDPG over DDPG-Single (absolute points)", "verdict"] == "reproduced"  # +50 points
-    assert table.filter(like="initial descent", axis=0)["verdict"].item() == "reproduced"
-    assert table.loc["CD-MADDPG has the best success rate of the four (figure 5)", "verdict"] == "reproduced"
+    assert table.loc["CD-MADDPG final success rate", "verdict"] == words.HIGHER  # 100% on every seed, above 96%
+    assert table.loc["CD-MADDPG converged minimum distance", "verdict"] == words.FARTHER  # 5 cm > 1.45 cm
+    assert table.loc["success rate: CD-MADDPG over DDPG-Single (absolute points)", "verdict"] == words.LARGER  # +50 > +19
+    assert table.filter(like="initial descent", axis=0)["verdict"].item() == words.ORDER_AS
+    assert table.loc["CD-MADDPG has the best success rate of the four (figure 5)", "verdict"] == words.ORDER_AS
+    assert table.filter(like="DDPG fails", axis=0)["verdict"].item() == words.NULL_HOLDS  # DDPG as far as random
     assert table.filter(like="peaks near 13,000", axis=0)["verdict"].item() == "not testable"  # 400 episodes
     assert table.loc["CD-MADDPG converged minimum distance", "detectable"].endswith(" cm")  # every judged row says it
     assert "| detectable |" in claims_markdown(table.reset_index(), "unit")
@@ -108,7 +94,7 @@ def test_every_claim_has_a_row_while_algorithms_are_missing(tmp_path):
         "no complete trial of random"
     )
     assert "MADDPG" in waiting.filter(like="initial descent", axis=0)["note"].item()
-    assert partial.loc["CD-MADDPG final success rate", "verdict"] == "reproduced"  # judged: CD-MADDPG is there
+    assert partial.loc["CD-MADDPG final success rate", "verdict"] == words.HIGHER  # judged: CD-MADDPG is there
 
 
 def test_a_claim_on_another_task_gets_no_verdict_and_every_table_states_its_task(tmp_path):

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from harness_helpers import made_up_results
 
+from harness.analysis import words
 from harness.analysis.comparisons import Comparison, evaluate
 from harness.analysis.stats import difference_ci, permutation_p_value, welch_interval
 
@@ -21,8 +22,9 @@ def test_one_arm_against_the_papers_value_and_two_arms_oriented_so_that_positive
             Comparison("relative", "b", "final_eval", "success", True, "a", relative=True, rule="none"),
         ],
     ).set_index("id")
-    assert table.loc["one", "estimate"] == pytest.approx(0.85) and table.loc["one", "verdict"] == "not reproduced"
-    assert table.loc["success", "estimate"] == pytest.approx(0.325) and table.loc["success", "verdict"] == "reproduced"
+    assert table.loc["one", "estimate"] == pytest.approx(0.85) and table.loc["one", "verdict"] == words.CONSISTENT
+    assert table.loc["one", "ci_high"] < 0.96 <= table.loc["one", "welch_high"]  # the wider t interval reaches 96%
+    assert table.loc["success", "estimate"] == pytest.approx(0.325) and table.loc["success", "verdict"] == words.CONSISTENT
     assert table.loc["distance", "estimate"] == pytest.approx(-0.325)  # a is farther: worse
     assert table.loc["relative", "estimate"] == pytest.approx(-0.325 / 0.85) and table.loc["relative", "verdict"] == ""
     expected = difference_ci(np.array(A), np.array(B), relative=False)

@@ -71,6 +71,51 @@ def test_committed_sensitivity_table_matches_the_committed_runs(tmp_path):
     assert not stale, f"{stale} differ from results/runs; run python -m harness sensitivity"
 
 
+PREREGISTERED_SECTIONS = {"tuning_preregistration", "paper_tuned_preregistration", "tuned_ablations_preregistration"}
+"""Pre-registration texts, kept as committed: they state the rules of their time in those rules' own words."""
+RULE_COLUMN = "magnitude (pre-registered rule)"
+
+
+def _without_the_preregistered_rules_column(section: str) -> str:
+    """A section with the cells of every table column labelled as the pre-registered rule's blanked, and the table note
+    that names that rule's words left out."""
+    from harness.analysis.tuned_reading import PRIMARY_NOTE
+
+    lines, blank = [], None
+    for line in section.replace(PRIMARY_NOTE.format(alpha=paper_tuned.ALPHA), "").splitlines():
+        cells = line.split("|")
+        if RULE_COLUMN in cells[1:-1] or any(c.strip() == RULE_COLUMN for c in cells):
+            blank = [c.strip() for c in cells].index(RULE_COLUMN)
+        elif not line.startswith("|"):
+            blank = None
+        elif blank is not None and len(cells) > blank:
+            cells[blank] = " "
+        lines.append("|".join(cells))
+    return "\n".join(lines)
+
+
+def test_no_generated_section_calls_a_result_reproduced_outside_the_preregistered_rules_column():
+    """Outside the pre-registration texts and the column labelled as the pre-registered rule's, the documents read every
+    result in the two-sided words, whose only word of agreement is "consistent with the paper's": the one-sided
+    "reproduced" and "within CI" appear nowhere. The verdict-words section quotes the rule's words to say where they
+    differ, and is itself labelled so."""
+    import re
+
+    for doc in ("README.md", "paper_repro.md"):
+        text = (ROOT / doc).read_text()
+        for name, section in re.findall(r"<!-- BEGIN generated:(\w+) -->(.*?)<!-- END generated:\1 -->", text, flags=re.S):
+            if name in PREREGISTERED_SECTIONS | {"verdict_words"}:
+                continue
+            said = _without_the_preregistered_rules_column(section)
+            assert not re.search(r"reproduced|within CI", said, flags=re.I), f"{doc}: section {name}"
+
+
+def test_the_rules_column_is_blanked_and_only_it():
+    table = f"| id | {RULE_COLUMN} | verdict |\n|---|---|---|\n| P1 | reproduced | larger |\n\nreproduced"
+    assert _without_the_preregistered_rules_column(table).splitlines()[2] == "| P1 | | larger |"
+    assert _without_the_preregistered_rules_column(table).endswith("reproduced")  # text after the table is kept
+
+
 READINGS = (paper_tuned.NAME,)
 """Tables and figures of runs joined by a pre-registered reading, not of one profile: their own test regenerates them
 (tests/test_paper_tuned.py)."""

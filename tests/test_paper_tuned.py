@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from harness import paper_tuned as plan
-from harness.analysis import verdict
+from harness.analysis import verdict, words
 from harness.analysis.stats import holm
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -92,9 +92,11 @@ def test_the_primary_questions_are_read_by_the_preregistered_rule():
     table = primary_table(made_up_results({"cd_maddpg": cd, "ddpg_single": single, "maddpg": maddpg})).set_index("id")
     p1, p2, p3 = (table.loc[q] for q in ("P1", "P2", "P3"))
     assert p1["estimate"] == pytest.approx(np.mean(cd) - np.mean(single)) and p1["direction"] == "better"
-    assert p1["magnitude"] == "reproduced"  # the whole interval above +19 points
+    assert p1["magnitude"] == "reproduced"  # the pre-registered one-sided rule: the whole interval above +19 points
+    assert p1["verdict"] == words.LARGER  # beside it, the two-sided words: beyond the paper's value
     assert p2["estimate"] == pytest.approx((np.mean(single) - np.mean(cd)) / np.mean(single))  # cd farther: worse
     assert p2["direction"] == "worse" and p2["magnitude"] == "not reproduced" and np.isnan(p2["welch_low"])
+    assert p2["verdict"] == words.OPPOSITE and list(table.columns)[-1] == "verdict"
     assert p3["direction"] == NO_DIFFERENCE and p3["magnitude"] == "" and np.isfinite(p3["welch_low"])
     raw = [p1["p_permutation"], p2["p_permutation"], p3["p_permutation"]]
     assert list(table["p_holm"]) == pytest.approx(holm(raw)) and p1["p_holm"] >= p1["p_permutation"]
@@ -204,7 +206,7 @@ def test_the_reading_writes_nothing_until_every_seed_is_in_then_its_tables_and_f
     assert primary.loc["P1", "estimate"] == pytest.approx(0.45, abs=0.02)  # 95% against 50%, evaluation noise aside
     flips = pd.read_csv(tables / "paper_tuned_flips.csv").set_index("claim")
     points = "success rate: CD-MADDPG over DDPG-Single (absolute points)"
-    assert flips.loc[points, "verdict_default"] == "not reproduced" and flips.loc[points, "verdict_tuned"] == "reproduced"
+    assert flips.loc[points, "verdict_default"] == words.OPPOSITE and flips.loc[points, "verdict_tuned"] == words.LARGER
     assert flips.loc[points, "flipped"]
     assert flips.loc["DDPG-Single: final evaluation success", "ours_default"].endswith("(n=10)")
     assert "**flipped**" in (tables / "paper_tuned_flips.md").read_text()
@@ -219,10 +221,10 @@ def test_the_reading_writes_nothing_until_every_seed_is_in_then_its_tables_and_f
     assert {p.name: p.read_bytes() for p in tables.glob("paper_tuned_*")} == before  # regenerates byte for byte
 
 
-def test_the_readmes_third_sentence_is_pending_until_the_reading_exists_then_gives_p1_to_p3(tmp_path):
+def test_the_readmes_answer_is_pending_until_the_reading_exists_then_leads_with_the_levels_and_the_fair_margin(tmp_path):
     import shutil
 
-    from harness.analysis.answer import answer_section
+    from harness.analysis.answer import MAX_DETAIL_WORDS, MAX_WORDS, answer_sentences, word_count
     from harness.analysis.tuned_reading import write_reading
 
     root, tables = tmp_path / "runs", tmp_path / "tables"
@@ -231,17 +233,21 @@ def test_the_readmes_third_sentence_is_pending_until_the_reading_exists_then_giv
     shutil.copy(TABLES / "tuning_heldout.csv", tables)
     last = root / "paper_tuned-ddpg-014" / "ddpg" / "seed_9"
     (last / "manifest.json").rename(last / "manifest.json.away")
-    first, second, third, _ = answer_section(tables, root).splitlines()
-    assert first.startswith("1. **Default settings") and "(400 episodes, 10 seeds per learner)" in first
-    assert second.startswith("2. **Tuned, 3,000 episodes") and "MADDPG" in second
-    assert third.startswith("3. **Tuned, the paper's budget**: pending, 39 of 40 trials in")
+    plain, first, second, third = answer_sentences(tables, root)
+    assert plain.startswith("The answer at the paper's budget is pending: 39 of 40 `paper_tuned` trials are in")
+    assert first.startswith("**The pre-registered reading at the paper's budget**: pending, 39 of 40 trials in")
+    assert second.startswith("**Default settings** (untuned, 400 episodes, 10 seeds)") and "MADDPG" in third
     (last / "manifest.json.away").rename(last / "manifest.json")
     write_reading(root, tables, tmp_path / "figures")
-    third = answer_section(tables, root).splitlines()[2]
-    assert "CD-MADDPG's final success minus DDPG-Single's +45 points" in third and "CD-MADDPG better" in third
-    assert "against the paper's +19 points: reproduced" in third and third.count("Holm-adjusted p") == 5
-    exploratory = third[third.index("Not pre-registered, read as exploratory") :]  # E1-E2 after P1-P3, labelled so
-    assert "at its default configuration (final success 92%, tuned 52%)" in exploratory and exploratory.count("p =") == 2
+    plain, first, *_ = answer_sentences(tables, root)
+    assert word_count(plain) <= MAX_WORDS and word_count(first) <= MAX_DETAIL_WORDS
+    assert plain.startswith("Tuned at the paper's budget (400 episodes, 10 seeds), CD-MADDPG reaches 97% success")
+    assert "Against DDPG-Single's better configuration, its default, the margin is +5 points [" in plain
+    assert "the paper's +19: direction as the paper's, smaller" in plain  # E1, on the wider of bootstrap and Welch
+    assert "no other learner's interval reaches 96%" in plain
+    assert "the curiosity ablations are pending" in plain  # no ablation tables in this store
+    assert "CD-MADDPG minus DDPG-Single +45 points [" in first and f"{words.LARGER}, against a tuned DDPG-Single" in first
+    assert "Holm p = " in first and "reproduced" not in first  # the one-sided rule's word stays in its own column
 
 
 def test_the_committed_reading_regenerates_byte_for_byte_from_the_store(tmp_path):

@@ -2,8 +2,8 @@
 
 import pandas as pd
 
-from harness.analysis.costs import trial_cost_s
 from harness.analysis.summary import compute_section
+from harness.costs import trial_cost_s
 from harness.store import load_meta
 
 

@@ -1,6 +1,7 @@
 """The pre-registration of the ablations at the tuning budget (harness/tuned_ablations.py): its generated text is its
 data, its arms change one thing of a parent's selected configuration, and their names never match a held-out run."""
 
+import math
 import re
 from pathlib import Path
 
@@ -72,7 +73,7 @@ def test_the_reading_waits_for_every_arms_ten_seeds_then_writes_its_tables_and_s
     from harness_helpers import fake_trial
 
     from harness.analysis.ablation_reading import arms, reading_section, trials_in, write_reading
-    from harness.analysis.answer import ablations_sentence
+    from harness.analysis.answer import ablations_text, curiosity_bound, curiosity_clause
 
     tables, root = tmp_path / "tables", tmp_path / "runs"
     tables.mkdir()
@@ -95,8 +96,7 @@ def test_the_reading_waits_for_every_arms_ten_seeds_then_writes_its_tables_and_s
     last = root / every["arm:cd_td_per"].run / "maddpg_td_per" / "seed_2009"
     (last / "manifest.json").rename(last / "away")
     assert write_reading(root, tables) == [] and reading_section(tables, root).startswith("Pending: 69 of the 70 trials")
-    assert ablations_sentence(tables, root).endswith("at the tuning budget**: pending, 69 of 70 trials in (pre-registered: "
-                                                     'paper_repro.md, "At the tuning budget: pre-registration").')  # fmt: skip
+    assert curiosity_clause(tables, root) == "the curiosity ablations are pending (69 of 70 trials in)"
     (last / "away").rename(last / "manifest.json")
     assert [p.name for p in write_reading(root, tables)] == [
         "tuned_ablations.csv", "tuned_ablations.md", "tuned_ablations_confirmation.csv", "tuned_ablations_confirmation.md"
@@ -111,17 +111,13 @@ def test_the_reading_waits_for_every_arms_ten_seeds_then_writes_its_tables_and_s
     section = reading_section(tables, root)
     assert "| detectable | distance (cm closer) [bootstrap] |" in section and "| +3.0 [+3.0, +3.0] |" in section
     assert "| A1 | curiosity against uniform replay" in section
-    sentence = ablations_sentence(tables, root)  # README's fourth: A1-A4, then C1 pooled and on the new seeds alone
-    assert "(3,000 episodes, 10 held-out seeds per side," in sentence and sentence.count("Holm-adjusted p") == 6
-    assert "Decoupling, a secondary contrast between two different selections: MADDPG minus DDPG-Single +59 points" in sentence
-    assert sentence.count("uncorrected p") == 1
-    assert "curiosity added to DDPG-Single's selected configuration, +0 points (95% interval" in sentence
-    assert (
-        "MADDPG at 10 seeds: -9 points" in sentence
-        and "; on the 5 seeds added after the first five" in sentence
-        and "| S3 * |" in section
-        and "confirmation" in section
+    text = ablations_text(pooled)  # README's fourth detail: A1-A4 on their named intervals, curiosity's side first
+    assert text.startswith("A1 against uniform replay ") and "A4 added to DDPG-Single +0 [" in text
+    assert curiosity_bound(pooled) == math.ceil(100 * max(pooled.loc[["A1", "A2", "A3"], "welch_high"]))
+    assert curiosity_clause(tables, root).endswith(
+        f"(gains above {curiosity_bound(pooled)} points excluded in MADDPG-family configurations)"
     )
+    assert "; on the 5 seeds added after the first five" not in text and "| S3 * |" in section and "confirmation" in section
 
 
 def test_the_committed_reading_regenerates_byte_for_byte_from_the_store(tmp_path):

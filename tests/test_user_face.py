@@ -220,15 +220,20 @@ def test_the_readmes_first_screen_answers_then_says_how_to_start_then_defines_it
     import shlex
 
     from harness.__main__ import build_parser
-    from harness.analysis.answer import answer_section
+    from harness.analysis.answer import MAX_DETAIL_WORDS, MAX_WORDS, answer_section, word_count
 
     text = (ROOT / "README.md").read_text()
     headings = ["## The answer", "## Quick start", "![success rate", "## Glossary", "## The paper"]
     places = [text.index(h) for h in headings]
     assert places == sorted(places) and places[-1] < text.index("## Two commands")
     answer = text.split("<!-- BEGIN generated:answer -->\n")[1].split("<!-- END generated:answer -->")[0]
-    assert answer == answer_section(ROOT / "results" / "tables", ROOT / "results" / "runs")  # generated, four lines
-    assert [line[:3] for line in answer.splitlines()] == ["1. ", "2. ", "3. ", "4. "]
+    assert answer == answer_section(ROOT / "results" / "tables", ROOT / "results" / "runs")  # generated
+    plain, figure, numbered = answer.strip().split("\n\n")
+    assert word_count(plain) <= MAX_WORDS and "\n" not in plain  # the plain answer: one paragraph
+    assert figure.startswith("![") and (ROOT / figure.split("](")[1].rstrip(")")).is_file()
+    items = numbered.splitlines()
+    assert [line[:3] for line in items] == [f"{i}. " for i in range(1, len(items) + 1)] and len(items) == 5
+    assert all(word_count(line[3:]) <= MAX_DETAIL_WORDS for line in items)
     start = text[places[1] :].split("```\n")[1].splitlines()
     assert 1 <= len(start) <= 6 and all(line.startswith(("make ", ".venv/bin/python -m harness ")) for line in start)
     for line in start[1:]:  # each command is one the harness has, with arguments it accepts
@@ -254,9 +259,26 @@ def test_make_reproduce_reuses_the_committed_trials_says_so_and_changes_no_commi
     assert done.returncode == 0, done.stderr[-2000:]
     assert _tracked_state() == before
     assert "are the committed trials in" in done.stdout and "make reproduce ROOT=DIR" in done.stdout
-    assert done.stdout.rstrip().splitlines()[-1].startswith("What depends on this machine's CPU kind")
+    *_, machine, last = done.stdout.rstrip().splitlines()
+    assert machine.startswith("What depends on this machine's CPU kind")
+    assert last.startswith("profile smoke trains fewer episodes than the paper's 20,000: it does not test the paper's")
+    assert "smoke: nothing left to train" in done.stdout.splitlines()[:3]  # the plan comes first
     assert "# CD-MADDPG against DDPG-Single" in done.stdout  # it ends with the headline table
     assert (ROOT / "build" / "reproduce" / "figures" / "smoke_fig5_success_rate.png").exists()
+
+
+def test_make_reproduce_at_the_papers_budget_stops_before_training_with_its_estimate_and_the_command_to_go_on(tmp_path):
+    """No 60-hour surprise: a plan over 2 core-hours prints its estimate from the committed costs and stops (exit 3)
+    before any trial folder exists; ``--dry-run`` prints the same estimate and exits 0."""
+    done = subprocess.run(["make", "reproduce", "PROFILE=paper", f"ROOT={tmp_path}"], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode != 0 and not any(tmp_path.iterdir())
+    plan = next(line for line in done.stdout.splitlines() if line.startswith("paper: 40 trial(s) left, 800,000 episodes"))
+    hours = float(plan.split("estimated ")[1].split(" core-hours")[0])
+    assert 10 < hours < 60  # the committed sweep took about 23 core-hours
+    stop = done.stderr.splitlines()
+    assert any(line.startswith("stopped before training: about ") and line.endswith("--yes (make: YES=1)") for line in stop)
+    dry = _harness("run", "--profile", "paper", "--root", tmp_path, "--dry-run")
+    assert dry.returncode == 0 and plan in dry.stdout and not any(tmp_path.iterdir())
 
 
 def test_make_reproduce_checks_its_profile_before_anything_runs(tmp_path):

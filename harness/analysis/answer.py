@@ -1,14 +1,16 @@
-"""README's first screen: the answer in four plain sentences, generated from the committed tables so that it changes
-when the results do. (1) The default settings at the paper's budget, (2) the tuned configurations on the held-out
-seeds at the tuning budget, (3) the tuned configurations at the paper's budget: the pre-registered P1-P3 once all
-`paper_tuned` trials are in, until then how many are, (4) which idea carries the gain at the tuning budget: the
-pre-registered ablations A1-A4 and the held-out CD-MADDPG minus MADDPG at 10 seeds (C1) once their trials are in. The
-numbers behind each sentence, with every interval and test, are in paper_repro.md; this screen is for a reader who
-wants the answer first.
+"""README's first screen: the answer in plain words (at most :data:`MAX_WORDS`), then numbered details (each at most
+:data:`MAX_DETAIL_WORDS`), all generated from the committed tables so that they change when the results do.
+
+The plain answer goes in the order a reader needs: the levels CD-MADDPG reaches tuned at the paper's budget against
+the paper's, who else reaches them, the paper's margin over DDPG-Single against the better of DDPG-Single's two
+measured configurations (its default: the tuned one fails at that budget), what the ablations allow one to say of
+curiosity, and what does differ at the tuning budget, said as a difference between two selections. Every verdict
+is a word of :mod:`.words` read on its named interval; every number stands beside what it is compared with.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import pandas as pd
@@ -17,169 +19,303 @@ from .. import paper_tuned as plan
 from .. import protocol
 from .. import tuned_ablations as ablation_plan
 from ..cast import label
-from . import ablation_reading, paper
-from .comparisons import NO_DIFFERENCE
+from . import ablation_reading, paper, words
 from .tuned_reading import trials_in
 from .verdict import paper_budget, selected_trials
 
-DEFAULT = (
-    "**Default settings, the paper's budget** ({episodes:,} episodes, {seeds} seeds per learner): CD-MADDPG "
-    "reached {cd} final success (95% interval {cd_low:.0f}-{cd_high:.0f}%) against the paper's {paper:.0%} and the "
-    "single-agent DDPG-Single's {single}; of the paper's {claims} claims, {tally}."
+MAX_WORDS, MAX_DETAIL_WORDS = 100, 60
+FIGURE = (
+    "![Training success of each learner, default (dotted) and tuned (solid), at the paper's budget]"
+    "(figures/paper_tuned_default_tuned.png)"
 )
-HELDOUT = (
-    "**Tuned, {episodes:,} episodes, held-out seeds**: after one equal, pre-registered search per learner, on seeds "
-    "and targets the search never saw, {learners}."
+PLAIN = (
+    "Tuned at the paper's budget ({episodes:,} episodes, {n} seeds), CD-MADDPG reaches {success} success and "
+    "{distance} converged distance against the paper's {paper_success} ({success_word}) and {paper_distance} "
+    "({distance_word}); {others}. Against DDPG-Single's better configuration, its default, the margin is "
+    "{margin}, the paper's {paper_margin}: {margin_word}. At {tune:,} episodes {curiosity}, and selected {leaders} "
+    "lead DDPG-Single ({single}): a difference between selections."
 )
-TUNED_PENDING = (
-    '**Tuned, the paper\'s budget**: pending, {done} of {total} trials in (pre-registered: paper_repro.md, "paper_tuned").'
+PLAIN_PENDING = (
+    "The answer at the paper's budget is pending: {done} of {total} `paper_tuned` trials are in (pre-registered: "
+    'paper_repro.md, "paper_tuned").'
 )
-TUNED = "**Tuned, the paper's budget** ({n} seeds per learner, read by the rule committed before the runs): {questions}."
-QUESTION = "{words} {estimate:+.0f}{unit} (95% interval {low:+.0f} to {high:+.0f}; Holm-adjusted p = {p:.2g}): {reading}{paper}"
-AGAINST_PAPER = ", against the paper's {value:+.0f}{unit}: {magnitude}"
-EXPLORATORY = (
-    " Not pre-registered, read as exploratory: against DDPG-Single at its default configuration (final success "
-    "{default:.0%}, tuned {tuned:.0%}), {questions}."
+OTHERS = "{names} reach {paper_success} within their intervals"
+CURIOSITY = (
+    "{detected} curiosity ablation detects a difference (gains above {bound:.0f} points excluded in MADDPG-family configurations)"
 )
-QUESTION_WORDS = {
-    "P1": ("CD-MADDPG's final success minus DDPG-Single's", " points"),
-    "P2": ("CD-MADDPG's converged distance better than DDPG-Single's by", "%"),
-    "P3": ("CD-MADDPG's final success minus MADDPG's", " points"),
-    "E1": ("CD-MADDPG's final success minus DDPG-Single's", " points"),
-    "E2": ("CD-MADDPG's converged distance better by", "%"),
+CURIOSITY_PENDING = "the curiosity ablations are pending ({done} of {total} trials in)"
+DETAILS = (
+    (
+        "**The pre-registered reading** (tuned against tuned, {episodes:,} episodes): CD-MADDPG minus DDPG-Single "
+        "{p1} (Holm p = {p1_holm:.2g}): {p1_word}, against a tuned DDPG-Single at {tuned_single} whose default "
+        "reaches {default_single}; distance {p2}: {p2_word}; CD-MADDPG minus MADDPG {p3}: {p3_word}."
+    ),
+    (
+        "**Default settings** (untuned, {episodes:,} episodes, {n} seeds): CD-MADDPG {cd_default} against the "
+        "paper's {paper_success} ({cd_default_word}), DDPG-Single {single_default}; {consistent} of the paper's "
+        "{claims} claims consistent with the paper's (paper_repro.md, the claims table)."
+    ),
+    "**Tuned, {tune:,} episodes, held-out seeds** (final success, selected against default): {heldout}.",
+    (
+        "**Which idea carries the gain** ({tune:,} episodes, {n_ablation} seeds per side, pre-registered A1-A4, "
+        "curiosity's side first, points): {ablations}."
+    ),
+    (
+        "**Between selections at {tune:,} episodes** (not decoupling alone): MADDPG minus DDPG-Single {s1} "
+        "(uncorrected): {s1_word}; tuned DDPG, decoupled without a central critic, is at {ddpg_heldout} there and "
+        "{ddpg_tuned} at {episodes:,} episodes. CD-MADDPG minus MADDPG {c1}: {c1_word}, where the pre-registered Holm "
+        "test reads {c1_direction} (p = {c1_holm:.2g})."
+    ),
+)
+DETAIL_PENDING = "**The pre-registered reading at the paper's budget**: pending, {done} of {total} trials in."
+ABLATION_WORDS = {
+    "A1": "against uniform replay",
+    "A2": "against TD-error PER",
+    "A3": "added to MADDPG",
+    "A4": "added to DDPG-Single",
 }
-READINGS = {"better": "CD-MADDPG better", "worse": "CD-MADDPG worse", NO_DIFFERENCE: "no difference detected"}
-ABLATIONS_PENDING = (
-    "**Which idea carries the gain, at the tuning budget**: pending, {done} of {total} trials in (pre-registered: "
-    'paper_repro.md, "At the tuning budget: pre-registration").'
-)
-ABLATIONS = (
-    "**Which idea carries the gain, at the tuning budget** ({episodes:,} episodes, {n} held-out seeds per side, "
-    "ablations read by the rule committed before their runs): {contrasts}. Decoupling, a secondary contrast between "
-    "two different selections: MADDPG minus DDPG-Single {decoupling}. The held-out CD-MADDPG minus MADDPG at {n} "
-    "seeds: {confirmation}; on the {new} seeds added after the first five were seen, alone: {new_seeds}."
-)
-CONTRAST = "{estimate:+.0f} points (95% interval {low:+.0f} to {high:+.0f}; {p_kind} p = {p:.2g}): {reading}"
-DECOUPLING_READINGS = {"better": "MADDPG better", "worse": "MADDPG worse", NO_DIFFERENCE: NO_DIFFERENCE}
-CURIOSITY_READINGS = {"better": "with curiosity better", "worse": "with curiosity worse", NO_DIFFERENCE: NO_DIFFERENCE}
-"""A1-A4 all put the side with curiosity-driven replay first."""
+"""A1-A4 in the fewest words that still say what each isolates (harness/tuned_ablations.py says it in full)."""
+MADDPG_FAMILY = ("A1", "A2", "A3")
+"""The ablations made in a MADDPG-family configuration (CD-MADDPG's, MADDPG's): the curiosity bound's contrasts."""
 
 
-def answer_sentences(tables_dir: Path, runs_root: Path) -> list[str]:
-    """The four sentences, from the committed `paper` tables, the held-out check, the `paper_tuned` reading and the
-    reading of the ablations at the tuning budget."""
-    episodes, _ = paper_budget(runs_root)
-    return [
-        _default(tables_dir, episodes),
-        _heldout(tables_dir),
-        _tuned(tables_dir, runs_root),
-        ablations_sentence(tables_dir, runs_root),
-    ]
+def _percent(value: float) -> str:
+    """A rate in whole percent, with a decimal where rounding would claim 100% or 0%."""
+    shown = f"{value:.0%}"
+    return f"{value:.1%}" if shown in ("100%", "0%") and 0 < value < 1 else shown
 
 
-def answer_section(tables_dir: Path, runs_root: Path) -> str:
-    """README's first screen: the four sentences as a numbered list."""
-    return "".join(f"{i}. {sentence}\n" for i, sentence in enumerate(answer_sentences(tables_dir, runs_root), 1))
+def _named(row: pd.Series) -> tuple[float, float]:
+    """A contrast row's named interval (:func:`.words.named_interval`)."""
+    return words.named_interval(row["ci_low"], row["ci_high"], row.get("welch_low", math.nan), row.get("welch_high", math.nan))
 
 
-def _default(tables_dir: Path, episodes: int) -> str:
-    claims = pd.read_csv(tables_dir / f"{plan.BASE_PROFILE}_claims.csv", keep_default_na=False)
-    final = pd.read_csv(tables_dir / f"{plan.BASE_PROFILE}_final.csv").set_index(["algo", "source", "metric"])
-    cd, single = (final.loc[(algo, "final_eval", "success")] for algo in ("cd_maddpg", "ddpg_single"))
-    counts = claims["verdict"].value_counts()
-    return DEFAULT.format(
-        episodes=episodes,
-        seeds=int(cd["n"]),
-        cd=f"{cd['mean']:.0%}",
-        cd_low=100 * cd["ci_low"],
-        cd_high=100 * cd["ci_high"],
-        single=f"{single['mean']:.0%}",
-        paper=paper.SUCCESS_RATE,
-        claims=len(claims),
-        tally=", ".join(f"{n} {verdict}" for verdict, n in counts.items()),
-    )
+def _difference(row: pd.Series, unit: str = " points") -> str:
+    """A difference and its named interval in whole points (or percent): ``+2 points [-11, +15]``."""
+    low, high = _named(row)
+    return f"{100 * row['estimate']:+.0f}{unit} [{100 * low:+.0f}, {100 * high:+.0f}]"
 
 
-def _heldout(tables_dir: Path) -> str:
-    table = pd.read_csv(tables_dir / "tuning_heldout.csv")
-    success = table[(table["metric"] == "success") & (table["entrant"] == table["algo"])].set_index(["algo", "config"])
-    order = sorted(protocol.ALGORITHMS, key=lambda algo: -success.loc[(algo, "selected"), "mean"])
-    learners = ", ".join(
-        f"{label(a)} {success.loc[(a, 'selected'), 'mean']:.0%} (default {success.loc[(a, 'today'), 'mean']:.0%})" for a in order
-    )
-    return HELDOUT.format(episodes=protocol.EPISODES, learners=learners)
+def _word(row: pd.Series, paper_value: float | None = None) -> str:
+    """The two-sided word of a contrast on its named interval, with the detectable difference where none is."""
+    low, high = _named(row)
+    word = words.difference_word(low, high, paper_value)
+    word = {"better": f"{label(row['arm'])} better", "worse": f"{label(row['arm'])} worse"}.get(word, word)
+    if word == words.NO_DIFFERENCE:
+        word += f" (detectable {100 * row['detectable_t']:.0f})"
+    return word
 
 
-def _tuned(tables_dir: Path, runs_root: Path) -> str:
+def _final(tables_dir: Path, name: str) -> pd.DataFrame:
+    return pd.read_csv(tables_dir / f"{name}_final.csv").set_index(["algo", "source", "metric"])
+
+
+SUCCESS, DISTANCE = ("final_eval", "success"), ("train_last_10pct", "min_horizontal_distance_m")
+
+
+def _level(final: pd.DataFrame, algo: str, measure: tuple[str, str]) -> pd.Series:
+    return final.loc[(algo, *measure)]
+
+
+def plain_answer(tables_dir: Path, runs_root: Path) -> str:
+    """The plain answer: one paragraph of at most :data:`MAX_WORDS` words."""
     selected = selected_trials(tables_dir)
-    primary_csv = tables_dir / f"{plan.NAME}_primary.csv"
-    if not primary_csv.exists():
-        return TUNED_PENDING.format(done=trials_in(runs_root, selected), total=len(selected) * len(plan.SEEDS))
-    primary = pd.read_csv(primary_csv)
-    sentence = TUNED.format(n=int(primary["n"].min()), questions=_questions(primary))
-    exploratory_csv = tables_dir / f"{plan.NAME}_exploratory.csv"
-    if exploratory_csv.exists():
-        default, tuned = (
-            pd.read_csv(tables_dir / f"{name}_final.csv")
-            .set_index(["algo", "source", "metric"])
-            .loc[("ddpg_single", "final_eval", "success"), "mean"]
-            for name in (plan.BASE_PROFILE, plan.NAME)
-        )
-        sentence += EXPLORATORY.format(default=default, tuned=tuned, questions=_questions(pd.read_csv(exploratory_csv)))
-    return sentence
+    if not (tables_dir / f"{plan.NAME}_exploratory.csv").exists():
+        return PLAIN_PENDING.format(done=trials_in(runs_root, selected), total=len(selected) * len(plan.SEEDS))
+    episodes, _ = paper_budget(runs_root)
+    tuned, default = _final(tables_dir, plan.NAME), _final(tables_dir, plan.BASE_PROFILE)
+    claims = pd.read_csv(tables_dir / f"{plan.NAME}_claims.csv", keep_default_na=False).set_index("claim")
+    cd_success, cd_distance = _level(tuned, "cd_maddpg", SUCCESS), _level(tuned, "cd_maddpg", DISTANCE)
+    e1 = pd.read_csv(tables_dir / f"{plan.NAME}_exploratory.csv").set_index("id").loc["E1"]
+    heldout = _heldout_success(tables_dir)
+    leaders = sorted(("maddpg", "cd_maddpg"), key=lambda a: -heldout[a]["selected"])
+    return PLAIN.format(
+        episodes=episodes,
+        n=int(cd_success["n"]),
+        success=_percent(cd_success["mean"]),
+        distance=f"{100 * cd_distance['mean']:.2f} cm",
+        paper_success=f"{paper.SUCCESS_RATE:.0%}",
+        success_word=claims.loc["CD-MADDPG final success rate", "verdict"],
+        paper_distance=f"{100 * paper.MIN_DISTANCE_M:g} cm",
+        distance_word=claims.loc["CD-MADDPG converged minimum distance", "verdict"],
+        others=_others(tuned, default),
+        margin=_difference(e1),
+        paper_margin=f"{100 * paper.HEADLINE['success']:+.0f}",
+        margin_word=_word(e1, paper.HEADLINE["success"]),
+        curiosity=curiosity_clause(tables_dir, runs_root),
+        tune=protocol.EPISODES,
+        leaders=" and ".join(f"{label(a)} ({_percent(heldout[a]['selected'])})" for a in leaders),
+        single=_percent(heldout["ddpg_single"]["selected"]),
+    )
 
 
-def _questions(table: pd.DataFrame) -> str:
-    """Each evaluated question of a reading's table in words: estimate, interval, Holm-adjusted p and the reading."""
-    questions = []
-    for row in table.itertuples():
-        words, unit = QUESTION_WORDS[row.id]
-        questions.append(
-            QUESTION.format(
-                words=words,
-                estimate=100 * row.estimate,
-                unit=unit,
-                low=100 * row.ci_low,
-                high=100 * row.ci_high,
-                p=row.p_holm,
-                reading=READINGS[row.direction],
-                paper=""
-                if pd.isna(row.paper)
-                else AGAINST_PAPER.format(value=100 * row.paper, unit=unit, magnitude=row.magnitude),
-            )
-        )
-    return "; ".join(questions)
+def _others(tuned: pd.DataFrame, default: pd.DataFrame) -> str:
+    """Who else reaches the paper's success: the other tuned learners and the default DDPG-Single whose interval (the
+    wider of bootstrap and t) reaches the paper's value."""
+    candidates = [(f"tuned {label(a)}", _level(tuned, a, SUCCESS)) for a in ("maddpg", "ddpg", "ddpg_single")]
+    candidates.append((f"default {label('ddpg_single')}", _level(default, "ddpg_single", SUCCESS)))
+    reach = [
+        f"{name} ({_percent(row['mean'])})"
+        for name, row in sorted(candidates, key=lambda c: -c[1]["mean"])
+        if row["ci_high"] >= paper.SUCCESS_RATE
+    ]
+    if not reach:
+        return f"no other learner's interval reaches {paper.SUCCESS_RATE:.0%}"
+    names = reach[0] if len(reach) == 1 else ", ".join(reach[:-1]) + " and " + reach[-1]
+    return OTHERS.format(names=names, paper_success=f"{paper.SUCCESS_RATE:.0%}")
 
 
-def ablations_sentence(tables_dir: Path, runs_root: Path) -> str:
-    """The fourth sentence: A1-A4 and C1 (pooled, then the new seeds alone) once the reading's tables exist, else how
-    many of its trials are in."""
+def curiosity_bound(pooled: pd.DataFrame) -> float:
+    """The largest curiosity gain the MADDPG-family ablations leave open, in points: the highest Welch upper bound
+    of A1-A3 (each oriented with curiosity's side first), rounded up."""
+    return math.ceil(100 * max(float(pooled.loc[i, "welch_high"]) for i in MADDPG_FAMILY))
+
+
+def curiosity_clause(tables_dir: Path, runs_root: Path) -> str:
     pooled_csv = tables_dir / "tuned_ablations.csv"
     if not pooled_csv.exists():
         done, total = ablation_reading.trials_in(runs_root, selected_trials(tables_dir))
-        return ABLATIONS_PENDING.format(done=done, total=total)
+        return CURIOSITY_PENDING.format(done=done, total=total)
     pooled = pd.read_csv(pooled_csv).set_index("id")
-    new_seeds = pd.read_csv(tables_dir / "tuned_ablations_confirmation.csv").set_index("id")
-    contrasts = "; ".join(f"{c.says}, {_contrast(pooled.loc[c.id], CURIOSITY_READINGS)}" for c in ablation_plan.PRIMARY)
-    return ABLATIONS.format(
-        episodes=protocol.EPISODES,
-        n=int(pooled["n"].min()),
-        contrasts=contrasts,
-        decoupling=_contrast(pooled.loc["S1"], DECOUPLING_READINGS),
-        confirmation=_contrast(pooled.loc["C1"], READINGS),
-        new=len(ablation_plan.NEW_SEEDS),
-        new_seeds=_contrast(new_seeds.loc["C1"], READINGS),
-    )
+    primary = [c.id for c in ablation_plan.PRIMARY]
+    detected = sum(words.difference_word(*_named(pooled.loc[i])) != words.NO_DIFFERENCE for i in primary)
+    return CURIOSITY.format(detected="no" if not detected else f"{detected} of {len(primary)}", bound=curiosity_bound(pooled))
 
 
-def _contrast(row: pd.Series, readings: dict[str, str]) -> str:
-    """One contrast of the ablation reading in words: estimate in points, interval, p (Holm-adjusted within its
-    family, or uncorrected for a secondary contrast), the reading."""
-    return CONTRAST.format(
-        p_kind="uncorrected" if pd.isna(row["family"]) else "Holm-adjusted",
-        estimate=100 * row["estimate"],
-        low=100 * row["ci_low"],
-        high=100 * row["ci_high"],
-        p=row["p_holm"],
-        reading=readings[row["direction"]],
+def _heldout_success(tables_dir: Path) -> dict[str, dict[str, float]]:
+    """Each learner's mean held-out final success, per configuration (``today``, ``selected``)."""
+    table = pd.read_csv(tables_dir / "tuning_heldout.csv")
+    success = table[(table["metric"] == "success") & (table["entrant"] == table["algo"])]
+    return {algo: dict(zip(rows["config"], rows["mean"])) for algo, rows in success.groupby("algo")}
+
+
+def details(tables_dir: Path, runs_root: Path) -> list[str]:
+    """The numbered details, each at most :data:`MAX_DETAIL_WORDS` words; the rest is in paper_repro.md."""
+    episodes, _ = paper_budget(runs_root)
+    default = _final(tables_dir, plan.BASE_PROFILE)
+    heldout = _heldout_success(tables_dir)
+    claims = pd.read_csv(tables_dir / f"{plan.BASE_PROFILE}_claims.csv", keep_default_na=False)
+    cd_default = _level(default, "cd_maddpg", SUCCESS)
+    order = sorted(protocol.ALGORITHMS, key=lambda a: -heldout[a]["selected"])
+    items = []
+    primary_csv = tables_dir / f"{plan.NAME}_primary.csv"
+    if primary_csv.exists():
+        primary = pd.read_csv(primary_csv).set_index("id")
+        tuned = _final(tables_dir, plan.NAME)
+        items.append(
+            DETAILS[0].format(
+                episodes=episodes,
+                p1=_difference(primary.loc["P1"]),
+                p1_holm=primary.loc["P1", "p_holm"],
+                p1_word=_word(primary.loc["P1"], paper.HEADLINE["success"]),
+                tuned_single=_percent(_level(tuned, "ddpg_single", SUCCESS)["mean"]),
+                default_single=_percent(_level(default, "ddpg_single", SUCCESS)["mean"]),
+                p2=_difference(primary.loc["P2"], "%"),
+                p2_word=_word(primary.loc["P2"], paper.HEADLINE["min_horizontal_distance_m"]),
+                p3=_difference(primary.loc["P3"]),
+                p3_word=_word(primary.loc["P3"]),
+            )
+        )
+    else:
+        selected = selected_trials(tables_dir)
+        items.append(DETAIL_PENDING.format(done=trials_in(runs_root, selected), total=len(selected) * len(plan.SEEDS)))
+    items.append(
+        DETAILS[1].format(
+            episodes=episodes,
+            n=int(cd_default["n"]),
+            cd_default=f"{_percent(cd_default['mean'])} [{100 * cd_default['ci_low']:.0f}, {100 * cd_default['ci_high']:.0f}]",
+            paper_success=f"{paper.SUCCESS_RATE:.0%}",
+            cd_default_word=claims.set_index("claim").loc["CD-MADDPG final success rate", "verdict"],
+            single_default=_percent(_level(default, "ddpg_single", SUCCESS)["mean"]),
+            consistent=int(claims["verdict"].isin(words.SAYS_CONSISTENT).sum()),
+            claims=len(claims),
+        )
     )
+    items.append(
+        DETAILS[2].format(
+            tune=protocol.EPISODES,
+            heldout=", ".join(f"{label(a)} {_percent(heldout[a]['selected'])} ({_percent(heldout[a]['today'])})" for a in order),
+        )
+    )
+    pooled_csv = tables_dir / "tuned_ablations.csv"
+    if pooled_csv.exists():
+        pooled = pd.read_csv(pooled_csv).set_index("id")
+        ablations = ablations_text(pooled)
+        items.append(DETAILS[3].format(tune=protocol.EPISODES, n_ablation=int(pooled["n"].min()), ablations=ablations))
+        tuned = _final(tables_dir, plan.NAME)
+        items.append(
+            DETAILS[4].format(
+                tune=protocol.EPISODES,
+                episodes=episodes,
+                s1=_difference(pooled.loc["S1"]),
+                s1_word=_word(pooled.loc["S1"]),
+                ddpg_heldout=_percent(heldout["ddpg"]["selected"]),
+                ddpg_tuned=_percent(_level(tuned, "ddpg", SUCCESS)["mean"]),
+                c1=_difference(pooled.loc["C1"]),
+                c1_word=_word(pooled.loc["C1"]),
+                c1_direction=pooled.loc["C1", "direction"],
+                c1_holm=pooled.loc["C1", "p_holm"],
+            )
+        )
+    return items
+
+
+def ablations_text(pooled: pd.DataFrame) -> str:
+    """A1-A4 with their named intervals, and their words: once for all where every one detects no difference."""
+    rows = [pooled.loc[c.id] for c in ablation_plan.PRIMARY]
+    shown = [f"{c.id} {ABLATION_WORDS[c.id]} {_difference(r, '')}" for c, r in zip(ablation_plan.PRIMARY, rows)]
+    said = [words.difference_word(*_named(r)) for r in rows]
+    if set(said) == {words.NO_DIFFERENCE}:
+        detectable = ", ".join(f"{100 * r['detectable_t']:.0f}" for r in rows)
+        return ", ".join(shown) + f": in each {words.NO_DIFFERENCE} (detectable {detectable})"
+    return "; ".join(f"{text}: {_word(r)}" for text, r in zip(shown, rows))
+
+
+def answer_sentences(tables_dir: Path, runs_root: Path) -> list[str]:
+    """The plain answer, then the numbered details: what the reproducibility summary's results paragraph repeats."""
+    return [plain_answer(tables_dir, runs_root), *details(tables_dir, runs_root)]
+
+
+def answer_section(tables_dir: Path, runs_root: Path) -> str:
+    """README's first screen: the plain answer, the figure of default against tuned training, the numbered details."""
+    plain, *items = answer_sentences(tables_dir, runs_root)
+    numbered = "".join(f"{i}. {item}\n" for i, item in enumerate(items, 1))
+    return f"{plain}\n\n{FIGURE}\n\n{numbered}"
+
+
+PREREGISTERED_TABLES = (
+    (f"{plan.NAME}_primary", "`paper_tuned` P1-P3"),
+    ("tuned_ablations", "the ablations at the tuning budget"),
+    ("tuned_ablations_confirmation", "the ablations' confirmation on the new seeds alone"),
+)
+WORD_DIFFERENCE = "- {reading}, {id}: the pre-registered rule reads *{registered}*, the two-sided words *{word}* ({why})."
+WHY = {
+    "magnitude": "the rule is one-sided: it asks only that the whole bootstrap interval reach the paper's value",
+    "direction": "Holm's adjusted permutation p and the 95% interval are different tests; the interval is the wider "
+    "of the bootstrap and Welch's",
+}
+
+
+def word_differences_section(tables_dir: Path) -> str:
+    """Every row of a pre-registered reading whose own rule's word (``magnitude`` against the paper's value, else the
+    Holm-adjusted ``direction``) differs from the two-sided word of :mod:`.words` on its named interval."""
+    lines = []
+    for name, reading in PREREGISTERED_TABLES:
+        if not (tables_dir / f"{name}.csv").exists():
+            continue
+        for _, row in pd.read_csv(tables_dir / f"{name}.csv", keep_default_na=False, na_values=[""]).iterrows():
+            paper_value = None if pd.isna(row["paper"]) else float(row["paper"])
+            if paper_value is not None and isinstance(row.get("magnitude"), str):
+                rule, registered, word = "magnitude", row["magnitude"], words.difference_word(*_named(row), paper_value)
+            else:
+                rule, registered, word = "direction", row["direction"], words.difference_word(*_named(row))
+            if registered != word:
+                lines.append(
+                    WORD_DIFFERENCE.format(reading=reading, id=row["id"], registered=registered, word=word, why=WHY[rule])
+                )
+    return "\n".join(lines or ["- none: every pre-registered word agrees with the two-sided one."]) + "\n"
+
+
+def word_count(text: str) -> int:
+    """Words as a reader counts them: whitespace-separated, with the Markdown emphasis and figure links left out."""
+    return len([w for w in text.replace("**", "").split() if w.strip("*")])

@@ -1,11 +1,16 @@
 """The paper's claims, one row each, against our measurements with a verdict.
 
-Verdict rule (one rule for every quantitative claim, stated in paper_repro.md): with our 95% bootstrap
-interval over seeds for the claimed quantity,
+Verdict words (one vocabulary for every claim, :mod:`.words`, stated in paper_repro.md), each read on a named
+interval (the wider of the 95% bootstrap interval over seeds and Welch's or the t interval):
 
-- ``reproduced``: the whole interval is at least as good as the paper's value;
-- ``within CI``: the paper's value lies inside the interval (our data neither confirm nor refute it);
-- ``not reproduced``: the whole interval is worse than the paper's value;
+- a level (96% success, 1.45 cm): ``consistent with the paper's`` when the paper's value lies inside, else
+  ``higher than the paper's`` / ``lower than the paper's``;
+- a difference against DDPG-Single (+19 points, +44%): ``no difference detected`` when the interval contains 0,
+  ``consistent with the paper's``, ``direction as the paper's, larger`` / ``smaller``, or ``opposite``;
+- a claim of no difference ("converges", "DDPG fails to learn"): ``consistent with the paper's (no difference
+  detected)``, which is not proof of none, or ``unlike the paper's: a difference detected``;
+- an ordering, from each pair's P(X > Y) interval: ``order as the paper's``, ``order unlike the paper's`` or
+  ``order not resolved``;
 - ``not testable``: the quantity is undefined at this profile (a budget shorter than the claim needs, a
   ratio over a zero baseline, fewer than 3 seeds), with the reason;
 - ``not the paper's task``: the profile's success thresholds, target region or episode length differ from the
@@ -22,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from ..cast import RANDOM, label
-from . import paper
+from . import paper, words
 from .comparisons import (
     BEST_PAIRS,
     CLAIM_COMPARISONS,
@@ -34,7 +39,6 @@ from .comparisons import (
     NOT_THE_PAPERS_TASK,
     Comparison,
     evaluate,
-    verdict,
 )
 from .results import CONVERGENCE_FRACTION, DESCENT_FRACTION, Results, curves
 from .stats import DETECT_ALPHA, DETECT_POWER, format_ci, improvement_ci, probability_of_improvement
@@ -55,18 +59,6 @@ CLAIM_BEST = "CD-MADDPG has the best success rate of the four (figure 5)"
 CLAIM_PEAK = "CD-MADDPG's success peaks near 13,000 episodes, then stays within 80-100%"
 CLAIM_CONVERGES = "CD-MADDPG's {} converges (figures 6, 8, 9)"  # reward, angular error, height
 ORDER_TEXT, PEAK_TEXT = " > ".join(label(a) for a in PAPER_ORDER), "peak ~13,000; 80-100% after"
-
-
-def ordering_verdict(pair_intervals: dict[tuple[str, str], tuple[float, float]]) -> str:
-    """Verdict on a claimed order from intervals of ``value(a) - value(b)`` for every pair (a before b in the claim;
-    positive = the claimed direction): all pairs positive -> reproduced; any negative -> not reproduced."""
-    lows = [low for low, _ in pair_intervals.values()]
-    highs = [high for _, high in pair_intervals.values()]
-    if any(high < 0 for high in highs):
-        return "not reproduced"
-    if all(low > 0 for low in lows):
-        return "reproduced"
-    return "within CI"
 
 
 @dataclass(frozen=True)
@@ -136,20 +128,16 @@ def _tests(r: pd.Series, sign: float = 1.0, scale: float = 100.0) -> str:
     return f"p = {r['p_permutation']:.2g}" + ("" if r["relative"] else f"; Welch [{low:+.3g}, {high:+.3g}]")
 
 
-def _improvements(results: Results, pairs: pd.DataFrame) -> str:
+def _improvements(results: Results, pairs: pd.DataFrame) -> tuple[str, str]:
     """P(X > Y) with its bootstrap interval for each pair of an ordering claim (X the side claimed better; both
-    orderings' quantities are higher-is-better: the descent's drop, final success)."""
-    parts = []
+    orderings' quantities are higher-is-better: the descent's drop, final success), and the order's word from them."""
+    parts, intervals = [], []
     for _, r in pairs.iterrows():
         x, y = (results.scores(arm, r["source"], r["metric"]) for arm in (r["arm"], r["against"]))
         low, high = improvement_ci(x, y)
+        intervals.append((low, high))
         parts.append(f"{label(r['arm'])} > {label(r['against'])} {probability_of_improvement(x, y):.2f} [{low:.2f}, {high:.2f}]")
-    return "P(X > Y): " + "; ".join(parts)
-
-
-def _ordering(pairs: pd.DataFrame) -> str:
-    """The claimed order's verdict from the pairs' intervals (positive = the order as claimed)."""
-    return ordering_verdict({(r["arm"], r["against"]): (r["ci_low"], r["ci_high"]) for _, r in pairs.iterrows()})
+    return "P(X > Y): " + "; ".join(parts), words.ordering_word(intervals)
 
 
 def _least_detectable(pairs: pd.DataFrame, unit: str) -> str:
@@ -234,17 +222,18 @@ def _descent_row(table: _ClaimRows, results: Results, evaluated: pd.DataFrame) -
         return
     pairs = evaluated.loc[[c.id for c in DESCENT_PAIRS]]
     drop = {algo: results.scores(algo, "initial_descent", "min_horizontal_distance_m") for algo in PAPER_ORDER}
+    improvements, word = _improvements(results, pairs)
     ours_order = sorted(PAPER_ORDER, key=lambda algo: -drop[algo].mean())
     table.add(
         CLAIM_DESCENT,
         ORDER_TEXT,
         " > ".join(f"{label(a)} {drop[a].mean() * 100:.1f} cm" for a in ours_order),
         "/".join(str(drop[a].size) for a in ours_order),
-        _ordering(pairs),
+        word,
         f"drop of the smoothed minimum distance over the first {DESCENT_FRACTION:.0%} of training; verdict from the "
-        "six pairwise intervals",
+        "six pairs' P(X > Y) intervals",
         _least_detectable(pairs, " cm (least detectable pair)"),
-        _improvements(results, pairs),
+        improvements,
     )
 
 
@@ -254,12 +243,13 @@ def _ddpg_fails_row(table: _ClaimRows, evaluated: pd.DataFrame) -> None:
         return
     r = evaluated.loc[DDPG_FAILS.id]  # positive = DDPG closer; the claim reads DDPG's distance minus random's
     farther, low, high = -r["estimate"], -r["ci_high"], -r["ci_low"]
+    named = words.named_interval(low, high, -r["welch_high"], -r["welch_low"])
     table.add(
         CLAIM_DDPG_FAILS,
         "no better than random",
         f"DDPG minus random {format_ci(farther, low, high, 100, '+.3g', ' cm')}",
         _n(r),
-        verdict(low, high, 0.0, True),
+        words.CONSISTENT if named[0] > 0 else words.null_word(*named),  # farther than random is no better either
         "converged minimum distance against the uniform random policy run as a trial",
         _shown_detectable(r, " cm"),
         _tests(r, sign=-1.0),
@@ -272,15 +262,16 @@ def _best_row(table: _ClaimRows, results: Results, evaluated: pd.DataFrame) -> N
         return
     pairs = evaluated.loc[[c.id for c in BEST_PAIRS]]
     anyone = any(np.any(results.scores(a, "final_eval", "success") > 0) for a in PAPER_ORDER)
+    improvements, word = _improvements(results, pairs)
     table.add(
         CLAIM_BEST,
         "best",
         ", ".join(f"vs {label(r['against'])} {r['estimate'] * 100:+.3g} points" for _, r in pairs.iterrows()),
         str(pairs["n"].iloc[0]),
-        _ordering(pairs) if anyone else "not testable",
+        word if anyone else words.NOT_TESTABLE,
         "final evaluation success, CD-MADDPG minus each other algorithm" if anyone else "no algorithm succeeds at this budget",
         _least_detectable(pairs, " points (least detectable pair)"),
-        _improvements(results, pairs) if anyone else "-",
+        improvements if anyone else "-",
     )
 
 
@@ -312,7 +303,7 @@ def _late_rows(table: _ClaimRows, results: Results, evaluated: pd.DataFrame) -> 
             PEAK_TEXT,
             f"peak at episode {peak:,} ({mean_curve.max():.2f}); after it {after.min():.2f}-{after.max():.2f}",
             str(success_curves.shape[0]),
-            "reproduced" if inside and near else "not reproduced",
+            words.CONSISTENT if inside and near else words.UNLIKE,
             "seed-mean of the smoothed training success; 'near' = within 20% of 13,000 episodes",
         )
     for (column, what), comparison in zip(CONVERGING_VALUES, CONVERGES):
@@ -324,8 +315,9 @@ def _late_rows(table: _ClaimRows, results: Results, evaluated: pd.DataFrame) -> 
             f"change over the last {CONVERGENCE_FRACTION:.0%}: "
             + format_ci(r["estimate"], r["ci_low"], r["ci_high"], scale, ".3g", unit),
             str(r["n"]),
-            "within CI" if r["ci_low"] <= 0 <= r["ci_high"] else "not reproduced",
-            "converged = no change between the last two tenths of training: the claim is the value 0, so at best within CI",
+            words.null_word(*words.named_interval(r["ci_low"], r["ci_high"], r["welch_low"], r["welch_high"])),
+            "converged = no change between the last two tenths of training: the claim is the value 0, which an "
+            "interval can be consistent with but never prove",
             "-" if not np.isfinite(r["detectable_t"]) else f"{r['detectable_t'] * scale:.3g}{unit}",
             _tests(r, scale=scale),
         )

@@ -12,6 +12,7 @@ arm and the verdict. Differences are oriented: positive = ``arm`` better.
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -20,7 +21,7 @@ import pandas as pd
 
 from ..cast import label
 from ..finals import FINAL_SOURCES
-from . import paper
+from . import paper, words
 from .results import Results
 from .stats import (
     bootstrap_ci,
@@ -36,7 +37,7 @@ from .stats import (
 MIN_SEEDS = 3
 """Below this a bootstrap over seeds only spans the seeds' own values: no verdict ("not testable")."""
 NOT_THE_PAPERS_TASK = "not the paper's task"
-NO_DIFFERENCE = "no difference detected"
+NO_DIFFERENCE = words.NO_DIFFERENCE
 """A direction read where the test does not reach its level: never "no difference"."""
 RULES = ("interval", "none")
 """How a row's verdict is read: ``interval`` against the paper's value (:func:`verdict`); ``none``: no verdict."""
@@ -94,17 +95,15 @@ COLUMNS = [
 ]
 
 
-def verdict(ci_low: float, ci_high: float, claimed: float, higher_is_better: bool) -> str:
-    """An interval against the paper's value: ``reproduced`` when all of it is at least as good, ``not reproduced``
-    when all of it is worse, ``within CI`` when the paper's value lies inside; ``not testable`` without an interval."""
-    if not (np.isfinite(ci_low) and np.isfinite(ci_high)):
-        return "not testable"
-    low, high, target = (ci_low, ci_high, claimed) if higher_is_better else (-ci_high, -ci_low, -claimed)
-    if low >= target:
-        return "reproduced"
-    if high < target:
-        return "not reproduced"
-    return "within CI"
+def verdict(row: dict, paper_value: float, difference: bool) -> str:
+    """A row's word (:mod:`.words`) against the paper's value, on its named interval: for a difference (oriented,
+    positive = ``arm`` better) the wider of the bootstrap and Welch (the bootstrap alone for a relative one), for one
+    learner's level the wider of the bootstrap and the t interval of its mean; ``not testable`` without an interval."""
+    welch = (math.nan, math.nan) if row["relative"] else (row["welch_low"], row["welch_high"])
+    low, high = words.named_interval(row["ci_low"], row["ci_high"], *welch)
+    if difference:
+        return words.difference_word(low, high, paper_value)
+    return words.level_word(low, high, paper_value, distance=row["metric"].endswith("distance_m"))
 
 
 def evaluate(results: Results, comparisons: Iterable[Comparison]) -> pd.DataFrame:
@@ -159,8 +158,8 @@ def _verdict(results: Results, c: Comparison, row: dict) -> str:
         return ""
     if not row["defined"]:
         return "not testable"
-    judged = verdict(row["ci_low"], row["ci_high"], c.paper, True if c.against is not None else c.higher_is_better)
-    if judged == "not testable":  # no interval (one seed)
+    judged = verdict(row, c.paper, difference=c.against is not None)
+    if judged == words.NOT_TESTABLE:  # no interval (one seed)
         return judged
     if min([row["n"]] + ([row["n_against"]] if c.against is not None else [])) < MIN_SEEDS:
         row["reason"] = f"fewer than {MIN_SEEDS} seeds: too few to judge by"

@@ -12,9 +12,9 @@ import pandas as pd
 
 from .. import protocol
 from ..cast import PEERS, label
+from ..costs import trial_cost_s
 from ..store import completed_trials, is_complete, load_meta, run_name
 from .comparisons import Comparison, evaluate
-from .costs import trial_cost_s
 from .results import Arm, Results
 from .stats import format_ci, summarize
 

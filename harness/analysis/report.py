@@ -15,14 +15,14 @@ import numpy as np
 import pandas as pd
 
 from ..cast import RANDOM, label
+from ..costs import projected_trial_hours, sweep_status, sweep_totals
 from ..store import load_meta, write_text
 from ..thresholds import thresholds_of
 from . import ablation_reading, ablations, heldout, paper, summary, tuned_reading, tuning, verdict
-from .answer import answer_section
+from .answer import answer_section, word_differences_section
 from .bench import summarize as summarize_bench
 from .calibration import calibration_section
 from .claims import claims_markdown
-from .costs import projected_trial_hours, sweep_status, sweep_totals
 from .results import Results, stored_config
 from .stats import format_ci
 from .studies import ablation_markdown, sensitivity_markdown
@@ -462,6 +462,7 @@ def section_builders(tables_dir: Path, profile: str, runs_root: Path | None = No
         "paper_tuned_progress": lambda: verdict.progress_section(tables_dir, runs),
         "paper_tuned_reading": lambda: tuned_reading.reading_section(tables_dir, runs),
         "answer": lambda: answer_section(tables_dir, runs),
+        "verdict_words": lambda: word_differences_section(tables_dir),
         "summary_compute": lambda: summary.compute_section(runs, tables_dir, tables_dir.parent / "calibration"),
         "summary_results": lambda: summary.results_section(tables_dir, runs),
         "calibration": lambda: calibration_section(tables_dir),

@@ -9,9 +9,9 @@ from pathlib import Path
 import pandas as pd
 
 from .. import paper_tuned, protocol, tuned_ablations
+from ..costs import trial_cost_s
 from ..store import load_meta
 from .answer import answer_sentences
-from .costs import trial_cost_s
 
 COMPUTE = (
     "Everything ran on CPUs, one core per trial, no GPU (each trial's `meta.json` names its CPU kind): the {trials} "

@@ -18,12 +18,13 @@ from ..cast import PAPER_ALGORITHMS, label
 from ..finals import smoothing_window
 from ..images import save_figure
 from ..store import run_name, write_csv, write_text
-from .comparisons import Comparison, evaluate, read_directions
+from .comparisons import NOT_THE_PAPERS_TASK, Comparison, evaluate, read_directions
 from .figures import default_tuned_figure, draw_figures
 from .results import Arm, Results, completed_seeds
 from .stats import format_ci
 from .tables import write_result_tables
-from .verdict import selected_trials
+from .verdict import preregistered_magnitude, selected_trials
+from .words import NOT_TESTABLE
 
 
 def arms(selected: dict[str, int]) -> dict[str, Arm]:
@@ -72,6 +73,8 @@ def primary_comparisons() -> tuple[Comparison, ...]:
     )
 
 
+UNJUDGED = ("", NOT_TESTABLE, NOT_THE_PAPERS_TASK)
+"""A row's verdict where no rule judges it: no paper value, no interval or too few seeds, another task."""
 DEFAULT_SINGLE = "ddpg_single_default"
 """The arm of `paper`'s default DDPG-Single in the exploratory reading."""
 EXPLORATORY_NAMES = {DEFAULT_SINGLE: "DDPG-Single (default)"}
@@ -106,16 +109,29 @@ def exploratory_table(runs_root: Path, selected: dict[str, int], seeds: tuple[in
     comparisons = exploratory_comparisons()
     table = read_directions(evaluate(joined.of_seeds(seeds), comparisons), {c.id: "exploratory" for c in comparisons}, plan.ALPHA)
     table.loc[table["relative"], ["welch_low", "welch_high"]] = np.nan
-    return table.rename(columns={"verdict": "magnitude"})
+    return table
 
 
 def primary_table(results: Results) -> pd.DataFrame:
     """The evaluated P1-P3 with the pre-registered reading: ``p_holm`` (Holm over the three permutation p-values),
     ``direction`` (the estimate's sign where p_holm < ALPHA, else "no difference detected") and ``magnitude`` (the
-    interval rule against the paper's value, P1 and P2). Welch's interval is kept for the absolute differences only."""
+    pre-registered one-sided rule against the paper's value, P1 and P2, :func:`.verdict.preregistered_magnitude`);
+    beside them ``verdict``, the two-sided words (:mod:`.words`), which the pre-registration did not name. Welch's
+    interval is kept for the absolute differences only."""
     table = read_directions(evaluate(results, primary_comparisons()), {q.id: "primary" for q in plan.QUESTIONS}, plan.ALPHA)
     table.loc[table["relative"], ["welch_low", "welch_high"]] = np.nan
-    return table.rename(columns={"verdict": "magnitude"})
+    magnitude = [
+        preregistered_magnitude(r.ci_low, r.ci_high, r.paper) if r.verdict not in UNJUDGED else r.verdict
+        for r in table.itertuples()
+    ]
+    return table.assign(magnitude=magnitude)[
+        [
+            *table.columns[: table.columns.get_loc("verdict")],
+            "magnitude",
+            *table.columns[table.columns.get_loc("verdict") + 1 :],
+            "verdict",
+        ]
+    ]
 
 
 def flips_table(
@@ -157,15 +173,19 @@ PRIMARY_NOTE = (
     "another learner on independent seeds, positive = CD-MADDPG better. Interval: 95% percentile bootstrap of the "
     "difference (P2: of the relative difference); Welch: Welch's t interval (absolute differences only); p: two-sided "
     "exact permutation test of the difference in means, Holm-adjusted over P1-P3; direction: the estimate's sign where "
-    "the adjusted p < {alpha}, else no difference detected; magnitude: the interval against the paper's value; "
-    "detectable: the true difference these seeds would flag at p < 0.05 with 80% power (t quantiles)."
+    "the adjusted p < {alpha}, else no difference detected; magnitude: the pre-registered rule's word (reproduced "
+    "if the whole bootstrap interval is at least the paper's value, not reproduced if wholly below it, else within "
+    "CI), one-sided, so a difference far larger than the paper's reads reproduced; verdict: the two-sided words "
+    'every other table uses, on the wider of the bootstrap and Welch intervals (paper_repro.md, "Verdict words"), added '
+    "after the pre-registration and not part of it; detectable: the true difference these seeds would flag at "
+    "p < 0.05 with 80% power (t quantiles)."
 )
 EXPLORATORY_NOTE = (
     "**Not pre-registered**: chosen after the default-against-tuned table above showed DDPG-Single's tuned "
     "configuration doing worse at this budget than its default. P1 and P2 again, with DDPG-Single at the better of "
     "its two measured configurations (its default `paper` run, same seeds), so that no reading rests on a learner "
     "handicapped by its "
-    "own selection; the same tests and rules, Holm over the two, read as exploratory."
+    "own selection; the same tests, Holm over the two, read as exploratory, with the two-sided verdict words."
 )
 FLIPS_NOTE = (
     "Every claim under the default (`paper`, untuned) and the tuned (`paper_tuned`) configurations, same seeds, same "
@@ -175,23 +195,26 @@ FLIPS_NOTE = (
 
 
 def primary_markdown(table: pd.DataFrame, names: dict[str, str] | None = None) -> str:
-    """P1-P3 (or E1-E2) in words and numbers, one row each; ``names``: how an arm outside the cast is shown."""
+    """P1-P3 (or E1-E2) in words and numbers, one row each; ``names``: how an arm outside the cast is shown. A table
+    with the pre-registered rule's ``magnitude`` shows it in a column of its own, labelled, beside the two-sided
+    ``verdict``."""
     show = lambda arm: (names or {}).get(arm, label(arm))  # noqa: E731
+    registered = "magnitude" in table.columns
     rows = []
     for r in table.itertuples():
         scale, unit = (100, "%") if r.relative else (100, " points") if r.metric == "success" else (100, " cm")
         welch = "-" if not np.isfinite(r.welch_low) else f"[{r.welch_low * scale:+.3g}, {r.welch_high * scale:+.3g}]"
         paper_value = "-" if pd.isna(r.paper) else f"{r.paper * scale:+.3g}{unit}"
+        words = f"{r.magnitude or '-'} | {r.verdict or '-'}" if registered else r.verdict or "-"
         rows.append(
             f"| {r.id} | {show(r.arm)} - {show(r.against)} | {format_ci(r.estimate, r.ci_low, r.ci_high, scale, '+.3g', unit)} "
             f"| {welch} | {r.n} / {r.n_against} | {r.p_permutation:.3g} | {r.p_holm:.3g} | {r.direction} | {paper_value} "
-            f"| {r.magnitude or '-'} | {r.detectable_t * scale:.3g}{unit} |"
+            f"| {words} | {r.detectable_t * scale:.3g}{unit} |"
         )
-    header = (
-        "| question | contrast | estimate [bootstrap] | Welch | n | p | p (Holm) | direction | paper | magnitude | detectable |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|"
-    )
-    return "\n".join([header, *rows])
+    verdicts = ["magnitude (pre-registered rule)", "verdict (two-sided words)"] if registered else ["verdict"]
+    header = ["question", "contrast", "estimate [bootstrap]", "Welch", "n", "p", "p (Holm)", "direction", "paper", *verdicts]
+    header.append("detectable")
+    return "\n".join(["| " + " | ".join(header) + " |", "|" + "---|" * len(header), *rows])
 
 
 def write_reading(runs_root: Path, tables_dir: Path, figures_dir: Path | None, seeds: tuple[int, ...] = plan.SEEDS) -> list[Path]:

@@ -14,10 +14,10 @@ import pandas as pd
 from .. import paper_tuned as plan
 from .. import protocol
 from ..cast import label
+from ..costs import trial_cost_s
 from ..cpukind import recorded_kind
 from ..finals import TAIL_FRACTION
 from ..store import load_meta, load_tables, run_name
-from .costs import trial_cost_s
 from .results import Arm, Results, stored_config
 from .stats import smallest_detectable
 
@@ -101,6 +101,16 @@ def cost_table(runs_root: Path, tables_dir: Path) -> pd.DataFrame:
             }
         )
     return pd.DataFrame(rows)
+
+
+def preregistered_magnitude(ci_low: float, ci_high: float, paper_value: float) -> str:
+    """The magnitude rule as pre-registered (below, and :data:`PREREGISTRATION`), kept for the column it names:
+    ``reproduced`` if the whole bootstrap interval is at least the paper's value, ``not reproduced`` if it lies wholly
+    below, else ``within CI``. One-sided: a difference three times the paper's reads ``reproduced``; every other
+    table reads the two-sided words of :mod:`.words` instead."""
+    if ci_low >= paper_value:
+        return "reproduced"
+    return "not reproduced" if ci_high < paper_value else "within CI"
 
 
 PREREGISTRATION = """\

@@ -137,12 +137,22 @@ def learner_arg(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def plan_args(parser: argparse.ArgumentParser, dry_run: bool = True) -> None:
+    """The options every command that trains has: print the plan only, or go on past the cost that asks first."""
+    if dry_run:
+        parser.add_argument("--dry-run", action="store_true", help="print the plan and its cost estimate, train nothing")
+    parser.add_argument(
+        "--yes", action="store_true", help="train even when the estimate is over 2 core-hours (without it: stop and say)"
+    )
+
+
 def preregistered_run_args(parser: argparse.ArgumentParser, seeds: str, stack: int) -> None:
     """The options of a command that trains pre-registered runs: which seeds, how many processes and seeds each."""
     parser.add_argument("--seeds", type=parse_seeds, default=None, help=seeds)
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--stack", type=int, default=stack, help="seeds per process")
     parser.add_argument("--no-progress", action="store_true")
+    plan_args(parser)
     root_arg(parser)
 
 

@@ -23,6 +23,7 @@ from .options import (
     outputs,
     parse_algos,
     parse_seeds,
+    plan_args,
     preregistered_run_args,
     profile_arg,
     profile_name,
@@ -63,7 +64,10 @@ def run_options(parser: argparse.ArgumentParser) -> None:
         help="store the trials under this name instead of the profile's (default with --set: <profile>-<config hash>)",
     )
     root_arg(parser)
-    parser.add_argument("--dry-run", action="store_true", help="print the plan and the resolved config, run nothing")
+    plan_args(parser, dry_run=False)
+    parser.add_argument(
+        "--dry-run", action="store_true", help="print the plan, its cost estimate and the resolved config, train nothing"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar (one line per finished trial still)")
 
 
@@ -88,7 +92,9 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(config.to_dict(), indent=2))
         for t in trials:
             print(f"{t.algo} seed {t.seed} -> {t.run_dir}")
-        return 0
+    stop = _plan_stops([(config, trials)], args.jobs, args.stack, args.yes, args.dry_run)
+    if stop is not None:
+        return stop
     try:
         report = run_sweep(
             config, trials, args.jobs, args.backend, args.scheduler, show_progress=not args.no_progress, stack=args.stack
@@ -107,12 +113,42 @@ def run(args: argparse.Namespace) -> int:
     return 0 if report.ok else 1
 
 
+CONFIRM_EXIT = 3
+"""The exit status of a command that stopped before training to ask (:func:`harness.costs.needs_confirmation`)."""
+
+
+def _plan_stops(runs: list, jobs: int, stack: int, yes: bool, dry_run: bool) -> int | None:
+    """Prints the plan of ``runs`` (``(config, trials)`` pairs) with its cost estimate from the committed costs, and
+    returns the exit status to stop with: 0 for a dry run, :data:`CONFIRM_EXIT` for a plan over the budget that asks
+    first without ``--yes``; None to go on and train."""
+    from ..costs import NOTHING, estimate, needs_confirmation, plan_lines
+    from ..run.agents import entrant_id
+    from ..store import is_complete
+
+    total = NOTHING
+    for config, trials in runs:
+        left = [entrant_id(t.algo) for t in trials if not is_complete(t.run_dir)]
+        part = estimate(config.to_dict(), left, jobs, stack, RUNS_DIR)
+        print("\n".join(plan_lines(config.profile, part)), flush=True)
+        total = total + part
+    if len(runs) > 1:
+        print(f"all: {total.trials} trial(s), {total.core_hours:.1f} core-hours, {total.wall_hours:.1f} h wall", flush=True)
+    if dry_run:
+        return 0
+    stop = needs_confirmation(total, yes)
+    if stop is not None:
+        print(stop, file=sys.stderr)
+        return CONFIRM_EXIT
+    return None
+
+
 def tune_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algos", type=tuned_algos, required=True, help=TUNED)
     parser.add_argument("--trials", type=int, default=None, help="stop at this many finished trials (default: the protocol's)")
     parser.add_argument("--root", type=Path, default=None, help="study files (default: results/tuning)")
     parser.add_argument("--runs", type=Path, default=None, help="the trials' training folders (default: build/tuning)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar (logs stay short)")
+    plan_args(parser)
 
 
 def tune(args: argparse.Namespace) -> int:
@@ -121,11 +157,23 @@ def tune(args: argparse.Namespace) -> int:
 
     from .. import protocol
     from ..config import load_run_config
+    from ..costs import needs_confirmation, plan_lines, tuning_estimate
     from ..run import tune
 
     trials = protocol.TRIALS if args.trials is None else args.trials
     if trials < 1:
         return fail("--trials must be >= 1")
+    root = args.root or tune.TUNING_ROOT
+    plan = tuning_estimate(
+        TABLES_DIR / "tuning_trials.csv", {a: max(0, trials - tune.finished_trials(a, root)) for a in args.algos}
+    )
+    print("\n".join(plan_lines(f"tuning {', '.join(args.algos)}", plan)), flush=True)
+    if args.dry_run:
+        return 0
+    stop = needs_confirmation(plan, args.yes)
+    if stop is not None:
+        print(stop, file=sys.stderr)
+        return CONFIRM_EXIT
     train = load_run_config(protocol.PROFILE).train
     episodes = train.episodes * len(train.seed_range)  # a trial's training episodes, all its seeds together
     for algo in args.algos:
@@ -135,7 +183,7 @@ def tune(args: argparse.Namespace) -> int:
                 tqdm.write(line)
                 bar.reset()
 
-            tune.run_study(algo, trials, args.root or tune.TUNING_ROOT, args.runs or tune.RUNS_ROOT, say, lambda: bar.update(1))
+            tune.run_study(algo, trials, root, args.runs or tune.RUNS_ROOT, say, lambda: bar.update(1))
     return 0
 
 
@@ -153,6 +201,7 @@ def heldout_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--stack", type=int, default=5, help="seeds per process (the peers always train alone)")
     parser.add_argument("--no-progress", action="store_true")
+    plan_args(parser)
     root_arg(parser)
 
 
@@ -179,7 +228,7 @@ def heldout(args: argparse.Namespace) -> int:
                 runs.append((heldout_config(algo), peers, list(protocol.TEST_SEEDS[:3]) if args.seeds is None else seeds, 1))
         except (ValueError, argparse.ArgumentTypeError) as error:
             return fail(str(error))
-    return _train_runs(runs, args.root, args.jobs, not args.no_progress)
+    return _train_runs(runs, args)
 
 
 def ablate_options(parser: argparse.ArgumentParser) -> None:
@@ -198,7 +247,7 @@ def ablate(args: argparse.Namespace) -> int:
         runs = [(arm_config(arm), [arm.algo], seeds, args.stack) for arm in tuned_ablations.ARMS if arm.name in args.arms]
     except ValueError as error:
         return fail(str(error))
-    return _train_runs(runs, args.root, args.jobs, not args.no_progress)
+    return _train_runs(runs, args)
 
 
 def paper_tuned_options(parser: argparse.ArgumentParser) -> None:
@@ -222,21 +271,28 @@ def paper_tuned(args: argparse.Namespace) -> int:
         ]
     except ValueError as error:
         return fail(str(error))
-    return _train_runs(runs, args.root, args.jobs, not args.no_progress)
+    return _train_runs(runs, args)
 
 
-def _train_runs(runs: list, root: Path, jobs: int, show_progress: bool) -> int:
-    """Trains each pre-registered run ``(config, algos, seeds, stack)`` in turn into the store ``root``: one line before it,
-    its sweep's summary after; exit status 1 when a trial failed, the signal's status when stopped."""
+def _train_runs(runs: list, args: argparse.Namespace) -> int:
+    """Trains each pre-registered run ``(config, algos, seeds, stack)`` in turn into the store ``args.root``, after
+    printing the plan and its estimate (and stopping there for ``--dry-run``, or over the budget without ``--yes``):
+    one line before each run, its sweep's summary after; exit status 1 when a trial failed, the signal's status when
+    stopped."""
     from ..run.sweep import plan, run_sweep
 
-    if jobs < 1 or any(stack < 1 for *_, stack in runs):
+    if args.jobs < 1 or any(stack < 1 for *_, stack in runs):
         return fail("--jobs and --stack must be >= 1")
+    planned = [(config, algos, seeds, stack, plan(config, algos, seeds, args.root)) for config, algos, seeds, stack in runs]
+    stacks = {stack for *_, stack, _ in planned}
+    stop = _plan_stops([(c, t) for c, *_, t in planned], args.jobs, max(stacks, default=1), args.yes, args.dry_run)
+    if stop is not None:
+        return stop
     ok = True
-    for config, algos, seeds, stack in runs:
+    for config, algos, seeds, stack, trials in planned:
         print(f"{config.profile}: {', '.join(algos)} seeds {', '.join(map(str, seeds))}", flush=True)
         try:
-            report = run_sweep(config, plan(config, algos, seeds, root), jobs, show_progress=show_progress, stack=stack)
+            report = run_sweep(config, trials, args.jobs, show_progress=not args.no_progress, stack=stack)
         except KeyboardInterrupt as stop:
             return sweep_stopped(stop)
         print(report.summary(), flush=True)

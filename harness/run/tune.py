@@ -171,6 +171,13 @@ def run_trial(
     return study._storage.get_trial(trial._trial_id)
 
 
+def finished_trials(algo: str, root: Path = TUNING_ROOT) -> int:
+    """How many trials of ``algo``'s study under ``root`` have finished (0 where it has none yet); opens nothing new."""
+    if not journal_path(root, algo).exists():
+        return 0
+    return sum(t.state.is_finished() for t in open_study(algo, root).get_trials(deepcopy=False))
+
+
 def run_study(
     algo: str,
     trials: int = protocol.TRIALS,
