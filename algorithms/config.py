@@ -14,10 +14,13 @@ ADDED_LATER = {
     "actor_output_init": 0.0,
     "action_l2": 0.0,
     "forward_normalization": "running",
+    "update": "reference",
 }  # field -> its default (see LearnerConfig.to_dict)
 
 
 PRIORITIES = (None, "td", "curiosity")
+UPDATES = ("reference", "compiled")
+"""The two ways a learner's gradient step runs (``LearnerConfig.update``)."""
 
 
 @dataclass(frozen=True)
@@ -86,6 +89,10 @@ class LearnerConfig:
     action_l2: float = 0.0
     """Weight of a penalty on the actors' mean squared pre-tanh outputs in the actor loss (keeps them out of the
     saturated range of tanh); 0 adds nothing."""
+    update: Literal["reference", "compiled"] = "reference"
+    """How the gradient step runs (:mod:`algorithms.step`, one function either way): ``reference`` eagerly, giving
+    the bits every committed trial was trained with; ``compiled`` under ``torch.compile`` (faster; its bits depend
+    on the torch and compiler versions, the thread count and the CPU). Part of a trial's identity."""
     divergence_check_every: int = 1000
     """Updates between checks that every parameter is finite (losses are checked at every update)."""
     device: str = "cpu"
@@ -124,6 +131,7 @@ class LearnerConfig:
         need(self.noise_sigma_start >= 0 and self.noise_sigma_end >= 0, "noise_sigma_start", "noise must be >= 0")
         need(self.actor_others in ("replay", "current"), "actor_others", "must be 'replay' or 'current'")
         need(self.forward_normalization in ("running", "none"), "forward_normalization", "must be 'running' or 'none'")
+        need(self.update in UPDATES, "update", "must be 'reference' or 'compiled'")
         need(self.per_alpha >= 0, "per_alpha", "must be >= 0")
         need(0 <= self.per_beta_start <= 1, "per_beta_start", "must be in [0, 1]")
         need(self.device == "cpu" or self.device.startswith("cuda"), "device", "must be 'cpu' or 'cuda[:N]'")

@@ -14,6 +14,7 @@ a single agent may pass ``[obs_dim]`` and gets ``[act_dim]`` back.
 from __future__ import annotations
 
 import copy
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -21,10 +22,11 @@ from typing import Any
 import numpy as np
 import torch
 
+from . import step
 from .buffers import Batch, ObsFromState, PrioritizedReplayBuffer, ReplayBuffer, Transition, linear_schedule
 from .config import LearnerConfig, Wiring
 from .forward_model import ForwardDynamicsModel
-from .networks import StackedMLP, polyak_update, stacked_forward
+from .networks import StackedMLP, stacked_forward
 
 
 class DivergenceError(RuntimeError):
@@ -108,11 +110,6 @@ class OffPolicyLearner:
             self.buffer = PrioritizedReplayBuffer(*buffer_args, config.per_alpha, config.per_eps, obs_from_state=obs_from_state)
         else:
             self.buffer = ReplayBuffer(*buffer_args, obs_from_state=obs_from_state)
-        # Mask selecting agent i's slots in the flat joint action, for member i of the centralized critic.
-        own_slots = torch.zeros(n, 1, n * dims.act_dim, dtype=torch.bool)
-        for i in range(n):
-            own_slots[i, 0, i * dims.act_dim : (i + 1) * dims.act_dim] = True
-        self.own_slots = own_slots.to(self.device)
         self.env_steps = 0
         self.updates = 0
 
@@ -146,12 +143,80 @@ class OffPolicyLearner:
         """Runs ``gradient_steps`` gradient steps when an update is due; returns the last step's diagnostics (or {})."""
         return update_together([self])[0]
 
+    @functools.cached_property
+    def spec(self) -> step.StepSpec:
+        """The constants of this learner's gradient step (:mod:`algorithms.step`)."""
+        c = self.config
+        return step.StepSpec(
+            n_agents=self.dims.n_agents,
+            act_dim=self.dims.act_dim,
+            centralized=self.centralized_critic,
+            others_current=c.actor_others == "current",
+            priority=self.priority,
+            gamma=c.gamma,
+            tau=c.tau,
+            grad_clip_norm=c.grad_clip_norm,
+            action_l2=c.action_l2,
+            actor_lr=c.actor_lr,
+            critic_lr=c.critic_lr,
+            forward_lr=c.forward_lr,
+            forward_normalize=self.forward_model is not None and self.forward_model.normalize,
+        )
+
+    def _gradient_step(self) -> tuple[Batch, float, dict[str, torch.Tensor]]:
+        """Samples a batch and takes one pure step (:func:`algorithms.step.gradient_step`, eager or compiled as
+        ``config.update`` says), then makes its results this learner's networks and optimizer states."""
+        c = self.config
+        beta = linear_schedule(c.per_beta_start, 1.0, c.per_beta_steps, self.env_steps)
+        batch = self.buffer.sample(c.batch_size, self.rng, beta) if self.priority else self.buffer.sample(c.batch_size, self.rng)
+        tensors = self._tensors(batch)
+        compiled = c.update == "compiled"
+        nets = {name: [p.detach() for p in module.parameters()] for name, module in self._stepped_modules().items()}
+        opts = {name: _adam_state(opt, compiled) for name, opt in self._stepped_optimizers().items()}
+        new_nets, new_opts, out = (compiled_step(self.spec) if compiled else functools.partial(step.gradient_step, self.spec))(
+            nets, opts, tensors
+        )
+        for name, module in self._stepped_modules().items():
+            for p, new in zip(module.parameters(), new_nets[name]):
+                p.data = new
+        for name, opt in self._stepped_optimizers().items():
+            _set_adam_state(opt, new_opts[name])
+        return batch, beta, out | {"weights": tensors["weights"]}
+
     def _tensors(self, batch: Batch) -> dict[str, torch.Tensor]:
+        """The batch as the step takes it: agent-major observations and actions, and for CD-PER the forward model's
+        running statistics (float32, as its standardization uses them)."""
         t = {name: torch.from_numpy(getattr(batch, name)).to(self.device) for name in Transition._fields}
         for name in ("obs", "next_obs", "action"):
             t[name] = t[name].transpose(0, 1)  # agent-major: [n_agents, batch, dim]
         t["weights"] = torch.from_numpy(batch.weights).to(self.device)
+        if self.spec.forward_normalize:
+            model, like = self.forward_model, t["state"]
+            for name, stats in (("state", model.state_stats), ("delta", model.delta_stats)):
+                t[f"{name}_mean"], t[f"{name}_std"] = model._stats(stats, like)
         return t
+
+    def _record(self, batch: Batch, beta: float, out: dict[str, torch.Tensor]) -> dict[str, float]:
+        """After a step: the batch's new priorities, then the step's diagnostics as floats, checked for NaN and inf
+        (and, now and then, every parameter); counts the step."""
+        n = self.dims.n_agents
+        losses = {"critic_loss": out["critic_loss"].sum() / n, "actor_loss": out["actor_loss"].sum() / n}
+        if self.priority == "td":
+            self.buffer.update_priorities(batch.indices, out["td"].detach().abs().mean(dim=0).cpu().numpy())
+        elif self.priority == "curiosity":
+            losses["forward_loss"] = out["forward_loss"]
+            self.buffer.update_priorities(batch.indices, out["residuals"].detach().cpu().numpy())
+        losses.update(
+            q_mean=out["q"].detach().mean(),
+            critic_grad_norm=out["critic_norm"].mean(),
+            critic_clipped=out["critic_clipped"].float().mean(),
+            actor_grad_norm=out["actor_norm"].mean(),
+            actor_clipped=out["actor_clipped"].float().mean(),
+        )
+        if self.priority:  # Kish's effective sample size of the batch's importance weights, as a share of the batch
+            w = out["weights"]
+            losses["per_ess"] = w.sum().square() / (w.numel() * w.square().sum())
+        return self._finish_step(losses, beta)
 
     def _finish_step(self, losses: dict[str, torch.Tensor], beta: float) -> dict[str, float]:
         """Counts a gradient step, turns its diagnostics into floats and checks them (and, now and then, every
@@ -189,6 +254,24 @@ class OffPolicyLearner:
         if self.forward_model is not None:
             modules["forward_model"] = self.forward_model
         return modules
+
+    def _stepped_modules(self) -> dict[str, torch.nn.Module]:
+        """The networks the step updates, by the names :func:`algorithms.step.gradient_step` gives them."""
+        modules = {
+            "actor": self.actor,
+            "critic": self.critic,
+            "actor_target": self.actor_target,
+            "critic_target": self.critic_target,
+        }
+        if self.forward_model is not None:
+            modules["forward"] = self.forward_model.net
+        return modules
+
+    def _stepped_optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        optimizers = {"actor": self.actor_opt, "critic": self.critic_opt}
+        if self.forward_model is not None:
+            optimizers["forward"] = self.forward_opt
+        return optimizers
 
     def _optimizers(self) -> dict[str, torch.optim.Optimizer]:
         optimizers = {"actor_opt": self.actor_opt, "critic_opt": self.critic_opt}
@@ -232,55 +315,6 @@ def make_learner(
     return OffPolicyLearner(dims, config, seed, wiring.centralized_critic, wiring.priority, obs_from_state)
 
 
-class _Wiring:
-    """How the critics of K seeds' learners (stacked seed-major: member ``k * n + i`` is agent ``i`` of seed ``k``)
-    see observations and actions. Joint actions are formed seed by seed with the formula (and so the memory layout)
-    one learner alone uses, and with K = 1 every tensor is the one it computes alone."""
-
-    def __init__(self, learners: list[OffPolicyLearner]) -> None:
-        first = learners[0]
-        self.k, self.n, self.centralized = len(learners), first.dims.n_agents, first.centralized_critic
-        self.own_slots = first.own_slots
-        self.others_current = first.config.actor_others == "current"
-
-    def seeds(self, stacked: torch.Tensor | list[torch.Tensor]) -> list[torch.Tensor]:
-        """Each seed's block ``[n, batch, ...]`` of a member-stacked tensor (or the blocks themselves)."""
-        return stacked if isinstance(stacked, list) else list(stacked.split(self.n))
-
-    def per_member(self, per_seed: torch.Tensor) -> torch.Tensor:
-        """``[K, batch, ...]`` (one row per seed) -> ``[K * n, batch, ...]`` (one row per member)."""
-        return per_seed.repeat_interleave(self.n, dim=0)
-
-    @staticmethod
-    def joint(agent_actions: torch.Tensor) -> torch.Tensor:
-        """One seed's joint action ``[batch, n * act_dim]`` from its agent-major ``[n, batch, act_dim]``."""
-        return agent_actions.transpose(0, 1).reshape(agent_actions.shape[1], -1)
-
-    def member_actions(self, agent_actions: torch.Tensor | list[torch.Tensor]) -> torch.Tensor:
-        """What each critic member sees of the actions: its own ``a_i``, or (centralized) its seed's joint action."""
-        if not self.centralized:
-            return _stack(self.seeds(agent_actions)) if isinstance(agent_actions, list) else agent_actions
-        return _stack([self.joint(a)[None].expand(self.n, -1, -1) for a in self.seeds(agent_actions)])
-
-    def actor_loss_actions(self, policy_action: torch.Tensor | list[torch.Tensor], replay_action: torch.Tensor) -> torch.Tensor:
-        """Critic actions for the actor loss: member i sees mu_i(o_i) in its own slots and, when centralized, the other
-        agents' actions from the replay batch (MADDPG) or from their current policies, without gradient."""
-        if not self.centralized:
-            return self.member_actions(policy_action)
-        blocks = []
-        for policy, replay in zip(self.seeds(policy_action), self.seeds(replay_action)):
-            others = self.joint(policy).detach() if self.others_current else self.joint(replay)
-            blocks.append(torch.where(self.own_slots, self.joint(policy)[None], others[None]))
-        return _stack(blocks)
-
-    def critic_input(self, obs: torch.Tensor, state: torch.Tensor, member_actions: torch.Tensor) -> torch.Tensor:
-        """Critic inputs ``[K * n, batch, in]``: ``(obs_i, a_i)``, or ``(state, joint action)`` when centralized."""
-        if not self.centralized:
-            return torch.cat([obs, member_actions], dim=-1)
-        states = [state] if self.k == 1 else list(state)
-        return torch.cat([_stack([s.expand(self.n, -1, -1) for s in states]), member_actions], dim=-1)
-
-
 def act_together(learners: list[OffPolicyLearner], observations: list[np.ndarray], explore: bool) -> list[np.ndarray]:
     """Each learner's :meth:`~OffPolicyLearner.act` on its observation, with one stacked actor forward for all of them
     (each draws its warm-up actions and noise from its own generator, so a seed acts as alone)."""
@@ -312,134 +346,67 @@ def act_together(learners: list[OffPolicyLearner], observations: list[np.ndarray
     return actions
 
 
-def _stack(values: list[torch.Tensor]) -> torch.Tensor:
-    return values[0] if len(values) == 1 else torch.cat(values)
-
-
 def update_together(learners: list[OffPolicyLearner]) -> list[dict[str, float]]:
-    """Each learner's :meth:`~OffPolicyLearner.update`, with their gradient steps stacked (:func:`gradient_step`):
-    the schedule is the learners' own, and learners with equal env steps fall due together. Returns each learner's
-    last step's diagnostics (or {} each when no update is due)."""
+    """Each learner's :meth:`~OffPolicyLearner.update`, stepped together: the schedule is the learners' own, and
+    learners with equal env steps fall due together. Each seed takes its own gradient step (one pure step each,
+    :mod:`algorithms.step`, never one batched across seeds), so a seed's step is bit for bit the one it takes alone
+    (tests/test_group.py). Returns each learner's last step's diagnostics (or {} each when no update is due)."""
     if len({learner.env_steps for learner in learners}) > 1:
         raise ValueError("stacked learners update together only at equal env steps")
     diagnostics: list[dict[str, float]] = [{} for _ in learners]
     if not learners[0].update_due():
         return diagnostics
     for _ in range(learners[0].config.gradient_steps):
-        diagnostics = gradient_step(learners)
+        diagnostics = step_together(learners)
     return diagnostics
 
 
-def gradient_step(learners: list[OffPolicyLearner]) -> list[dict[str, float]]:
-    """One gradient step of each of K learners that differ only in their seed (same dims, config and wiring), with
-    their networks run as one stack (:func:`stacked_forward`) and everything else - replay sampling, optimizers,
-    gradient clipping, target averaging, priorities - per learner, exactly as alone: a seed's step is bit for bit
-    the one it takes alone (tests/test_group.py). Returns each learner's diagnostics."""
-    first = learners[0]
-    c, k, n = first.config, len(learners), first.dims.n_agents
-    wiring = _Wiring(learners)
-    betas = [linear_schedule(c.per_beta_start, 1.0, c.per_beta_steps, learner.env_steps) for learner in learners]
-    batches = [
-        learner.buffer.sample(c.batch_size, learner.rng, beta)
-        if learner.priority
-        else learner.buffer.sample(c.batch_size, learner.rng)
-        for learner, beta in zip(learners, betas)
-    ]
-    each = [learner._tensors(batch) for learner, batch in zip(learners, batches)]
-    member_fields = ("obs", "next_obs", "action")  # [n, batch, dim] per seed -> [K * n, batch, dim]
-    # the other fields per seed -> [K, batch, ...] (K = 1: as they are)
-    t = {
-        name: _stack([e[name] for e in each]) if name in member_fields or k == 1 else torch.stack([e[name] for e in each])
-        for name in each[0]
-    }
-    per_member = (lambda x: x) if k == 1 else wiring.per_member
-
-    actors, critics = [lr.actor for lr in learners], [lr.critic for lr in learners]
-    with torch.no_grad():
-        next_action = stacked_forward([lr.actor_target for lr in learners], t["next_obs"])
-        next_input = wiring.critic_input(t["next_obs"], t["next_state"], wiring.member_actions(next_action))
-        q_next = stacked_forward([lr.critic_target for lr in learners], next_input)[..., 0]
-        target = per_member(t["reward"]) + c.gamma * (1.0 - per_member(t["terminated"])) * q_next  # [K * n, batch]
-    q = stacked_forward(critics, wiring.critic_input(t["obs"], t["state"], wiring.member_actions(t["action"])))[..., 0]
-    td = target - q
-    member_critic_loss = (per_member(t["weights"]) * td.pow(2)).mean(dim=1)
-    for learner in learners:
-        learner.critic_opt.zero_grad(set_to_none=True)
-    member_critic_loss.sum().backward()
-    critic_clip = [clip_grad_norm_per_member(list(lr.critic.parameters()), c.grad_clip_norm) for lr in learners]
-    for learner in learners:
-        learner.critic_opt.step()
-
-    if c.action_l2 > 0:
-        policy_action, pre_tanh = stacked_forward(actors, t["obs"], split_output=wiring.centralized, pre_activation=True)
-    else:
-        policy_action = stacked_forward(actors, t["obs"], split_output=wiring.centralized)
-    member_actions = wiring.actor_loss_actions(policy_action, t["action"])
-    member_actor_loss = -stacked_forward(critics, wiring.critic_input(t["obs"], t["state"], member_actions))[..., 0].mean(dim=1)
-    if c.action_l2 > 0:  # the penalty on saturated actions, per member
-        pre = _stack(pre_tanh) if isinstance(pre_tanh, list) else pre_tanh
-        member_actor_loss = member_actor_loss + c.action_l2 * pre.pow(2).mean(dim=(1, 2))
-    actor_params = [p for lr in learners for p in lr.actor.parameters()]
-    for learner in learners:
-        learner.actor_opt.zero_grad(set_to_none=True)
-    member_actor_loss.sum().backward(inputs=actor_params)
-    actor_clip = [clip_grad_norm_per_member(list(lr.actor.parameters()), c.grad_clip_norm) for lr in learners]
-    for learner in learners:
-        learner.actor_opt.step()
-        polyak_update(learner.actor_target, learner.actor, c.tau)
-        polyak_update(learner.critic_target, learner.critic, c.tau)
-
-    forward_losses = _forward_model_step(learners, t, wiring) if first.priority == "curiosity" else None
-    results = []
-    for i, (learner, batch) in enumerate(zip(learners, batches)):
-        members = slice(i * n, (i + 1) * n)
-        losses = {
-            "critic_loss": member_critic_loss[members].sum() / n,
-            "actor_loss": member_actor_loss[members].sum() / n,
-        }
-        if learner.priority == "td":
-            learner.buffer.update_priorities(batch.indices, td[members].detach().abs().mean(dim=0).cpu().numpy())
-        elif learner.priority == "curiosity":
-            residuals, forward_loss = forward_losses[i]
-            losses["forward_loss"] = forward_loss
-            learner.buffer.update_priorities(batch.indices, residuals.detach().cpu().numpy())
-        (critic_norm, critic_clipped), (actor_norm, actor_clipped) = critic_clip[i], actor_clip[i]
-        losses.update(
-            q_mean=q[members].detach().mean(),
-            critic_grad_norm=critic_norm.mean(),
-            critic_clipped=critic_clipped.float().mean(),
-            actor_grad_norm=actor_norm.mean(),
-            actor_clipped=actor_clipped.float().mean(),
-        )
-        if learner.priority:  # Kish's effective sample size of the batch's importance weights, as a share of the batch
-            w = each[i]["weights"]
-            losses["per_ess"] = w.sum().square() / (w.numel() * w.square().sum())
+def step_together(learners: list[OffPolicyLearner]) -> list[dict[str, float]]:
+    """One gradient step of each learner, whatever the schedule (each its own pure step; every seed steps before
+    any is checked, so a seed that diverges leaves its group-mates where they would be alone). Returns each
+    learner's diagnostics; a :class:`DivergenceError` names the learner that diverged."""
+    stepped = [learner._gradient_step() for learner in learners]
+    diagnostics = []
+    for i, (learner, done) in enumerate(zip(learners, stepped)):
         try:
-            results.append(learner._finish_step(losses, betas[i]))
+            diagnostics.append(learner._record(*done))
         except DivergenceError as error:
             error.learner = i
             raise
-    return results
+    return diagnostics
 
 
-def _forward_model_step(learners: list[OffPolicyLearner], t: dict[str, torch.Tensor], wiring: _Wiring) -> list:
-    """One step of each seed's forward model on its batch (one stack of K models); each seed's residuals ``[batch]``
-    and loss, before the step, as alone."""
-    k = len(learners)
-    states = [t["state"]] if k == 1 else list(t["state"])
-    next_states = [t["next_state"]] if k == 1 else list(t["next_state"])
-    flat = [wiring.joint(a) for a in wiring.seeds(t["action"])]
-    models = [learner.forward_model for learner in learners]
-    inputs = [m.standardized_input(s, a) for m, s, a in zip(models, states, flat)]
-    predicted = stacked_forward([m.net for m in models], torch.stack(inputs))
-    residuals = [
-        (p - m.standardized_target(s, s_next)).pow(2).mean(dim=-1)
-        for m, p, s, s_next in zip(models, predicted, states, next_states)
-    ]
-    losses = [r.mean() for r in residuals]
-    for learner in learners:
-        learner.forward_opt.zero_grad(set_to_none=True)
-    _stack([loss[None] for loss in losses]).sum().backward()
-    for learner in learners:
-        learner.forward_opt.step()
-    return list(zip(residuals, losses))
+def _adam_state(opt: torch.optim.Optimizer, compiled: bool) -> step.AdamState:
+    """An optimizer's moments and step count as the pure step takes them, created as ``torch.optim.Adam`` creates
+    them at its first step (zeros, and a float32 step count of 0)."""
+    params = opt.param_groups[0]["params"]
+    for p in params:
+        if not opt.state[p]:
+            opt.state[p] = {
+                "step": torch.tensor(0.0),
+                "exp_avg": torch.zeros_like(p, memory_format=torch.preserve_format),
+                "exp_avg_sq": torch.zeros_like(p, memory_format=torch.preserve_format),
+            }
+    states = [opt.state[p] for p in params]
+    count = states[0]["step"]
+    return step.AdamState(
+        [s["exp_avg"] for s in states], [s["exp_avg_sq"] for s in states], count.clone() if compiled else int(count.item())
+    )
+
+
+def _set_adam_state(opt: torch.optim.Optimizer, new: step.AdamState) -> None:
+    """Makes a step's moments and count the optimizer's (its state_dict, and so a checkpoint, as torch writes it)."""
+    count = new.step if isinstance(new.step, torch.Tensor) else torch.tensor(float(new.step))
+    for p, exp_avg, exp_avg_sq in zip(opt.param_groups[0]["params"], new.exp_avg, new.exp_avg_sq):
+        opt.state[p] = {"step": count.clone(), "exp_avg": exp_avg, "exp_avg_sq": exp_avg_sq}
+
+
+_COMPILED: dict[step.StepSpec, Any] = {}
+
+
+def compiled_step(spec: step.StepSpec) -> Any:
+    """:func:`algorithms.step.gradient_step` for ``spec`` under ``torch.compile`` (one graph, no graph breaks, fixed
+    shapes), compiled once per spec and process; every seed of a stack calls it on its own tensors."""
+    if spec not in _COMPILED:
+        _COMPILED[spec] = torch.compile(functools.partial(step.gradient_step, spec), fullgraph=True, dynamic=False)
+    return _COMPILED[spec]

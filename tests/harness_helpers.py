@@ -94,13 +94,13 @@ def made_up_results(values: dict[str, list[float]], eval_tail_repeats: bool = Tr
     return Results("unit", arms, configs, pd.DataFrame(episodes), pd.DataFrame(evals), pd.DataFrame(), Path("."))
 
 
-def assert_resumes_bit_identically(algo: str, root: Path, max_episode_steps: int = 20) -> None:
+def assert_resumes_bit_identically(algo: str, root: Path, max_episode_steps: int = 20, overrides: tuple[str, ...] = ()) -> None:
     """Trains ``algo`` (seed 3, 8 episodes) whole, and again stopped right after its first checkpoint and resumed; the
     two trials' episodes, evaluations and diagnostics must be equal (wall time aside)."""
     import harness.run.trial as trial
     from harness.run.group import run_trial
 
-    config = tiny_config("train.episodes=8", "train.checkpoint_every=4", f"env.max_episode_steps={max_episode_steps}")
+    config = tiny_config("train.episodes=8", "train.checkpoint_every=4", f"env.max_episode_steps={max_episode_steps}", *overrides)
     assert run_trial(algo, 3, config, root / "whole") == "complete"
 
     class Stop(Exception):

@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from algorithms import Dims, DivergenceError, LearnerConfig, Transition, Wiring, make_learner
+from algorithms import step as pure_step
 from algorithms.forward_model import ForwardDynamicsModel
-from algorithms.learner import _Wiring
 from harness.cast import LEARNERS, wiring
 
 SMALL = LearnerConfig(
@@ -67,8 +67,7 @@ def test_save_load_round_trips_and_resumes_identically(algo_id):
 
 def _critic_q(learner, obs, state, actions):
     with torch.no_grad():
-        wiring = _Wiring([learner])
-        inputs = wiring.critic_input(obs, state, wiring.member_actions(actions))
+        inputs = pure_step.critic_input(learner.spec, obs, state, pure_step.member_actions(learner.spec, actions))
         return learner.critic(inputs)[..., 0]
 
 
@@ -93,7 +92,7 @@ def test_centralized_critics_receive_the_joint_action_of_all_agents(algo_id, cen
 def test_maddpg_actor_loss_puts_each_agents_own_policy_in_its_slot(actor_others):
     learner = _learner("maddpg", MULTI, SMALL.replace(actor_others=actor_others), seed=0)
     policy, replay = torch.full((3, 2, 1), 0.5, requires_grad=True), torch.full((3, 2, 1), -0.25)
-    joint = _Wiring([learner]).actor_loss_actions(policy, replay)  # [member, batch, n_agents * act_dim]
+    joint = pure_step.actor_loss_actions(learner.spec, policy, replay)  # [member, batch, n_agents * act_dim]
     other = 0.5 if actor_others == "current" else -0.25
     for member in range(3):
         expected = torch.full((2, 3), other)

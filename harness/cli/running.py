@@ -200,6 +200,12 @@ def heldout_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--stack", type=int, default=5, help="seeds per process (the peers always train alone)")
+    parser.add_argument(
+        "--update",
+        choices=["reference", "compiled"],
+        default="reference",
+        help="the selected configurations' update path; compiled: stored as <run>-compiled, beside the reference run",
+    )
     parser.add_argument("--no-progress", action="store_true")
     plan_args(parser)
     root_arg(parser)
@@ -211,6 +217,7 @@ def heldout(args: argparse.Namespace) -> int:
     selected DDPG-Single."""
     from .. import protocol
     from ..config import load_run_config
+    from ..run.compiled import compiled_variant
     from ..run.tune import heldout_config
 
     seeds = list(protocol.TEST_SEEDS) if args.seeds is None else args.seeds
@@ -222,7 +229,8 @@ def heldout(args: argparse.Namespace) -> int:
             if args.which in ("today", "both"):
                 runs.append((load_run_config(protocol.TEST_PROFILE), [algo], seeds, args.stack))
             if args.which in ("selected", "both"):
-                runs.append((heldout_config(algo), [algo], seeds, args.stack))
+                config = heldout_config(algo)
+                runs.append((compiled_variant(config) if args.update == "compiled" else config, [algo], seeds, args.stack))
             if args.peers and algo == "ddpg_single":
                 peers = parse_algos("peers")
                 runs.append((heldout_config(algo), peers, list(protocol.TEST_SEEDS[:3]) if args.seeds is None else seeds, 1))

@@ -166,6 +166,11 @@ def build_agent(algo: str, env: UR5SuctionEnv, config: RunConfig, seed: int) -> 
     """What acts for ``algo``, and whether it takes per-joint observations: a learner of the cast wired to the env's
     sizes, or what an entry point builds (an entrant's of the cast, a reference or a peer, or an outside learner's)."""
     entrant = ENTRANTS.get(algo)
+    if config.learner.update == "compiled" and (entrant is None or entrant.role == "peer"):
+        raise ValueError(
+            f"{algo}: learner.update = 'compiled' is the cast's gradient step; a learner of its own runs its own update "
+            'and is trained with learner.update = "reference"'
+        )
     if entrant is not None and entrant.entry_point is not None:
         algo = entrant.entry_point
     if not is_entry_point(algo):

@@ -32,6 +32,7 @@ from envs.rollout import Episode
 
 from ..config import RunConfig
 from ..store import STARTED, claim_trial, is_complete, read_json, verify_trial, write_json
+from . import compiled
 from .agents import build_agent
 from .rollout import episode_seed, evaluate_per_target, evaluation_targets, summarize_evaluation
 from .trial import PROGRESS_EVERY_S, Progress, progress_summary, resume, save_checkpoint, write_live_rows, write_results
@@ -152,6 +153,7 @@ def train_group(
     updates: they train as separate groups, one after the other. With ``drop_diverged``, a seed that diverges is
     written as a diverged trial and :class:`SeedDiverged` raised (:func:`run_group`)."""
     torch.set_num_threads(config.train.torch_threads)
+    compiled.prepare(config)
     members = []
     try:
         for seed, run_dir in zip(seeds, run_dirs):

@@ -33,7 +33,7 @@ from ..store import (
     write_table,
     write_torch,
 )
-from . import provenance
+from . import compiled, provenance
 from .agents import entrant_id, is_entry_point
 from .checkpoint import load_checkpoint_file, save_checkpoint_file
 from .rollout import (
@@ -178,6 +178,7 @@ def write_results(
             "cpu": cpu_model(),
             "cpu_kind": cpu_kind(),
             "torch_threads": torch.get_num_threads(),
+            **compiled.provenance(config),
             "stack": len(group) if group else 1,
             "stack_seeds": list(group or (seed,)),
             "started_at": progress.started_at,

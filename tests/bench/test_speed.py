@@ -15,7 +15,7 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from algorithms import Dims, LearnerConfig, Transition, make_learner
 from algorithms.buffers import PrioritizedReplayBuffer
-from algorithms.learner import gradient_step
+from algorithms.learner import step_together
 from algorithms.networks import StackedMLP
 from envs import UR5SuctionEnv, forward_kinematics
 from harness.cast import wiring
@@ -110,10 +110,10 @@ def _ready_learner(algo: str, config: LearnerConfig = LearnerConfig()):
 def test_learner_update(benchmark, algo):
     learner = _ready_learner(algo)
     with FlopCounterMode(display=False) as counter:
-        gradient_step([learner])
+        step_together([learner])
     benchmark.group = "one gradient step, default sizes"
     benchmark.extra_info["flops"] = counter.get_total_flops()
-    benchmark(gradient_step, [learner])
+    benchmark(step_together, [learner])
 
 
 def _loop_forward_backward(nets, x):
@@ -214,26 +214,33 @@ def test_two_trials_with_jobs(benchmark, tmp_path, jobs):
 STACKS = [1, 2, 3, 5]
 
 
-def _ready_group(algo: str, k: int) -> list:
+UPDATES = ["reference", "compiled"]
+
+
+def _ready_group(algo: str, k: int, update: str = "reference") -> list:
     """K learners of one algorithm at the default sizes, seeds 0..K-1, each with its own full replay."""
     learners = []
     for seed in range(k):
-        learner = _ready_learner(algo)
+        learner = _ready_learner(algo, LearnerConfig(update=update))
         learner.rng = np.random.default_rng(seed)
         learners.append(learner)
     return learners
 
 
+@pytest.mark.parametrize("update", UPDATES)
 @pytest.mark.parametrize("k", STACKS)
 @pytest.mark.parametrize("algo", list(LEARNERS))
-def test_stacked_gradient_step(benchmark, algo, k):
-    """One gradient step of K seeds' learners as one stack (algorithms.learner.gradient_step)."""
-    learners = _ready_group(algo, k)
+def test_stacked_gradient_step(benchmark, algo, k, update):
+    """One gradient step of each of K seeds' learners (algorithms.learner.step_together), on either update path
+    (the compiled one compiled and warmed up before timing)."""
+    learners = _ready_group(algo, k, update)
     with FlopCounterMode(display=False) as counter:
-        gradient_step(learners)
+        step_together(learners)
+    for _ in range(3):
+        step_together(learners)
     benchmark.group = f"stacked gradient step: {algo}"
-    benchmark.extra_info.update(flops=counter.get_total_flops(), stack=k, algo=algo)
-    benchmark(gradient_step, learners)
+    benchmark.extra_info.update(flops=counter.get_total_flops(), stack=k, algo=algo, update=update)
+    benchmark(step_together, learners)
 
 
 # A short stacked group at the paper profile's schedule (one gradient step of 256 per 10 env steps): 30 episodes,
@@ -247,30 +254,35 @@ STACKED_TRIAL = [
 ]
 
 
-def _group_metas(tmp_path, algo: str, k: int) -> list[dict]:
+def _group_metas(tmp_path, algo: str, k: int, update: str = "reference") -> list[dict]:
     from harness.config import load_run_config
     from harness.run.group import run_group
     from harness.store import read_json
 
-    folders = [tmp_path / algo / f"k{k}" / f"seed_{s}" for s in range(k)]
+    folders = [tmp_path / algo / update / f"k{k}" / f"seed_{s}" for s in range(k)]
     for folder in folders:
         shutil.rmtree(folder, ignore_errors=True)
-    run_group(algo, list(range(k)), load_run_config("paper", STACKED_TRIAL), folders)
+    run_group(algo, list(range(k)), load_run_config("paper", [*STACKED_TRIAL, f"learner.update={update}"]), folders)
     return [read_json(folder / "meta.json") for folder in folders]
 
 
+@pytest.mark.parametrize("update", UPDATES)
 @pytest.mark.parametrize("k", STACKS)
 @pytest.mark.parametrize("algo", list(LEARNERS))
-def test_stacked_trial(benchmark, tmp_path, algo, k):
+def test_stacked_trial(benchmark, tmp_path, algo, k, update):
     """Env steps per second of all K seeds of a short group, updates, evaluation and bookkeeping included; and the
-    share of the group's wall time its gradient steps took (each seed's meta carries its share of each update)."""
+    share of the group's wall time its gradient steps took (each seed's meta carries its share of each update). The
+    compiled path is warmed up first (one untimed group: its one-time compile is reported in the run summary)."""
     benchmark.group = f"stacked group at the paper schedule: {algo}"
-    metas = benchmark.pedantic(_group_metas, args=(tmp_path, algo, k), rounds=1)
+    if update == "compiled":
+        _group_metas(tmp_path / "warm", algo, k, update)
+    metas = benchmark.pedantic(_group_metas, args=(tmp_path, algo, k, update), rounds=1)
     benchmark.extra_info.update(
         env_steps=sum(m["env_steps"] for m in metas),
         update_share=sum(m["update_time_s"] for m in metas) / max(m["wall_time_s"] for m in metas),
         stack=k,
         algo=algo,
+        update=update,
     )
 
 
