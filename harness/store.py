@@ -20,6 +20,7 @@ import hashlib
 import json
 import os
 import re
+import stat
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -121,29 +122,45 @@ def claim_trial(run_dir: Path) -> Iterator[bool]:
 
 
 @contextlib.contextmanager
-def exclusive(path: Path, what: str) -> Iterator[None]:
+def exclusive(path: Path, what: str, tries: int = 10) -> Iterator[None]:
     """Holds an exclusive lock on ``path`` (an ``flock``: the OS releases it when its process dies) with this
-    process's id in it, or raises :class:`Busy` naming ``what`` and the process that holds it. The file is opened
-    without following links and without truncating, so a planted link can neither reach nor empty a file elsewhere."""
+    process's id in it, or raises :class:`Busy` naming ``what`` and the process that holds it; the file is removed
+    when the lock is released, so a finished run leaves no lock file behind. The file is opened without following
+    links and without truncating, and written only once it is known to be a plain file with no other hard link: a
+    planted link, symbolic or hard, can neither reach nor empty a file elsewhere. Because a releasing holder removes
+    the file, a lock is held only on the file the path still names (checked after locking, retried a few times)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
-    except OSError as error:
-        raise StoreError(f"{path}: cannot be opened as a plain file ({error.strerror}): delete it") from None
-    try:
+    for _ in range(tries):
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
-            raise Busy(f"{what} is in use by process {holder}: wait for it to finish or stop it") from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, str(os.getpid()).encode(), 0)
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        except OSError as error:
+            raise StoreError(f"{path}: cannot be opened as a plain file ({error.strerror}): delete it") from None
         try:
-            yield
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+                raise Busy(f"{what} is in use by process {holder}: wait for it to finish or stop it") from None
+            mine = os.fstat(fd)
+            if not stat.S_ISREG(mine.st_mode) or mine.st_nlink > 1:
+                raise StoreError(f"{path}: a lock file must be a plain file with no other hard link: delete it")
+            try:
+                named = os.stat(path, follow_symlinks=False)
+            except FileNotFoundError:
+                continue  # its last holder removed it between our open and our lock: take the new one
+            if (named.st_dev, named.st_ino) != (mine.st_dev, mine.st_ino):
+                continue
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, str(os.getpid()).encode(), 0)
+            try:
+                yield
+            finally:
+                path.unlink(missing_ok=True)  # while still holding it: a later locker finds the path free
+                fcntl.flock(fd, fcntl.LOCK_UN)
+            return
         finally:
-            fcntl.flock(fd, fcntl.LOCK_UN)
-    finally:
-        os.close(fd)
+            os.close(fd)
+    raise Busy(f"{what}: its lock file kept changing under {tries} attempts: try again")
 
 
 STARTED = "started.json"

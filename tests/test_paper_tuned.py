@@ -242,8 +242,8 @@ def test_the_readmes_answer_is_pending_until_the_reading_exists_then_leads_with_
     plain, first, *_ = answer_sentences(tables, root)
     assert word_count(plain) <= MAX_WORDS and word_count(first) <= MAX_DETAIL_WORDS
     assert plain.startswith("Tuned at the paper's budget (400 episodes, 10 seeds), CD-MADDPG reaches 97% success")
-    assert "Against DDPG-Single's better configuration, its default, the margin is +5 points [" in plain
-    assert "the paper's +19: direction as the paper's, smaller" in plain  # E1, on the wider of bootstrap and Welch
+    assert "Its margin over DDPG-Single's better configuration (default) is +5 points [" in plain
+    assert "(paper +19): direction as the paper's, smaller" in plain  # E1, on the wider of bootstrap and Welch
     assert "no other learner's interval reaches 96%" in plain
     assert "the curiosity ablations are pending" in plain  # no ablation tables in this store
     assert "CD-MADDPG minus DDPG-Single +45 points [" in first and f"{words.LARGER}, against a tuned DDPG-Single" in first
@@ -263,7 +263,9 @@ def test_the_committed_reading_regenerates_byte_for_byte_from_the_store(tmp_path
     for path in tables.glob("paper_tuned_*"):
         path.unlink()
     written = write_reading(ROOT / "results" / "runs", tables, None)
-    committed = {p.name for p in TABLES.glob("paper_tuned_*") if not p.name.startswith("paper_tuned_tolerance")}
+    committed = {
+        p.name for p in TABLES.glob("paper_tuned_*") if not p.name.startswith(("paper_tuned_tolerance", "paper_tuned_robustness"))
+    }
     assert {p.name for p in written} == committed
     assert [p.name for p in written if not filecmp.cmp(p, TABLES / p.name, shallow=False)] == []
 

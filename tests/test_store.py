@@ -3,6 +3,7 @@ the readers' checks (a manifest checks every file and row of a trial; nothing ta
 table)."""
 
 import json
+import os
 import shutil
 
 import pandas as pd
@@ -139,6 +140,35 @@ def test_a_planted_lock_link_reaches_nothing(copy, tmp_path):
     with pytest.raises(StoreError, match="cannot be opened as a plain file"):
         run_group("ddpg_single", [0], tiny_config("train.episodes=4"), [folder])
     assert victim.read_text() == "keep me"
+
+
+def test_a_hard_linked_lock_is_refused_before_anything_is_written_to_it(copy, tmp_path):
+    """Round-3 attack 10: ``O_NOFOLLOW`` stops a symbolic link only; a hard link to a file elsewhere was truncated and
+    given a pid. Now a lock with a second link is refused before it is written."""
+    from harness.run.group import run_group
+
+    root, folder = copy
+    victim = tmp_path / "precious.txt"
+    victim.write_text("keep me")
+    (folder / ".lock").unlink(missing_ok=True)
+    os.link(victim, folder / ".lock")
+    with pytest.raises(StoreError, match="no other hard link"):
+        run_group("ddpg_single", [0], tiny_config("train.episodes=4"), [folder])
+    assert victim.read_text() == "keep me"
+
+
+def test_a_lock_is_removed_when_released_and_still_excludes_while_held(tmp_path):
+    from harness.store import Busy, exclusive
+
+    path = tmp_path / "run" / ".lock"
+    with exclusive(path, "the run"):
+        assert path.read_text() == str(os.getpid())
+        with pytest.raises(Busy, match=f"the run is in use by process {os.getpid()}"):
+            with exclusive(path, "the run"):
+                pass
+    assert not path.exists()  # a finished run leaves no lock file behind
+    with exclusive(path, "the run"):
+        assert path.exists()
 
 
 @pytest.mark.parametrize(

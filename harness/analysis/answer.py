@@ -19,7 +19,7 @@ from .. import paper_tuned as plan
 from .. import protocol
 from .. import tuned_ablations as ablation_plan
 from ..cast import label
-from . import ablation_reading, paper, words
+from . import ablation_reading, paper, robustness, words
 from .tuned_reading import trials_in
 from .verdict import paper_budget, selected_trials
 
@@ -29,20 +29,22 @@ FIGURE = (
     "(figures/paper_tuned_default_tuned.png)"
 )
 PLAIN = (
-    "Tuned at the paper's budget ({episodes:,} episodes, {n} seeds), CD-MADDPG reaches {success} success and "
-    "{distance} converged distance against the paper's {paper_success} ({success_word}) and {paper_distance} "
-    "({distance_word}); {others}. Against DDPG-Single's better configuration, its default, the margin is "
-    "{margin}, the paper's {paper_margin}: {margin_word}. At {tune:,} episodes {curiosity}, and selected {leaders} "
-    "lead DDPG-Single ({single}): a difference between selections."
+    "Tuned at the paper's budget ({episodes:,} episodes, {n} seeds), CD-MADDPG reaches {success} success "
+    "({success_word} {paper_success}) and {distance} distance ({distance_word} {paper_distance}); {others}. Its "
+    "margin over DDPG-Single's better configuration (default) is {margin} (paper {paper_margin}): "
+    "{margin_word}{margin_final}. At {tune:,} episodes {curiosity}; selected {leaders} lead DDPG-Single ({single}), "
+    "differences between selections."
 )
 PLAIN_PENDING = (
     "The answer at the paper's budget is pending: {done} of {total} `paper_tuned` trials are in (pre-registered: "
     'paper_repro.md, "paper_tuned").'
 )
 OTHERS = "{names} reach {paper_success} within their intervals"
-CURIOSITY = (
-    "{detected} curiosity ablation detects a difference (gains above {bound:.0f} points excluded in MADDPG-family configurations)"
-)
+"""Who else reaches the paper's success: tuned learners first (named bare, after the word "tuned"), the default
+DDPG-Single last."""
+CURIOSITY = "{detected} curiosity ablation detects a difference (MADDPG-family gains above {bound:.0f} points excluded)"
+ON_ANOTHER_FINAL = ", {difference} on the last 4 evaluations: depends on the final"
+ONE_SEED = ": rests on one seed"
 CURIOSITY_PENDING = "the curiosity ablations are pending ({done} of {total} trials in)"
 DETAILS = (
     (
@@ -57,14 +59,14 @@ DETAILS = (
     ),
     "**Tuned, {tune:,} episodes, held-out seeds** (final success, selected against default): {heldout}.",
     (
-        "**Which idea carries the gain** ({tune:,} episodes, {n_ablation} seeds per side, pre-registered A1-A4, "
-        "curiosity's side first, points): {ablations}."
+        "**Curiosity ablations** ({tune:,} episodes, {n_ablation} seeds a side, pre-registered, curiosity's side first, "
+        "points): {ablations}{bound}."
     ),
     (
         "**Between selections at {tune:,} episodes** (not decoupling alone): MADDPG minus DDPG-Single {s1} "
         "(uncorrected): {s1_word}; tuned DDPG, decoupled without a central critic, is at {ddpg_heldout} there and "
         "{ddpg_tuned} at {episodes:,} episodes. CD-MADDPG minus MADDPG {c1}: {c1_word}, where the pre-registered Holm "
-        "test reads {c1_direction} (p = {c1_holm:.2g})."
+        "test reads {c1_direction} (p = {c1_holm:.2g}){c1_fragile}."
     ),
 )
 DETAIL_PENDING = "**The pre-registered reading at the paper's budget**: pending, {done} of {total} trials in."
@@ -142,6 +144,7 @@ def plain_answer(tables_dir: Path, runs_root: Path) -> str:
         margin=_difference(e1),
         paper_margin=f"{100 * paper.HEADLINE['success']:+.0f}",
         margin_word=_word(e1, paper.HEADLINE["success"]),
+        margin_final=_on_another_final(tables_dir, plan.NAME, "E1"),
         curiosity=curiosity_clause(tables_dir, runs_root),
         tune=protocol.EPISODES,
         leaders=" and ".join(f"{label(a)} ({_percent(heldout[a]['selected'])})" for a in leaders),
@@ -149,20 +152,63 @@ def plain_answer(tables_dir: Path, runs_root: Path) -> str:
     )
 
 
+def _robustness_row(tables_dir: Path, reading: str, contrast: str, source: str) -> pd.Series | None:
+    """One row of a committed robustness table (:mod:`.robustness`), None before it exists."""
+    path = tables_dir / f"{reading}_robustness.csv"
+    if not path.exists():
+        return None
+    table = pd.read_csv(path, keep_default_na=False, na_values=[""])
+    rows = table[(table["id"] == contrast) & (table["source"] == source)]
+    return rows.iloc[0] if len(rows) else None
+
+
+def _on_another_final(tables_dir: Path, reading: str, contrast: str) -> str:
+    """Where a registered verdict depends on the final: its estimate on the mean of the last 4 evaluations."""
+    fragile = robustness.fragilities(tables_dir).get((reading, contrast))
+    row = _robustness_row(tables_dir, reading, contrast, "eval_last_4")
+    if fragile is None or not fragile.depends_on_the_final or row is None:
+        return ""
+    return ON_ANOTHER_FINAL.format(difference=_difference(row, ""))
+
+
+def _one_seed(tables_dir: Path, reading: str, contrast: str) -> str:
+    """``: rests on one seed`` where leaving one seed out changes the registered verdict."""
+    fragile = robustness.fragilities(tables_dir).get((reading, contrast))
+    return ONE_SEED if fragile is not None and fragile.rests_on_one_seed else ""
+
+
 def _others(tuned: pd.DataFrame, default: pd.DataFrame) -> str:
     """Who else reaches the paper's success: the other tuned learners and the default DDPG-Single whose interval (the
     wider of bootstrap and t) reaches the paper's value."""
-    candidates = [(f"tuned {label(a)}", _level(tuned, a, SUCCESS)) for a in ("maddpg", "ddpg", "ddpg_single")]
+    candidates = [(label(a), _level(tuned, a, SUCCESS)) for a in ("maddpg", "ddpg", "ddpg_single")]
     candidates.append((f"default {label('ddpg_single')}", _level(default, "ddpg_single", SUCCESS)))
     reach = [
-        f"{name} ({_percent(row['mean'])})"
+        (name, f"{name} ({_percent(row['mean'])})")
         for name, row in sorted(candidates, key=lambda c: -c[1]["mean"])
         if row["ci_high"] >= paper.SUCCESS_RATE
     ]
     if not reach:
         return f"no other learner's interval reaches {paper.SUCCESS_RATE:.0%}"
-    names = reach[0] if len(reach) == 1 else ", ".join(reach[:-1]) + " and " + reach[-1]
+    tuned_ones = [shown for name, shown in reach if not name.startswith("default ")]
+    default_ones = [shown for name, shown in reach if name.startswith("default ")]
+    parts = ([f"tuned {', '.join(tuned_ones)}"] if tuned_ones else []) + default_ones
+    names = parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
     return OTHERS.format(names=names, paper_success=f"{paper.SUCCESS_RATE:.0%}")
+
+
+BOUND_LOO = "; the {bound}-point bound is {loo:.0f} leaving one seed out"
+
+
+def _bound_loo(tables_dir: Path) -> str:
+    """The curiosity bound with one seed left out, from the ablations' robustness table ("" before it exists)."""
+    row = _robustness_row(
+        tables_dir, "tuned_ablations", f"bound:{robustness.BOUND_IDS[0]}-{robustness.BOUND_IDS[-1]}", "final_eval"
+    )
+    if row is None:
+        return ""
+    return BOUND_LOO.format(
+        bound=math.ceil(100 * row["estimate"]), loo=math.ceil(100 * (row["estimate"] + row["loo_largest_change"]))
+    )
 
 
 def curiosity_bound(pooled: pd.DataFrame) -> float:
@@ -241,7 +287,11 @@ def details(tables_dir: Path, runs_root: Path) -> list[str]:
     if pooled_csv.exists():
         pooled = pd.read_csv(pooled_csv).set_index("id")
         ablations = ablations_text(pooled)
-        items.append(DETAILS[3].format(tune=protocol.EPISODES, n_ablation=int(pooled["n"].min()), ablations=ablations))
+        items.append(
+            DETAILS[3].format(
+                tune=protocol.EPISODES, n_ablation=int(pooled["n"].min()), ablations=ablations, bound=_bound_loo(tables_dir)
+            )
+        )
         tuned = _final(tables_dir, plan.NAME)
         items.append(
             DETAILS[4].format(
@@ -255,6 +305,7 @@ def details(tables_dir: Path, runs_root: Path) -> list[str]:
                 c1_word=_word(pooled.loc["C1"]),
                 c1_direction=pooled.loc["C1", "direction"],
                 c1_holm=pooled.loc["C1", "p_holm"],
+                c1_fragile=_one_seed(tables_dir, "tuned_ablations", "C1"),
             )
         )
     return items

@@ -18,7 +18,7 @@ from ..cast import RANDOM, label
 from ..costs import projected_trial_hours, sweep_status, sweep_totals
 from ..store import load_meta, write_text
 from ..thresholds import thresholds_of
-from . import ablation_reading, ablations, heldout, paper, summary, tuned_reading, tuning, verdict
+from . import ablation_reading, ablations, heldout, paper, robustness, summary, tuned_reading, tuning, update_paths, verdict
 from .answer import answer_section, word_differences_section
 from .bench import summarize as summarize_bench
 from .calibration import calibration_section
@@ -468,6 +468,8 @@ def section_builders(tables_dir: Path, profile: str, runs_root: Path | None = No
         "calibration": lambda: calibration_section(tables_dir),
         "tuned_ablations_preregistration": ablations.preregistration_section,
         "tuned_ablations_reading": lambda: ablation_reading.reading_section(tables_dir, runs),
+        "update_paths": lambda: update_paths.reading_section(tables_dir, runs),
+        "robustness": lambda: robustness.fragility_section(tables_dir),
     }
 
 

@@ -30,8 +30,10 @@ DESCENT_FRACTION = 0.1
 """The "initial descent" of a distance curve: its drop over the first 10% of training."""
 CONVERGENCE_FRACTION = 0.1
 """"Converges": the last 10% of training against the 10% before it."""
-DERIVED_SOURCES = ("initial_descent", "late_trend")
-"""Per-seed quantities of the training curves beside the finals' sources (:func:`Results.scores`)."""
+DERIVED_SOURCES = ("initial_descent", "late_trend", "eval_last_4")
+"""Per-seed quantities beside the finals' sources (:func:`Results.scores`): of the training curves, and the mean of
+the last :data:`LAST_EVALUATIONS` evaluations (a final that one noisy snapshot cannot swing)."""
+LAST_EVALUATIONS = 4
 
 
 @dataclass(frozen=True)
@@ -120,6 +122,10 @@ class Results:
 
         return dataclasses.replace(self, episodes=pick(self.episodes), evals=pick(self.evals), meta=pick(self.meta))
 
+    def seeds(self, arm: str) -> list[int]:
+        """The seeds of one arm, in order."""
+        return sorted(int(s) for s in set(self.evals.loc[self.evals["algo"] == arm, "seed"]))
+
     def config(self, arm: str | None = None) -> RunConfig:
         """An arm's resolved configuration; without ``arm``, the one every arm shares (a ValueError when they differ)."""
         if arm is not None:
@@ -166,6 +172,8 @@ class Results:
                 values = initial_descent(self.episodes, arm)
             elif source == "late_trend":
                 values = late_trend(self.episodes, arm, metric)
+            elif source == "eval_last_4":
+                values = last_evaluations(self.evals, arm, metric, LAST_EVALUATIONS)
             elif source in FINAL_SOURCES:
                 values = seed_values(self.finals, arm, source, metric)
             else:
@@ -210,6 +218,14 @@ def initial_descent(episodes: pd.DataFrame, arm: str) -> np.ndarray:
     x, smoothed = curves(episodes, arm, "min_horizontal_distance_m")
     k = max(1, int(DESCENT_FRACTION * len(x))) - 1
     return smoothed[:, min(smoothing_window(len(x)), k + 1) - 1] - smoothed[:, k]
+
+
+def last_evaluations(evals: pd.DataFrame, arm: str, metric: str, k: int) -> np.ndarray:
+    """Per seed (in seed order): the mean of ``metric`` over its last ``k`` evaluations (``success`` reads the
+    evaluations' success rate)."""
+    column = "success_rate" if metric == "success" else metric
+    rows = evals[evals.algo == arm].sort_values(["seed", "episode"])
+    return rows.groupby("seed", sort=True)[column].apply(lambda s: s.iloc[-k:].mean()).to_numpy(np.float64)
 
 
 def late_trend(episodes: pd.DataFrame, arm: str, column: str) -> np.ndarray:

@@ -120,7 +120,7 @@ def tuning_options(parser: argparse.ArgumentParser) -> None:
 def tuning(args: argparse.Namespace) -> int:
     """The tuning study's tables and figure and, for the committed studies, the pre-registered readings of the committed
     store (each once all its trials are in); the documents' sections are ``report``'s to rewrite."""
-    from ..analysis import ablation_reading, tuned_reading
+    from ..analysis import ablation_reading, robustness, tuned_reading, update_paths
     from ..analysis.tuning import write_tuning
     from ..study import TUNING_ROOT
 
@@ -132,6 +132,8 @@ def tuning(args: argparse.Namespace) -> int:
     paths = write_tuning(root, tables, figures)
     if not own:
         paths += [*tuned_reading.write_reading(RUNS_DIR, tables, figures), *ablation_reading.write_reading(RUNS_DIR, tables)]
+        paths += update_paths.write_reading(RUNS_DIR, tables)
+        paths += robustness.write_robustness(RUNS_DIR, tables)
     for path in paths:
         print(path)
     if not own:
