@@ -116,7 +116,8 @@ class LearnerConfig:
 
         for name in ("hidden_sizes", "forward_hidden_sizes"):
             sizes = getattr(self, name)
-            need(len(sizes) >= 1 and all(isinstance(h, int) and h >= 1 for h in sizes), name, "needs positive int widths")
+            widths = all(isinstance(h, int) and not isinstance(h, bool) and h >= 1 for h in sizes)
+            need(len(sizes) >= 1 and widths, name, "needs positive int widths (true is not a width)")
         for name in ("actor_lr", "critic_lr", "forward_lr", "per_eps"):
             need(getattr(self, name) > 0, name, "must be > 0")
         for name in ("grad_clip_norm", "actor_output_init", "action_l2"):

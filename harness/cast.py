@@ -135,15 +135,25 @@ LABEL = re.compile(r"[A-Za-z0-9][\w .,+()-]{0,39}")
 Markdown, a path or code."""
 
 
-def show_as(algo: str, text: str) -> None:
-    """Shows the outside learner ``algo`` as ``text`` from now on; a ValueError for a text that is not a :data:`LABEL`,
-    a built-in entrant's id, or a second label for the same id."""
+def check_label(algo: str, text: object) -> None:
+    """A ValueError unless ``text`` may label the outside learner ``algo``: a :data:`LABEL`, not for a built-in
+    entrant's id, and not a label another entrant has (a cast label or another outside learner's: two legend lines of
+    one name), nor a second label for the same id."""
     if not isinstance(text, str) or not LABEL.fullmatch(text):
         raise ValueError(f"{algo}: label {text!r} is not up to 40 letters, digits, spaces and _.,+()-")
     if algo in ENTRANTS:
         raise ValueError(f"{algo}: a built-in entrant keeps its own label ({ENTRANTS[algo].label!r})")
-    if OUTSIDE_LABELS.setdefault(algo, text) != text:
+    taken = {e.label.casefold(): e.id for e in ENTRANTS.values()} | {t.casefold(): a for a, t in OUTSIDE_LABELS.items()}
+    if taken.get(text.casefold(), algo) != algo:
+        raise ValueError(f"{algo}: label {text!r} is {taken[text.casefold()]}'s: an entrant's label is its own")
+    if OUTSIDE_LABELS.get(algo, text) != text:
         raise ValueError(f"{algo}: labelled both {OUTSIDE_LABELS[algo]!r} and {text!r}")
+
+
+def show_as(algo: str, text: str) -> None:
+    """Shows the outside learner ``algo`` as ``text`` from now on (:func:`check_label` first)."""
+    check_label(algo, text)
+    OUTSIDE_LABELS[algo] = text
 
 
 def label(algo: str) -> str:

@@ -377,6 +377,10 @@ def _check_rows(run_dir: Path, meta: dict[str, Any], rows: dict[str, Any], remed
             raise StoreError(f"{path}: {actual} rows where its recorded config gives {want}: {remedy}")
 
 
+CANONICAL_SEED = re.compile(r"0|[1-9][0-9]{0,18}")
+"""A seed as a folder names it: a non-negative integer without leading zeros (and below 2^63)."""
+
+
 def check_place(run_dir: Path, manifest: dict[str, Any]) -> dict[str, str]:
     """A trial in the store sits at ``<profile>/<algo>/seed_<n>``, and its manifest must say the same, in names a
     profile or algorithm may have (so a path built from them stays where it is built). Returns the place."""
@@ -386,6 +390,11 @@ def check_place(run_dir: Path, manifest: dict[str, Any]) -> dict[str, str]:
     if place != recorded or not all(SAFE_NAME.fullmatch(value) for value in place.values()):
         raise StoreError(
             f"{run_dir}: its manifest names {recorded}, its place in the store {place}: move the folder back or delete it"
+        )
+    if not CANONICAL_SEED.fullmatch(place["seed"]) or isinstance(manifest.get("seed"), bool):
+        # seed_00 beside seed_0 would be a second trial of seed 0, counted twice in every mean
+        raise StoreError(
+            f"{run_dir}: a seed folder is named seed_<n> with n in canonical form (seed_{place['seed'].lstrip('0') or '0'})"
         )
     return place
 

@@ -63,3 +63,16 @@ def test_first_difference_counts_a_missing_row_or_column():
     assert first_difference(a, a.copy()) is None
     assert first_difference(a.head(2), a) == (3, "rows")
     assert first_difference(a.drop(columns="x"), a) == (1, "x")
+
+
+def test_an_unfinished_trial_is_listed_as_skipped_with_why_and_a_learners_label_is_shown(tmp_path):
+    root, folder = _fresh(tmp_path)
+    unfinished = root / "smoke" / "maddpg" / "seed_4"
+    unfinished.mkdir(parents=True)
+    (unfinished / "checkpoint.pt").write_bytes(b"")
+    done = subprocess.run([sys.executable, "-m", "harness", "compare", str(root)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert (
+        "skipped 1 unfinished trial(s): smoke/maddpg/seed_4 (still training or stopped: a checkpoint, no manifest)" in done.stdout
+    )
+    assert compare_stores(root)["learner"].tolist() == ["DDPG-Single"]

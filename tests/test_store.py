@@ -253,3 +253,23 @@ def test_a_name_held_by_a_started_trial_of_another_configuration_is_refused_befo
     check_same_config(tmp_path, "smoke", first.to_dict())
     with pytest.raises(StoreError, match="has started training"):
         check_same_config(tmp_path, "smoke", second.to_dict())
+
+
+def test_a_seed_folder_in_non_canonical_form_is_refused_not_counted_twice(copy):
+    """Round-3 attack 12: ``seed_00`` beside ``seed_0`` (manifest seed "00") was counted as a second seed 0."""
+    from harness.store import completed_trials
+
+    root, folder = copy
+    twin = folder.parent / "seed_00"
+    shutil.copytree(folder, twin)
+    rewrite_manifest(twin, seed="00")
+    with pytest.raises(StoreError, match=r"seed_00: a seed folder is named seed_<n> with n in canonical form \(seed_0\)"):
+        completed_trials(root, "smoke")
+
+
+def test_a_boolean_is_not_a_layer_width():
+    """Round-3 attack 19: ``hidden_sizes = [16, true]`` was accepted as a layer of width 1."""
+    from algorithms import LearnerConfig
+
+    with pytest.raises(ValueError, match=r"hidden_sizes=\(16, True\): needs positive int widths"):
+        LearnerConfig(hidden_sizes=(16, True))

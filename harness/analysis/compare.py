@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from ..cast import label
 from ..cpukind import recorded_kind
 from ..store import MANIFEST, RUNS_DIR, config_hash, read_json
 from .results import Results
@@ -43,8 +44,21 @@ def compare_stores(fresh_root: Path, committed_root: Path = RUNS_DIR) -> pd.Data
         committed = Results.open(committed_root, profile) if (Path(committed_root) / profile).is_dir() else None
         for meta in fresh.meta.to_dict("records"):
             algo, seed = str(meta["algo"]), int(meta["seed"])
-            rows.append({"profile": profile, "algo": algo, "seed": seed, **_compare(fresh, committed, algo, seed, meta)})
-    return pd.DataFrame(rows, columns=["profile", "algo", "seed", "fresh_kind", "committed_kind", "verdict", "detail"])
+            row = {"profile": profile, "algo": algo, "learner": label(algo), "seed": seed}
+            rows.append(row | _compare(fresh, committed, algo, seed, meta))
+    columns = ["profile", "algo", "learner", "seed", "fresh_kind", "committed_kind", "verdict", "detail"]
+    return pd.DataFrame(rows, columns=columns)
+
+
+def unfinished_trials(root: Path) -> list[str]:
+    """Each trial folder under ``root`` that :func:`compare_stores` leaves out because it has no manifest (it has not
+    finished), as ``<profile>/<algo>/seed_<n> (why)``."""
+    skipped = []
+    for folder in sorted(Path(root).glob("*/*/seed_*")):
+        if folder.is_dir() and not (folder / MANIFEST).exists():
+            why = "still training or stopped: a checkpoint, no manifest" if (folder / "checkpoint.pt").exists() else "no manifest"
+            skipped.append(f"{folder.relative_to(root)} ({why})")
+    return skipped
 
 
 def _compare(fresh: Results, committed: Results | None, algo: str, seed: int, meta: dict) -> dict[str, str]:
@@ -113,7 +127,11 @@ def _seeds(results: Results, algo: str) -> list[int]:
     return sorted(set(results.episodes.loc[results.episodes["algo"] == algo, "seed"]))
 
 
-def compare_markdown(table: pd.DataFrame) -> str:
-    """The comparison as a Markdown table, one row per fresh trial, with a count of each verdict under it."""
+def compare_markdown(table: pd.DataFrame, skipped: list[str] | None = None) -> str:
+    """The comparison as a Markdown table, one row per fresh trial, with a count of each verdict under it and the
+    unfinished trials it left out (:func:`unfinished_trials`), each with why."""
     counts = ", ".join(f"{n} {verdict}" for verdict, n in table["verdict"].value_counts().items())
-    return f"{table.to_markdown(index=False)}\n\n{len(table)} fresh trial(s): {counts}\n"
+    text = f"{table.to_markdown(index=False)}\n\n{len(table)} fresh trial(s): {counts}\n"
+    if skipped:
+        text += f"skipped {len(skipped)} unfinished trial(s): {', '.join(skipped)}\n"
+    return text

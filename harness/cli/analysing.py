@@ -162,14 +162,14 @@ def compare_options(parser: argparse.ArgumentParser) -> None:
 
 def compare(args: argparse.Namespace) -> int:
     """Fresh trials beside the committed ones; exit status 1 when any differs beyond what the CPU kinds explain."""
-    from ..analysis.compare import compare_markdown, compare_stores
+    from ..analysis.compare import compare_markdown, compare_stores, unfinished_trials
 
     if not args.fresh.is_dir():
         return fail(f"{args.fresh} is not a directory: give the --root you trained into")
     table = compare_stores(args.fresh, args.against)
     if table.empty:
         return fail(f"no finished trials under {args.fresh}")
-    print(compare_markdown(table), end="")
+    print(compare_markdown(table, unfinished_trials(args.fresh)), end="")
     return 1 if (table["verdict"] == "differs").any() else 0
 
 

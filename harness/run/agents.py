@@ -15,7 +15,7 @@ from algorithms import Dims, Transition, make_learner
 from envs import ScriptedIKPolicy, UR5SuctionEnv
 from envs.parallel import agent_observations
 
-from ..cast import ENTRANTS, LABEL, wiring
+from ..cast import ENTRANTS, check_label, wiring
 from ..config import RunConfig
 
 
@@ -183,6 +183,6 @@ def build_agent(algo: str, env: UR5SuctionEnv, config: RunConfig, seed: int) -> 
     if missing:
         kind = type(agent).__name__
         raise TypeError(f"{algo} returned a {kind} without {', '.join(missing)} (see harness.run.agents.Agent)")
-    if hasattr(agent, "label") and not (isinstance(agent.label, str) and LABEL.fullmatch(agent.label)):
-        raise ValueError(f"{algo}: label {agent.label!r} is not up to 40 letters, digits, spaces and _.,+()-")
+    if hasattr(agent, "label"):
+        check_label(entrant_id(algo), agent.label)
     return agent, bool(getattr(agent, "multi_agent", False))
