@@ -223,12 +223,42 @@ class Busy(StoreError):
     """Another process holds the lock (a trial it trains, a study it runs)."""
 
 
-def read_json(path: Path) -> dict[str, Any] | None:
-    """The JSON object in ``path``; None when there is no such file; a :class:`StoreError` naming it when it is damaged."""
+JSON_MAX_BYTES = 4 * 1024 * 1024
+"""The largest JSON file the store reads (a trial's meta.json is a few kB): a planted sparse 100 GB file is refused."""
+
+
+def read_bounded(path: Path, limit: int) -> bytes | None:
+    """The bytes of a plain file of at most ``limit`` bytes; None when there is no such file; a :class:`StoreError`
+    for a link, a FIFO or device (opened without blocking, never followed) or a file over the limit."""
     try:
-        return json.loads(Path(path).read_text())
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
     except FileNotFoundError:
         return None
+    except OSError as error:
+        raise StoreError(f"{path}: cannot be read as a plain file ({error.strerror}): delete it") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise StoreError(f"{path}: not a plain file (a FIFO, device or folder): delete it")
+        if info.st_size > limit:
+            raise StoreError(f"{path}: {info.st_size:,} bytes, over the {limit:,} this file may have: delete it")
+        with os.fdopen(os.dup(fd), "rb") as handle:
+            data = handle.read(limit + 1)
+        if len(data) > limit:
+            raise StoreError(f"{path}: grew over the {limit:,} bytes this file may have while being read: delete it")
+        return data
+    finally:
+        os.close(fd)
+
+
+def read_json(path: Path, limit: int = JSON_MAX_BYTES) -> dict[str, Any] | None:
+    """The JSON object in ``path``; None when there is no such file; a :class:`StoreError` naming it when it is
+    damaged, not a plain file, or larger than ``limit`` (:func:`read_bounded`)."""
+    data = read_bounded(Path(path), limit)
+    if data is None:
+        return None
+    try:
+        return json.loads(data.decode())
     except (json.JSONDecodeError, UnicodeDecodeError) as error:
         raise StoreError(
             f"{path} is not valid JSON ({error}): restore it (git checkout -- {path}) or delete its trial folder"
@@ -302,13 +332,23 @@ def _fingerprint(run_dir: Path) -> tuple:
     return tuple(stats)
 
 
+MAX_EPISODES = 10_000_000
+"""The most training episodes (and evaluation targets) a recorded config may name: 500 times the paper's 20,000,
+far beyond anything trained here, so a planted ``episodes = 10**11`` is refused rather than counted."""
+
+
 def expected_rows(config: dict[str, Any]) -> dict[str, int]:
     """The rows a complete trial of this resolved config has: every episode; an evaluation before training, every
     ``eval_every`` episodes and at the end; per-target rows ``eval_episodes`` per evaluation."""
     train = config["train"]
-    episodes, every = int(train["episodes"]), int(train["eval_every"])
-    evals = len({0, episodes, *range(every, episodes + 1, every)})
-    return {"episodes": episodes, "evals": evals, "eval_targets": evals * int(train["eval_episodes"])}
+    episodes, every, per_evaluation = (train.get(k) for k in ("episodes", "eval_every", "eval_episodes"))
+    if not all(
+        isinstance(v, int) and not isinstance(v, bool) and 0 < v <= MAX_EPISODES for v in (episodes, every, per_evaluation)
+    ):
+        raise StoreError(f"a recorded train config with episodes, eval_every or eval_episodes not in 1..{MAX_EPISODES:,}")
+    # 0, every multiple of eval_every up to the budget, and the budget itself (counted once): arithmetic, no set
+    evals = 1 + episodes // every + (episodes % every != 0)
+    return {"episodes": episodes, "evals": evals, "eval_targets": evals * per_evaluation}
 
 
 def verify_trial(run_dir: Path) -> dict[str, Any]:

@@ -273,3 +273,35 @@ def test_a_boolean_is_not_a_layer_width():
 
     with pytest.raises(ValueError, match=r"hidden_sizes=\(16, True\): needs positive int widths"):
         LearnerConfig(hidden_sizes=(16, True))
+
+
+def test_a_recorded_budget_of_a_hundred_billion_episodes_is_refused_not_counted(copy):
+    """Round-3 attack 14: ``episodes = 10**11, eval_every = 1`` in meta.json made the row check build a set of 10^11
+    numbers (a MemoryError, else the OOM killer); the count is now arithmetic and the budget bounded."""
+    from harness.store import read_json, verify_trial, write_json, write_manifest
+
+    _, folder = copy
+    meta = read_json(folder / "meta.json")
+    meta["config"]["train"] |= {"episodes": 10**11, "eval_every": 1}
+    write_json(folder / "meta.json", meta)
+    with pytest.raises(StoreError, match="its config has no readable train budget"):
+        write_manifest(folder)
+        verify_trial(folder)
+
+
+@pytest.mark.parametrize("plant", ["sparse", "fifo", "device_link"])
+def test_every_json_read_is_bounded_and_of_plain_files_only(tmp_path, plant):
+    """Round-3 attack 13: a sparse 100 GB manifest.json, a link to /dev/zero or a FIFO gave MemoryError tracebacks or
+    hung ``watch``; each is now one StoreError, at once."""
+    from harness.store import read_json
+
+    path = tmp_path / "manifest.json"
+    if plant == "sparse":
+        with open(path, "wb") as handle:
+            handle.truncate(100 * 2**30)
+    elif plant == "fifo":
+        os.mkfifo(path)
+    else:
+        path.symlink_to("/dev/zero")
+    with pytest.raises(StoreError, match="over the|not a plain file|cannot be read as a plain file"):
+        read_json(path)
