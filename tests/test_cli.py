@@ -18,6 +18,7 @@ def test_nothing_is_written_outside_root_or_out(small_store, tmp_path):
 
     repo = Path(__file__).resolve().parents[1]
     watched = [*sorted((repo / "results/tables").iterdir()), *sorted((repo / "figures").iterdir()), repo / "README.md"]
+    watched.append(repo / "paper_repro.md")
     before = {p: p.stat().st_mtime_ns for p in watched}
     root, _ = copied_store(small_store, tmp_path)
     for command in ("aggregate", "figures"):
@@ -30,6 +31,9 @@ def test_nothing_is_written_outside_root_or_out(small_store, tmp_path):
     assert refused.returncode == 2 and "--out" in refused.stderr and "Traceback" not in refused.stderr
     missing = harness_cli("report", "--profile", "smoke", "--tables", empty, "--out", tmp_path / "docs")
     assert missing.returncode == 2 and "no tables of profile 'smoke'" in missing.stderr
+    own = harness_cli("report", "--profile", "smoke", "--root", root)  # round-3 attack 3: it rewrote paper_repro.md
+    assert own.returncode == 0, own.stderr
+    assert (root / "paper_repro.md").exists() and (root / "README.md").exists()  # written under the root it was given
     assert {p: p.stat().st_mtime_ns for p in watched} == before
 
 

@@ -69,6 +69,7 @@ def summarize(path: Path) -> str:
         )
     lines += _end_to_end(by_name, median, peak if peak_name in by_name else None)
     lines += _stacking(by_name, median, peak if peak_name in by_name else None)
+    lines += update_paths(by_name)
     lines += _targets(by_name, median)
     return "\n".join(lines) + "\n"
 
@@ -269,3 +270,46 @@ def _targets(by_name: dict, median: dict) -> list[str]:
 
 if __name__ == "__main__":
     print(summarize(Path(sys.argv[1])), end="")
+
+
+UPDATE_STEP, UPDATE_SEGMENT = "test_update_path_step", "test_update_path_segment"
+STEP_FLOOR, SEGMENT_FLOOR = 1.5, 1.3
+"""The speed issue's floors for compiled over reference: the update at K = 3, a measured `paper`-settings segment."""
+
+
+def _by_params(by_name: dict, prefix: str) -> dict[tuple, dict]:
+    """The benchmarks of one test keyed by their (algo, K, update) from ``extra_info``."""
+    return {
+        (b["extra_info"]["algo"], b["extra_info"]["stack"], b["extra_info"]["update"]): b
+        for name, b in by_name.items()
+        if name.startswith(prefix + "[")
+    }
+
+
+def update_paths(by_name: dict) -> list[str]:
+    """Compiled over reference, per learner: the gradient step's speed-up at K = 1 and 3, and a group of 3 seeds'
+    env-step throughput at the paper schedule, each a ratio of medians measured in this run, against the floors."""
+    steps, segments = _by_params(by_name, UPDATE_STEP), _by_params(by_name, UPDATE_SEGMENT)
+    if not steps and not segments:
+        return []
+    lines = [
+        "",
+        "## Update paths: compiled over reference (same run, 1 torch thread)",
+        "",
+        f"Step: one gradient step of each of K seeds (compiled warmed up), reference median over compiled median; floor "
+        f"{STEP_FLOOR}x at K = 3. Segment: env steps per second of a group of 3 seeds, 30 episodes at the `paper` "
+        f"schedule, everything included (compiled warmed up first), compiled over reference; floor {SEGMENT_FLOOR}x.",
+        "",
+        "| learner | step, K = 1 | step, K = 3 | segment, K = 3 |",
+        "|---|---|---|---|",
+    ]
+    for algo in LEARNERS:
+        cells = []
+        for k in (1, 3):
+            pair = [steps.get((algo, k, path)) for path in ("reference", "compiled")]
+            cells.append("?" if None in pair else f"{pair[0]['stats']['median'] / pair[1]['stats']['median']:.2f}x")
+        pair = [segments.get((algo, 3, path)) for path in ("reference", "compiled")]
+        rate = lambda b: b["extra_info"]["env_steps"] / b["stats"]["median"]  # noqa: E731
+        cells.append("?" if None in pair else f"{rate(pair[1]) / rate(pair[0]):.2f}x")
+        lines.append(f"| {algo} | " + " | ".join(cells) + " |")
+    return lines

@@ -83,10 +83,15 @@ def sensitivity(args: argparse.Namespace) -> int:
 
 def report_options(parser: argparse.ArgumentParser) -> None:
     profile_arg(parser)
-    parser.add_argument("--tables", type=Path, default=TABLES_DIR, help="where the tables are")
+    parser.add_argument(
+        "--tables", type=Path, default=None, help="where the tables are (default: results/tables, or <root>/tables)"
+    )
     parser.add_argument("--root", type=Path, default=RUNS_DIR, help="where the trials are (default: results/runs)")
     parser.add_argument(
-        "--out", type=Path, default=None, help="write the filled README.md and paper_repro.md here (required with other --tables)"
+        "--out",
+        type=Path,
+        default=None,
+        help="write the filled README.md and paper_repro.md here (default with another --root: that root)",
     )
 
 
@@ -95,6 +100,11 @@ def report(args: argparse.Namespace) -> int:
     from ..analysis.report import DOCUMENTS, update_documents
 
     documents = DOCUMENTS
+    own = args.root.resolve() != RUNS_DIR.resolve()  # a store of one's own: nothing is written outside it unless told
+    if args.tables is None:
+        args.tables = args.root / "tables" if own else TABLES_DIR
+    if args.out is None and own:
+        args.out = args.root
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         documents = tuple(Path(shutil.copy(doc, args.out / doc.name)) for doc in DOCUMENTS)

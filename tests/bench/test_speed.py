@@ -227,19 +227,28 @@ def _ready_group(algo: str, k: int, update: str = "reference") -> list:
     return learners
 
 
-@pytest.mark.parametrize("update", UPDATES)
 @pytest.mark.parametrize("k", STACKS)
 @pytest.mark.parametrize("algo", list(LEARNERS))
-def test_stacked_gradient_step(benchmark, algo, k, update):
-    """One gradient step of each of K seeds' learners (algorithms.learner.step_together), on either update path
-    (the compiled one compiled and warmed up before timing)."""
-    learners = _ready_group(algo, k, update)
+def test_stacked_gradient_step(benchmark, algo, k):
+    """One gradient step of each of K seeds' learners (algorithms.learner.step_together, the reference path)."""
+    learners = _ready_group(algo, k)
     with FlopCounterMode(display=False) as counter:
         step_together(learners)
+    benchmark.group = f"stacked gradient step: {algo}"
+    benchmark.extra_info.update(flops=counter.get_total_flops(), stack=k, algo=algo)
+    benchmark(step_together, learners)
+
+
+@pytest.mark.parametrize("update", UPDATES)
+@pytest.mark.parametrize("k", [1, 3])
+@pytest.mark.parametrize("algo", list(LEARNERS))
+def test_update_path_step(benchmark, algo, k, update):
+    """One gradient step of each of K seeds' learners on either update path (compiled and warmed up first)."""
+    learners = _ready_group(algo, k, update)
     for _ in range(3):
         step_together(learners)
-    benchmark.group = f"stacked gradient step: {algo}"
-    benchmark.extra_info.update(flops=counter.get_total_flops(), stack=k, algo=algo, update=update)
+    benchmark.group = f"update path, gradient step: {algo}"
+    benchmark.extra_info.update(stack=k, algo=algo, update=update)
     benchmark(step_together, learners)
 
 
@@ -266,24 +275,32 @@ def _group_metas(tmp_path, algo: str, k: int, update: str = "reference") -> list
     return [read_json(folder / "meta.json") for folder in folders]
 
 
-@pytest.mark.parametrize("update", UPDATES)
 @pytest.mark.parametrize("k", STACKS)
 @pytest.mark.parametrize("algo", list(LEARNERS))
-def test_stacked_trial(benchmark, tmp_path, algo, k, update):
+def test_stacked_trial(benchmark, tmp_path, algo, k):
     """Env steps per second of all K seeds of a short group, updates, evaluation and bookkeeping included; and the
-    share of the group's wall time its gradient steps took (each seed's meta carries its share of each update). The
-    compiled path is warmed up first (one untimed group: its one-time compile is reported in the run summary)."""
+    share of the group's wall time its gradient steps took (each seed's meta carries its share of each update)."""
     benchmark.group = f"stacked group at the paper schedule: {algo}"
-    if update == "compiled":
-        _group_metas(tmp_path / "warm", algo, k, update)
-    metas = benchmark.pedantic(_group_metas, args=(tmp_path, algo, k, update), rounds=1)
+    metas = benchmark.pedantic(_group_metas, args=(tmp_path, algo, k), rounds=1)
     benchmark.extra_info.update(
         env_steps=sum(m["env_steps"] for m in metas),
         update_share=sum(m["update_time_s"] for m in metas) / max(m["wall_time_s"] for m in metas),
         stack=k,
         algo=algo,
-        update=update,
     )
+
+
+@pytest.mark.parametrize("update", UPDATES)
+@pytest.mark.parametrize("algo", list(LEARNERS))
+def test_update_path_segment(benchmark, tmp_path, algo, update):
+    """A measured `paper`-settings segment of a group of 3 seeds on either update path: env steps per second,
+    everything included; the compiled path warmed up first by one untimed group (its one-time compile is not
+    timed here)."""
+    benchmark.group = f"update path, group of 3 at the paper schedule: {algo}"
+    if update == "compiled":
+        _group_metas(tmp_path / "warm", algo, 3, update)
+    metas = benchmark.pedantic(_group_metas, args=(tmp_path, algo, 3, update), rounds=1)
+    benchmark.extra_info.update(env_steps=sum(m["env_steps"] for m in metas), stack=3, algo=algo, update=update)
 
 
 def test_env_step_in_a_batch_of_5(benchmark):
