@@ -60,3 +60,26 @@ def test_the_committed_calibration_tables_are_those_of_the_committed_trials(tmp_
     paths = write_calibration(RESULTS_DIR / plan.ROOT, tmp_path, tmp_path / "figures")
     for path in (p for p in paths if p.suffix in (".csv", ".md")):
         assert path.read_bytes() == (TABLES_DIR / path.name).read_bytes(), f"{path.name}: run python -m harness calibrate"
+
+
+def test_learning_speed_reads_steps_to_90_percent_with_censoring_and_the_area_under_each_curve():
+    import pandas as pd
+    import pytest
+
+    from harness.analysis.calibration import learning_speed
+
+    evals = pd.DataFrame(
+        {
+            "algo": "a",
+            "seed": [0] * 3 + [1] * 3,
+            "episode": [0, 50, 100] * 2,
+            "env_steps": [0, 500, 900, 0, 600, 1000],
+            "success_rate": [0.0, 0.95, 1.0, 0.0, 0.5, 0.8],  # seed 1 never reaches 90%
+            "final_distance_m": [0.3, 0.1, 0.05, 0.3, 0.2, 0.1],
+        }
+    )
+    speed = learning_speed(evals, "a").set_index("seed")
+    assert speed.loc[0, "steps_to_90"] == 500 and not speed.loc[0, "censored"]
+    assert speed.loc[1, "steps_to_90"] == 1000 and speed.loc[1, "censored"]  # censored at its last evaluation
+    assert speed.loc[0, "success_auc"] == pytest.approx((0.95 / 2 + (0.95 + 1.0) / 2) / 2)
+    assert speed.loc[1, "distance_auc"] == pytest.approx(((0.3 + 0.2) / 2 + (0.2 + 0.1) / 2) / 2)
