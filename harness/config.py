@@ -163,6 +163,11 @@ def _profile_values(profile: str, seen: tuple[str, ...]) -> dict[str, dict[str, 
     except tomllib.TOMLDecodeError as error:
         raise ValueError(f"{path}: not valid TOML ({error})") from None
     base = values.pop("extends", None)
+    if base is not None and not isinstance(base, str):
+        raise ValueError(f'{path.name}: extends = {base!r}: it names another profile, as a string (extends = "quick")')
+    tables = [name for name, table in values.items() if name in SECTIONS and not isinstance(table, dict)]
+    if tables:
+        raise ValueError(f"{path.name}: {tables[0]} = {values[tables[0]]!r}: [{tables[0]}] is a table of keys, not a value")
     unknown = sorted(set(values) - set(SECTIONS))
     if unknown:
         raise ValueError(

@@ -135,3 +135,23 @@ def test_a_dangling_trial_link_and_an_out_that_is_a_file_are_one_line(small_stor
     blocker.write_text("x")
     result = harness_cli("aggregate", "--profile", "smoke", "--root", small_store, "--out", blocker)
     assert result.returncode == 2 and result.stderr.startswith("error:") and "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize(
+    ("toml", "args", "says"),
+    [
+        ("extends = 5\n", ["run", "--dry-run"], "it names another profile, as a string"),
+        ('extends = "smoke"\ntrain = 5\n', ["run", "--dry-run"], "[train] is a table of keys, not a value"),
+        (None, ["watch", "--profile", "smoke", "--every", "nan"], "seconds between 0 and 86,400"),
+        (None, ["watch", "--profile", "smoke", "--every", "inf"], "seconds between 0 and 86,400"),
+        (None, ["run", "--profile", "smoke", "--seeds", "0-3000000000", "--dry-run"], "a seed range holds 1 to 10,000"),
+        (None, ["run", "--profile", "smoke", "--seeds", str(2**63), "--dry-run"], "seeds must be at most 2,147,483,647"),
+    ],
+)
+def test_bad_values_of_round_3_are_one_line_errors(tmp_path, toml, args, says):
+    """Round-3 attack 16: each of these was a traceback (or, for a seed range of 3e9, a list being built)."""
+    if toml is not None:
+        (tmp_path / "bad.toml").write_text(toml)
+        args = [args[0], "--profile", tmp_path / "bad.toml", *args[1:], "--root", tmp_path / "runs"]
+    result = harness_cli(*args)
+    assert result.returncode == 2 and says in result.stderr and "Traceback" not in result.stderr

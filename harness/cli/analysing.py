@@ -11,7 +11,7 @@ from pathlib import Path
 from ..cast import ENTRANTS
 from ..config import available_profiles
 from ..store import RESULTS_DIR, RUNS_DIR, TABLES_DIR
-from .options import BUILD_DIR, FIGURES_DIR, fail, out_arg, outputs, profile_arg, profile_name, root_arg
+from .options import BUILD_DIR, FIGURES_DIR, fail, out_arg, outputs, positive_seconds, profile_arg, profile_name, root_arg
 
 
 def aggregate_options(parser: argparse.ArgumentParser) -> None:
@@ -201,7 +201,9 @@ def export(args: argparse.Namespace) -> int:
 def watch_options(parser: argparse.ArgumentParser) -> None:
     profile_arg(parser, files=True)
     root_arg(parser)
-    parser.add_argument("--every", type=float, default=0.0, help="refresh every this many seconds until Ctrl-C (0: once)")
+    parser.add_argument(
+        "--every", type=positive_seconds, default=0.0, help="refresh every this many seconds until Ctrl-C (0: once)"
+    )
 
 
 def watch(args: argparse.Namespace) -> int:

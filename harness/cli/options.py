@@ -4,6 +4,7 @@ value is one line from argparse, never a traceback."""
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 from pathlib import Path
@@ -19,6 +20,10 @@ FIGURES_DIR = ROOT / "figures"
 BUILD_DIR = ROOT / "build"
 
 
+MAX_SEED, MAX_SEEDS = 2**31 - 1, 10_000
+"""The largest seed (numpy, torch and the simulator all take it) and the most seeds one range may name."""
+
+
 def parse_seeds(text: str) -> list[int]:
     """'0-4' -> [0..4]; '0,3,7' -> [0, 3, 7]; ranges and lists combine: '0-2,9'."""
     seeds: list[int] = []
@@ -26,8 +31,8 @@ def parse_seeds(text: str) -> list[int]:
         for part in text.split(","):
             if "-" in part:
                 low, high = (int(v) for v in part.split("-", 1))
-                if high < low:
-                    raise ValueError
+                if high < low or high - low >= MAX_SEEDS:
+                    raise argparse.ArgumentTypeError(f"a seed range holds 1 to {MAX_SEEDS:,} seeds, got {part!r}")
                 seeds.extend(range(low, high + 1))
             else:
                 seeds.append(int(part))
@@ -35,6 +40,8 @@ def parse_seeds(text: str) -> list[int]:
         raise argparse.ArgumentTypeError(f"seeds must look like 0-4 or 0,3,7 (non-negative), got {text!r}") from None
     if any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
         raise argparse.ArgumentTypeError(f"seeds must be distinct and non-negative, got {text!r}")
+    if any(s > MAX_SEED for s in seeds):
+        raise argparse.ArgumentTypeError(f"seeds must be at most {MAX_SEED:,} (every generator takes them), got {text!r}")
     return seeds
 
 
@@ -135,6 +142,17 @@ def learner_arg(parser: argparse.ArgumentParser) -> None:
         metavar="PACKAGE.MODULE:FACTORY",
         help="an outside learner whose stored trials may be rolled out: its code is imported only when named here",
     )
+
+
+def positive_seconds(text: str) -> float:
+    """A finite number of seconds, at least 0 (``watch --every``): ``nan`` and ``inf`` are refused in one line."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and 0 <= value <= 86_400):
+        raise argparse.ArgumentTypeError(f"seconds between 0 and 86,400, got {text!r}")
+    return value
 
 
 def plan_args(parser: argparse.ArgumentParser, dry_run: bool = True) -> None:
