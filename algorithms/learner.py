@@ -257,21 +257,14 @@ class OffPolicyLearner:
 
     def _stepped_modules(self) -> dict[str, torch.nn.Module]:
         """The networks the step updates, by the names :func:`algorithms.step.gradient_step` gives them."""
-        modules = {
-            "actor": self.actor,
-            "critic": self.critic,
-            "actor_target": self.actor_target,
-            "critic_target": self.critic_target,
-        }
-        if self.forward_model is not None:
-            modules["forward"] = self.forward_model.net
+        modules = self._modules()
+        if "forward_model" in modules:
+            modules["forward"] = modules.pop("forward_model").net
         return modules
 
     def _stepped_optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        optimizers = {"actor": self.actor_opt, "critic": self.critic_opt}
-        if self.forward_model is not None:
-            optimizers["forward"] = self.forward_opt
-        return optimizers
+        """Their optimizers, by the same names."""
+        return {name.removesuffix("_opt"): opt for name, opt in self._optimizers().items()}
 
     def _optimizers(self) -> dict[str, torch.optim.Optimizer]:
         optimizers = {"actor_opt": self.actor_opt, "critic_opt": self.critic_opt}
