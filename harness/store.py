@@ -455,8 +455,9 @@ def _flatten(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 
 def differing_keys(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
-    """The ``section.key`` names whose values differ between two resolved configs (the profile name aside)."""
-    flat_a, flat_b = _flatten(a), _flatten(b)
+    """The ``section.key`` names whose values differ between two resolved configs (the profile name aside), each
+    compared as stored (JSON): a tuple in one and the same list read from a meta.json in the other do not differ."""
+    flat_a, flat_b = (_flatten(json.loads(json.dumps(c, default=str))) for c in (a, b))
     return sorted(k for k in set(flat_a) | set(flat_b) if k != "profile" and flat_a.get(k) != flat_b.get(k))
 
 

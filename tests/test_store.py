@@ -305,3 +305,12 @@ def test_every_json_read_is_bounded_and_of_plain_files_only(tmp_path, plant):
         path.symlink_to("/dev/zero")
     with pytest.raises(StoreError, match="over the|not a plain file|cannot be read as a plain file"):
         read_json(path)
+
+
+def test_the_keys_a_refusal_names_are_only_those_that_differ():
+    """Round-3 attack 15 (its message): JSON lists against the config's tuples were named as differing."""
+    from harness.store import differing_keys
+
+    config = tiny_config().to_dict()
+    stored = json.loads(json.dumps(config)) | {"learner": {**json.loads(json.dumps(config["learner"])), "gamma": 0.5}}
+    assert differing_keys(stored, config) == ["learner.gamma"]
