@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import torch
-from torch.func import grad_and_value
 
 Net = list[torch.Tensor]
 BETAS, EPS = (0.9, 0.999), 1e-8
@@ -142,6 +141,24 @@ def polyak(target: Net, source: Net, tau: float) -> Net:
     return [torch.lerp(t, s, tau) for t, s in zip(target, source)]
 
 
+def grad_and_value(loss: object, net: Net) -> tuple[Net, tuple[torch.Tensor, object]]:
+    """The gradient of ``loss(net) -> (value, aux)`` with respect to ``net``, and ``(value, aux)``: under
+    ``torch.compile`` through ``torch.func`` (a transform the compiler traces into the graph), eagerly through
+    ``torch.autograd.grad`` on leaf copies, the engine ``.backward()`` uses (``torch.func``'s per-op wrapping costs
+    eager code two to three times its time). Both compute the same gradients; eagerly they are today's bits."""
+    if torch.compiler.is_compiling():
+        return torch.func.grad_and_value(loss, has_aux=True)(net)
+    leaves = [p.detach().requires_grad_(True) for p in net]
+    value, aux = loss(leaves)
+    grads = torch.autograd.grad(value, leaves)
+    return list(grads), (value.detach(), _detached(aux))
+
+
+def _detached(values: object) -> object:
+    """``values`` (a tensor or a tuple of them) without their autograd history."""
+    return tuple(v.detach() for v in values) if isinstance(values, tuple) else values.detach()
+
+
 def gradient_step(
     spec: StepSpec, nets: dict[str, Net], opts: dict[str, AdamState], batch: dict[str, torch.Tensor]
 ) -> tuple[dict[str, Net], dict[str, AdamState], dict[str, torch.Tensor]]:
@@ -165,7 +182,7 @@ def gradient_step(
         per_member = (batch["weights"] * td.pow(2)).mean(dim=1)
         return per_member.sum(), (per_member, q, td)
 
-    critic_grads, (_, (member_critic_loss, q, td)) = grad_and_value(critic_loss, has_aux=True)(nets["critic"])
+    critic_grads, (_, (member_critic_loss, q, td)) = grad_and_value(critic_loss, nets["critic"])
     critic_grads, critic_norm, critic_clipped = clip_per_member(critic_grads, spec.grad_clip_norm)
     critic, critic_opt = adam(nets["critic"], critic_grads, opts["critic"], spec.critic_lr)
 
@@ -177,7 +194,7 @@ def gradient_step(
             per_member = per_member + spec.action_l2 * pre_tanh.pow(2).mean(dim=(1, 2))
         return per_member.sum(), per_member
 
-    actor_grads, (_, member_actor_loss) = grad_and_value(actor_loss, has_aux=True)(nets["actor"])
+    actor_grads, (_, member_actor_loss) = grad_and_value(actor_loss, nets["actor"])
     actor_grads, actor_norm, actor_clipped = clip_per_member(actor_grads, spec.grad_clip_norm)
     actor, actor_opt = adam(nets["actor"], actor_grads, opts["actor"], spec.actor_lr)
     new_nets = {
@@ -222,6 +239,6 @@ def _forward_model_step(
         mean = residuals.mean()
         return mean[None].sum(), (residuals, mean)
 
-    grads, (_, (residuals, mean)) = grad_and_value(loss, has_aux=True)(net)
+    grads, (_, (residuals, mean)) = grad_and_value(loss, net)
     new_net, new_opt = adam(net, grads, opt, spec.forward_lr)
     return new_net, new_opt, residuals, mean

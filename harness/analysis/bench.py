@@ -268,10 +268,6 @@ def _targets(by_name: dict, median: dict) -> list[str]:
     return lines
 
 
-if __name__ == "__main__":
-    print(summarize(Path(sys.argv[1])), end="")
-
-
 UPDATE_STEP, UPDATE_SEGMENT = "test_update_path_step", "test_update_path_segment"
 STEP_FLOOR, SEGMENT_FLOOR = 1.5, 1.3
 """The speed issue's floors for compiled over reference: the update at K = 3, a measured `paper`-settings segment."""
@@ -313,3 +309,47 @@ def update_paths(by_name: dict) -> list[str]:
         cells.append("?" if None in pair else f"{rate(pair[1]) / rate(pair[0]):.2f}x")
         lines.append(f"| {algo} | " + " | ".join(cells) + " |")
     return lines
+
+
+PREVIOUS = "-previous-code.json"
+"""A run of the previous code's stacked gradient step (``test_stacked_gradient_step``, commit 4c3f823, before the pure
+step), saved beside the update-path runs under this suffix: what the reference path's per-seed step costs against
+the batched one it replaced."""
+
+
+def update_paths_section(bench_dir: Path) -> str:
+    """paper_repro.md's update-path benchmark: the newest run's ratios (:func:`update_paths`) and, where a run of the
+    previous code is beside it, each path's step at K = 1 and 3 against the previous code's."""
+    runs = sorted(p for p in bench_dir.glob("*.json") if not p.name.endswith(PREVIOUS) and not p.name.endswith("-steps.json"))
+    if not runs:
+        raise FileNotFoundError(f"no update-path benchmark under {bench_dir}; run make bench")
+    data = json.loads(runs[-1].read_text())
+    by_name = {b["name"]: b for b in data["benchmarks"]}
+    cpu = data["machine_info"].get("cpu", {}).get("brand_raw", "?")
+    lines = [f"From `results/bench/update_paths/{runs[-1].name}` ({cpu}, 1 torch thread):", "", *update_paths(by_name)[3:]]
+    steps, previous = runs[-1].with_name(runs[-1].stem + "-steps.json"), runs[-1].with_name(runs[-1].stem + PREVIOUS)
+    if steps.exists() and previous.exists():
+        new = {b["name"]: b["stats"]["median"] for b in json.loads(steps.read_text())["benchmarks"]}
+        old = {b["name"]: b["stats"]["median"] for b in json.loads(previous.read_text())["benchmarks"]}
+        lines += [
+            "",
+            f"Against the previous code (its batched stacked step, `{previous.name}`, and `{steps.name}`, two runs "
+            "one after the other on the same machine): the median step of each path, ms, and its ratio to the "
+            "previous code's (above 1: faster).",
+            "",
+            "| learner | K | previous | reference | compiled | reference / previous | compiled / previous |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for algo in LEARNERS:
+            for k in (1, 3):
+                o, r, c = (
+                    old[f"{STACKED_STEP}[{algo}-{k}]"],
+                    new[f"{UPDATE_STEP}[{algo}-{k}-reference]"],
+                    new[f"{UPDATE_STEP}[{algo}-{k}-compiled]"],
+                )
+                lines.append(f"| {algo} | {k} | {1e3 * o:.1f} | {1e3 * r:.1f} | {1e3 * c:.1f} | {o / r:.2f}x | {o / c:.2f}x |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(summarize(Path(sys.argv[1])), end="")

@@ -21,6 +21,7 @@ from ..thresholds import thresholds_of
 from . import ablation_reading, ablations, heldout, paper, robustness, summary, tuned_reading, tuning, update_paths, verdict
 from .answer import answer_section, word_differences_section
 from .bench import summarize as summarize_bench
+from .bench import update_paths_section
 from .calibration import calibration_section
 from .claims import claims_markdown
 from .results import Results, stored_config
@@ -453,6 +454,7 @@ def section_builders(tables_dir: Path, profile: str, runs_root: Path | None = No
         "runtime": lambda: runtime_section(tables_dir, RUNTIME_PROFILES),
         "paper_estimate": lambda: paper_estimate_section(tables_dir),
         "bench": lambda: bench_section(tables_dir.parent / "bench"),
+        "update_paths_bench": lambda: update_paths_section(tables_dir.parent / "bench" / "update_paths"),
         "paper_status": lambda: sweep_status_section(runs, "paper"),
         "tuning_preregistration": tuning.preregistration_section,
         "tuning_estimate": lambda: tuning.estimate_section(runs),
