@@ -63,7 +63,7 @@ def confirmation_on_new_seeds(results: Results) -> pd.DataFrame:
     return contrast_table(results.of_seeds(plan.NEW_SEEDS), confirmation)
 
 
-def _expected(selected: dict[str, int]) -> dict[str, Arm]:
+def expected_arms(selected: dict[str, int]) -> dict[str, Arm]:
     """The arms the reading needs, each on :data:`harness.tuned_ablations.SEEDS`: every contrast's two sides."""
     every = {side for c in (*plan.PRIMARY, *plan.SECONDARY, *plan.CONFIRMATION) for side in (c.better, c.baseline)}
     return {name: arm for name, arm in arms(selected).items() if name in every}
@@ -71,7 +71,7 @@ def _expected(selected: dict[str, int]) -> dict[str, Arm]:
 
 def trials_in(runs_root: Path, selected: dict[str, int]) -> tuple[int, int]:
     """How many of the trials the reading needs are complete, and how many it needs."""
-    needed = _expected(selected)
+    needed = expected_arms(selected)
     done = 0
     for arm in needed.values():
         done += len(completed_seeds(runs_root, arm) & set(plan.SEEDS))
@@ -128,7 +128,7 @@ def write_reading(runs_root: Path, tables_dir: Path) -> list[Path]:
     done, needed = trials_in(runs_root, selected)
     if done < needed:
         return []
-    results = Results.join(runs_root, "tuned_ablations", _expected(selected)).of_seeds(plan.SEEDS)
+    results = Results.join(runs_root, "tuned_ablations", expected_arms(selected)).of_seeds(plan.SEEDS)
     paths = []
     for name, table, seeds in (
         ("tuned_ablations", contrast_table(results), f"{plan.SEEDS[0]}-{plan.SEEDS[-1]}"),

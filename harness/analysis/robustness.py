@@ -290,7 +290,8 @@ def plans(runs_root: Path, tables_dir: Path) -> list[Plan]:
     tuned = Results.join(runs_root, paper_tuned.NAME, tuned_reading.arms(selected) | single_default).of_seeds(paper_tuned.SEEDS)
     primary, exploratory = tuned_reading.primary_comparisons(), tuned_reading.exploratory_comparisons()
     families = {c.id: "primary" for c in primary} | {c.id: "exploratory" for c in exploratory}
-    ablations = Results.join(runs_root, "tuned_ablations", ablation_reading._expected(selected)).of_seeds(tuned_ablations.SEEDS)
+    ablation_arms = ablation_reading.expected_arms(selected)
+    ablations = Results.join(runs_root, "tuned_ablations", ablation_arms).of_seeds(tuned_ablations.SEEDS)
     held = heldout.heldout_results(runs_root, selected)
     names = {arm: f"{label(a)} {which}" if a == e else label(e) for arm in held.arms for a, which, e in [arm.split("/")]}
     gains = heldout.gain_comparisons()
