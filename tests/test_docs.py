@@ -152,7 +152,6 @@ REGENERATING = (
     "tests/test_tuning.py::test_the_committed_tuning_tables_are_those_of_the_committed_studies",
     "tests/test_paper_tuned.py::test_the_committed_reading_regenerates_byte_for_byte_from_the_store",
     "tests/test_tuned_ablations.py::test_the_committed_reading_regenerates_byte_for_byte_from_the_store",
-    "tests/test_robustness.py::test_the_committed_robustness_tables_regenerate_byte_for_byte",
 )
 WITHOUT_AVX512 = "X86_V4 AVX512_ICL AVX512_SPR"
 

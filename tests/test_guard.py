@@ -30,11 +30,18 @@ def test_todays_code_retrains_the_committed_episodes_bit_for_bit(profile, algo, 
     _check(profile, algo, seed)
 
 
-LEARNERS = [g for g in GUARDED if g[1] != "random"]
+LEARNERS = [
+    pytest.param(*g, id=f"{g[0]}-{g[1]}-{g[2]}", marks=() if g[:2] == ("paper", "cd_maddpg") else pytest.mark.slow)
+    for g in GUARDED
+    if g[1] != "random"
+]
+"""Every learner's guarded trial in a group; the default suite keeps one (CD-MADDPG, the one with most to couple: its
+forward model), the rest are slow: since each seed takes its own gradient step, only the stacked acting forward is
+shared, and tests/test_group.py shows alone = stacked for every learner at small sizes."""
 
 
-@pytest.mark.parametrize(("profile", "algo", "seed"), LEARNERS, ids=[f"{p}-{a}-{s}" for p, a, s in LEARNERS])
+@pytest.mark.parametrize(("profile", "algo", "seed"), LEARNERS)
 def test_a_seed_trained_in_a_group_of_three_retrains_its_committed_episodes(profile, algo, seed):
     """Seed stacking at the paper's network sizes: seed 0 trained beside seeds 1 and 2 (one stacked actor forward per
-    step, one stacked gradient step per update) gives its committed rows bit for bit."""
+    step, each seed its own gradient step) gives its committed rows bit for bit."""
     _check(profile, algo, seed, group_with=(1, 2))

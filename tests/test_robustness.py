@@ -50,7 +50,7 @@ def test_a_verdict_that_one_seed_carries_is_named(tmp_path, monkeypatch):
     table.to_csv(tmp_path / "unit_robustness.csv", index=False)
     monkeypatch.setattr(robustness, "READINGS", ("unit",))
     found = robustness.fragilities(tmp_path)
-    assert found[("unit", "X")].rests_on_one_seed and ("unit", "D") not in found
+    assert found[("unit", "X")].rests_on_one_seed and not found[("unit", "X")].depends_on_the_final
     assert "rests on one seed (" in robustness.fragility_section(tmp_path)
 
 

@@ -114,9 +114,7 @@ def test_the_reading_waits_for_every_arms_ten_seeds_then_writes_its_tables_and_s
     text = ablations_text(pooled)  # README's fourth detail: A1-A4 on their named intervals, curiosity's side first
     assert text.startswith("A1 against uniform replay ") and "A4 added to DDPG-Single +0 [" in text
     assert curiosity_bound(pooled) == math.ceil(100 * max(pooled.loc[["A1", "A2", "A3"], "welch_high"]))
-    assert curiosity_clause(tables, root).endswith(
-        f"(gains above {curiosity_bound(pooled)} points excluded in MADDPG-family configurations)"
-    )
+    assert curiosity_clause(tables, root).endswith(f"(MADDPG-family gains above {curiosity_bound(pooled)} points excluded)")
     assert "; on the 5 seeds added after the first five" not in text and "| S3 * |" in section and "confirmation" in section
 
 

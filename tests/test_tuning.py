@@ -151,7 +151,7 @@ def test_a_trial_that_diverges_fails_counts_and_the_study_goes_on(tiny, tmp_path
     from algorithms.learner import DivergenceError
 
     steps = 0
-    real = learner.gradient_step
+    real = learner.step_together
 
     def diverge_in_trial_zero(learners):
         nonlocal steps
@@ -160,7 +160,7 @@ def test_a_trial_that_diverges_fails_counts_and_the_study_goes_on(tiny, tmp_path
             raise DivergenceError("update 3: critic_loss = nan")
         return real(learners)
 
-    monkeypatch.setattr(learner, "gradient_step", diverge_in_trial_zero)
+    monkeypatch.setattr(learner, "step_together", diverge_in_trial_zero)
     trials = _study("ddpg", 2, tmp_path, tiny)
     assert [t[1] for t in trials] == [optuna.trial.TrialState.FAIL, optuna.trial.TrialState.COMPLETE]
     failed = tune.open_study("ddpg", tmp_path / "study").trials[0]

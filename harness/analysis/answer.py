@@ -42,7 +42,7 @@ PLAIN_PENDING = (
 OTHERS = "{names} reach {paper_success} within their intervals"
 """Who else reaches the paper's success: tuned learners first (named bare, after the word "tuned"), the default
 DDPG-Single last."""
-CURIOSITY = "{detected} curiosity ablation detects a difference (MADDPG-family gains above {bound:.0f} points excluded)"
+CURIOSITY = "{who} a difference (MADDPG-family gains above {bound:.0f} points excluded)"
 ON_ANOTHER_FINAL = ", {difference} on the last 4 evaluations: depends on the final"
 ONE_SEED = ": rests on one seed"
 CURIOSITY_PENDING = "the curiosity ablations are pending ({done} of {total} trials in)"
@@ -225,7 +225,8 @@ def curiosity_clause(tables_dir: Path, runs_root: Path) -> str:
     pooled = pd.read_csv(pooled_csv).set_index("id")
     primary = [c.id for c in ablation_plan.PRIMARY]
     detected = sum(words.difference_word(*_named(pooled.loc[i])) != words.NO_DIFFERENCE for i in primary)
-    return CURIOSITY.format(detected="no" if not detected else f"{detected} of {len(primary)}", bound=curiosity_bound(pooled))
+    who = "no curiosity ablation detects" if not detected else f"{detected} of {len(primary)} curiosity ablations detect"
+    return CURIOSITY.format(who=who, bound=curiosity_bound(pooled))
 
 
 def _heldout_success(tables_dir: Path) -> dict[str, dict[str, float]]:
