@@ -30,7 +30,7 @@ lint: $(STAMP)  ## ruff: the lint rules and the formatter (pyproject.toml), chec
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
 
-test: lint  ## lint, then the default suite (about 12 minutes on 2 quiet cores, Intel Xeon AVX-512)
+test: lint  ## lint, then the default suite (about 14 minutes on 2 quiet cores, Intel Xeon AVX-512, 2026-12-22)
 	$(PY) -m pytest
 
 test-all: $(STAMP)  ## including the tests marked slow
