@@ -171,13 +171,14 @@ class OffPolicyLearner:
         batch = self.buffer.sample(c.batch_size, self.rng, beta) if self.priority else self.buffer.sample(c.batch_size, self.rng)
         tensors = self._tensors(batch)
         compiled = c.update == "compiled"
-        nets = {name: [p.detach() for p in module.parameters()] for name, module in self._stepped_modules().items()}
+        params = self._stepped_parameters
+        nets = {name: [p.detach() for p in group] for name, group in params.items()}
         opts = {name: _adam_state(opt, compiled) for name, opt in self._stepped_optimizers().items()}
         new_nets, new_opts, out = (compiled_step(self.spec) if compiled else functools.partial(step.gradient_step, self.spec))(
             nets, opts, tensors
         )
-        for name, module in self._stepped_modules().items():
-            for p, new in zip(module.parameters(), new_nets[name]):
+        for name, group in params.items():
+            for p, new in zip(group, new_nets[name]):
                 p.data = new
         for name, opt in self._stepped_optimizers().items():
             _set_adam_state(opt, new_opts[name])
@@ -261,6 +262,12 @@ class OffPolicyLearner:
         if "forward_model" in modules:
             modules["forward"] = modules.pop("forward_model").net
         return modules
+
+    @functools.cached_property
+    def _stepped_parameters(self) -> dict[str, list[torch.nn.Parameter]]:
+        """Each stepped network's parameters, listed once: a step replaces their values (``.data``), never the
+        parameters themselves (so loading a checkpoint, which copies into them, keeps this list valid)."""
+        return {name: list(module.parameters()) for name, module in self._stepped_modules().items()}
 
     def _stepped_optimizers(self) -> dict[str, torch.optim.Optimizer]:
         """Their optimizers, by the same names."""
