@@ -84,10 +84,12 @@ TUNE_ALGOS ?= ddpg_single,ddpg,maddpg,cd_maddpg
 tune: $(STAMP)  ## TUNE_ALGOS=a,b: run or resume the pre-registered tuning study (harness/protocol.py), one trial at a time
 	$(PY) -m harness tune --algos $(TUNE_ALGOS)
 	$(PY) -m harness tuning
+	$(PY) -m harness read --all
 	$(PY) -m harness report --profile paper
 
 tuning: $(STAMP)  ## the tuning study as data (results/tables/tuning_*.csv, figures/tuning_search), its section in paper_repro.md and, once complete, the paper_tuned reading
 	$(PY) -m harness tuning
+	$(PY) -m harness read --all
 	$(PY) -m harness report --profile paper
 
 figures: $(STAMP)  ## figures/<PROFILE>_fig5..9 and the tolerance figure (from files), and the scene figures 3-4 (rendered), PNG and PDF

@@ -6,6 +6,7 @@ Running (builds envs and learners; :mod:`harness.cli.running`):
   heldout      the tuning study's held-out check on the test seeds
   ablate       the pre-registered ablation arms (harness/tuned_ablations.py)
   paper-tuned  each learner's selected configuration at the paper's budget (harness/paper_tuned.py)
+  enter        one entrant through the paper-budget protocol (harness/paper_budget.py): search, selection, reading
   calibrate    this project's DDPG-Single and SB3's DDPG on panda-gym (harness/calibration.py)
   replay       render a stored policy's episodes (GIF or MP4)
   animations   each learner's median seed, rendered (figures/animations/)
@@ -18,7 +19,7 @@ Analysing (reads files only, needs neither torch nor pybullet; :mod:`harness.cli
   sensitivity  the headline under variants    report       the generated sections of README.md and paper_repro.md
   check        success against the baseline   compare      fresh trials beside the committed ones
   export       long tables and score arrays   watch        trials in progress
-  tuning       the tuning study's tables and figure, and the pre-registered readings
+  tuning       the tuning study's tables and figure   read  one pre-registered reading's tables (read --list)
 The store: verify (trials against manifests and config), migrate (manifests for old trials), list.
 
     python -m harness run --profile quick --algos all --seeds 0-4 --jobs 2
@@ -151,11 +152,22 @@ COMMANDS: dict[str, Command] = {
         running.paper_tuned_options,
         running.paper_tuned,
     ),
+    "enter": Command(
+        "put one entrant through the paper-budget protocol (harness/paper_budget.py): search at 20,000 episodes, "
+        "selection, reading seeds",
+        running.enter_options,
+        running.enter,
+    ),
     "tuning": Command(
-        "the tuning study as data: results/tables/tuning_*.csv and figures/tuning_search; once all its trials are in, "
-        "the paper_tuned reading (results/tables/paper_tuned_*, figures/paper_tuned_*); then report rewrites the docs",
+        "the tuning study as data: results/tables/tuning_*.csv and figures/tuning_search (its readings: read --all; "
+        "then report rewrites the docs)",
         analysing.tuning_options,
         analysing.tuning,
+    ),
+    "read": Command(
+        "regenerate one pre-registered reading's tables (read --list names them; read --all)",
+        analysing.read_options,
+        analysing.read,
     ),
     "list": Command("profiles, algorithms and complete trials", analysing.list_options, analysing.listing),
 }

@@ -1,12 +1,13 @@
 """Run configuration: a named profile (TOML in configs/) plus command-line overrides -> one frozen, typed object.
 It imports no torch or pybullet (the env and learner configs are light modules), so the CLI lists profiles cheaply.
 
-A profile file has up to three tables, each checked key by key against its dataclass::
+A profile file has up to four tables, the first three checked key by key against their dataclasses::
 
     extends = "quick"  # optional: start from another profile's values (variants for sensitivity checks)
     [train]    # TrainConfig: budget, evaluation, checkpoints
     [env]      # envs.EnvConfig overrides
     [learner]  # algorithms.LearnerConfig overrides
+    [entrant]  # an outside learner's own knobs, passed on to it (names and plain values checked)
 
 Overrides are ``section.key=value`` strings whose value is parsed as TOML (``learner.hidden_sizes=[256, 256]``).
 """
@@ -14,6 +15,7 @@ Overrides are ``section.key=value`` strings whose value is parsed as TOML (``lea
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 import tomllib
 from dataclasses import dataclass
@@ -107,24 +109,56 @@ class RunConfig:
     train: TrainConfig
     env: EnvConfig
     learner: LearnerConfig
+    entrant: tuple[tuple[str, Any], ...] = ()
+    """An outside entrant's own knobs (``[entrant]``: name -> a string, number or boolean), sorted by name: part of
+    a trial's identity like every other section, and left out of :meth:`to_dict` when empty, so every config from
+    before it kept its hash. The harness passes them on untouched (``config.entrant_knobs``)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "entrant", _entrant_knobs(dict(self.entrant)))
+
+    @property
+    def entrant_knobs(self) -> dict[str, Any]:
+        """The ``[entrant]`` section as a dict (what an outside learner's factory reads its own knobs from)."""
+        return dict(self.entrant)
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        values = {
             "profile": self.profile,
             "train": self.train.to_dict(),
             "env": self.env.to_dict(),
             "learner": self.learner.to_dict(),
         }
+        return values | ({"entrant": self.entrant_knobs} if self.entrant else {})
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> RunConfig:
-        """Builds and validates every section; errors name the section and key."""
-        return cls(
-            profile=values["profile"], **{name: _build(kind, values.get(name, {}), name) for name, kind in SECTIONS.items()}
-        )
+        """Builds and validates every section; errors name the section and key. A section it does not know is
+        refused, never dropped (an entrant's knobs dropped silently would be a different trial under the same name)."""
+        unknown = sorted(set(values) - {"profile", *SECTIONS, "entrant"})
+        if unknown:
+            raise ValueError(f"unknown section(s) {', '.join(unknown)} (known: {', '.join(SECTIONS)}, entrant)")
+        entrant = values.get("entrant", {})
+        if not isinstance(entrant, dict):
+            raise ValueError(f"[entrant] = {entrant!r}: a table of knob = value")
+        sections = {name: _build(kind, values.get(name, {}), name) for name, kind in SECTIONS.items()}
+        return cls(profile=values["profile"], **sections, entrant=tuple(entrant.items()))
 
 
 SECTIONS = {"train": TrainConfig, "env": EnvConfig, "learner": LearnerConfig}
+ENTRANT_KEY = re.compile(r"[a-z][a-z0-9_]{0,39}")
+
+
+def _entrant_knobs(values: dict[str, Any]) -> tuple[tuple[str, Any], ...]:
+    """``[entrant]`` checked: names of up to 40 lower-case letters, digits and '_', values a string (up to 200
+    characters), a finite number or a boolean; sorted by name."""
+    for key, value in values.items():
+        if not isinstance(key, str) or not ENTRANT_KEY.fullmatch(key):
+            raise ValueError(f"[entrant] {key!r}: a knob's name is up to 40 lower-case letters, digits and '_'")
+        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not (isinstance(value, bool) or (number and math.isfinite(value)) or (isinstance(value, str) and len(value) <= 200)):
+            raise ValueError(f"[entrant] {key} = {value!r}: a string, a finite number or a boolean")
+    return tuple(sorted(values.items()))
 
 
 def _build(cls: type, values: dict[str, Any], section: str) -> Any:
@@ -141,8 +175,8 @@ def parse_override(text: str) -> tuple[str, str, Any]:
         raise ValueError(f"override {text!r} must look like section.key=value (sections: {', '.join(SECTIONS)})")
     dotted, raw = text.split("=", 1)
     section, key = dotted.strip().split(".", 1)
-    if section not in SECTIONS:
-        raise ValueError(f"override {text!r}: unknown section {section!r} (sections: {', '.join(SECTIONS)})")
+    if section not in (*SECTIONS, "entrant"):
+        raise ValueError(f"override {text!r}: unknown section {section!r} (sections: {', '.join(SECTIONS)}, entrant)")
     try:
         value = tomllib.loads(f"v = {raw.strip()}")["v"]
     except tomllib.TOMLDecodeError:
@@ -165,13 +199,13 @@ def _profile_values(profile: str, seen: tuple[str, ...]) -> dict[str, dict[str, 
     base = values.pop("extends", None)
     if base is not None and not isinstance(base, str):
         raise ValueError(f'{path.name}: extends = {base!r}: it names another profile, as a string (extends = "quick")')
-    tables = [name for name, table in values.items() if name in SECTIONS and not isinstance(table, dict)]
+    tables = [name for name, table in values.items() if name in (*SECTIONS, "entrant") and not isinstance(table, dict)]
     if tables:
         raise ValueError(f"{path.name}: {tables[0]} = {values[tables[0]]!r}: [{tables[0]}] is a table of keys, not a value")
-    unknown = sorted(set(values) - set(SECTIONS))
+    unknown = sorted(set(values) - {*SECTIONS, "entrant"})
     if unknown:
         raise ValueError(
-            f"{path.name}: unknown table(s) {', '.join(unknown)} (known: {', '.join(SECTIONS)}, and the key 'extends')"
+            f"{path.name}: unknown table(s) {', '.join(unknown)} (known: {', '.join(SECTIONS)}, entrant, and the key 'extends')"
         )
     merged = _profile_values(base, (*seen, profile)) if base is not None else {}
     for section, table in values.items():

@@ -289,3 +289,17 @@ def tuning_estimate(trials_csv: Path, left: dict[str, int]) -> Estimate:
             f"{algo}: {float(measured.median()):.2f} core-h a trial, the median of its {len(measured)} committed study trials"
         )
     return Estimate(sum(left.values()), 0, hours, hours, tuple(basis), tuple(unknown))
+
+
+def search_trial_equivalents(trials: int, done: dict[int, int] | None = None) -> float:
+    """The paper-budget search's cost (:mod:`harness.paper_budget`) in 20,000-episode seeds, at most: every trial to
+    the first rung, then the kept ones and the default (counted apart from them: the case where it is not among
+    them) to each next rung; less what is ``done`` (trial -> the episodes it has been trained to, per seed)."""
+    from . import paper_budget as plan
+
+    episodes, reached = trials * plan.RUNGS[0], plan.RUNGS[0]
+    for i, rung in enumerate(plan.RUNGS[1:]):
+        episodes += (plan.keep(i, trials) + 1) * (rung - reached)
+        reached = rung
+    episodes -= sum((done or {}).values())
+    return len(plan.TUNING_SEEDS) * max(0, episodes) / plan.EPISODES

@@ -52,7 +52,7 @@ def test_bad_overrides_are_refused_naming_the_key(override, message):
 
 
 def test_unknown_profile_is_refused():
-    with pytest.raises(ValueError, match="unknown profile 'huge'; available: paper, quick, .*smoke"):
+    with pytest.raises(ValueError, match="unknown profile 'huge'; available: paper, .*quick, .*smoke"):
         load_run_config("huge")
 
 

@@ -46,7 +46,7 @@ def _imports(path: Path) -> set[str]:
 
 def test_analysis_imports_neither_the_running_wing_nor_torch_pybullet_learners_or_envs():
     """It may import the shared modules, the typed run config (harness.config) among them, and the light configs."""
-    for path in sorted((HARNESS / "analysis").glob("*.py")):
+    for path in sorted((HARNESS / "analysis").rglob("*.py")):
         bad = sorted(m for m in _imports(path) if _heavy(m) or m.startswith("harness.run"))
         assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
 
@@ -55,7 +55,7 @@ def test_the_running_wing_and_the_shared_modules_import_nothing_from_analysis():
     """The wings stand side by side: what both need (the tuning score and selection rule, the per-seed finals, the
     success thresholds, the image writer) lives in shared modules under ``harness/``, which import no wing either."""
     shared = [p for p in HARNESS.glob("*.py") if p.name != "__main__.py"]
-    for path in sorted([*(HARNESS / "run").glob("*.py"), *shared]):
+    for path in sorted([*(HARNESS / "run").rglob("*.py"), *shared]):
         bad = sorted(m for m in _imports(path) if m.startswith("harness.analysis"))
         assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
     for path in shared:

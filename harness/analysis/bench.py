@@ -282,6 +282,19 @@ def _by_params(by_name: dict, prefix: str) -> dict[tuple, dict]:
     }
 
 
+def segment_speedups(by_name: dict) -> dict[str, float]:
+    """Per learner: a group of 3 seeds' env-step throughput on the compiled path over the reference path's (the
+    segment benchmark), where the run has both."""
+    segments = _by_params(by_name, UPDATE_SEGMENT)
+    rate = lambda b: b["extra_info"]["env_steps"] / b["stats"]["median"]  # noqa: E731
+    out = {}
+    for algo in LEARNERS:
+        pair = [segments.get((algo, 3, path)) for path in ("reference", "compiled")]
+        if None not in pair:
+            out[algo] = rate(pair[1]) / rate(pair[0])
+    return out
+
+
 def update_paths(by_name: dict) -> list[str]:
     """Compiled over reference, per learner: the gradient step's speed-up at K = 1 and 3, and a group of 3 seeds'
     env-step throughput at the paper schedule, each a ratio of medians measured in this run, against the floors."""
@@ -304,9 +317,8 @@ def update_paths(by_name: dict) -> list[str]:
         for k in (1, 3):
             pair = [steps.get((algo, k, path)) for path in ("reference", "compiled")]
             cells.append("?" if None in pair else f"{pair[0]['stats']['median'] / pair[1]['stats']['median']:.2f}x")
-        pair = [segments.get((algo, 3, path)) for path in ("reference", "compiled")]
-        rate = lambda b: b["extra_info"]["env_steps"] / b["stats"]["median"]  # noqa: E731
-        cells.append("?" if None in pair else f"{rate(pair[1]) / rate(pair[0]):.2f}x")
+        speedup = segment_speedups(by_name).get(algo)
+        cells.append("?" if speedup is None else f"{speedup:.2f}x")
         lines.append(f"| {algo} | " + " | ".join(cells) + " |")
     return lines
 

@@ -13,7 +13,7 @@ import pandas as pd
 from .. import protocol
 from ..cast import PEERS, label
 from ..costs import trial_cost_s
-from ..store import completed_trials, is_complete, load_meta, run_name
+from ..store import completed_trials, is_complete, load_meta, run_name, write_csv
 from .comparisons import Comparison, evaluate
 from .results import Arm, Results
 from .stats import format_ci, summarize
@@ -58,6 +58,27 @@ def heldout_results(runs_root: Path, selected: dict[str, int]) -> Results | None
             entrants = [algo] + (list(PEERS) if algo == "ddpg_single" and which == "selected" else [])
             arms |= {arm_name(algo, which, e): Arm(run, e) for e in entrants if e in present}
     return Results.join(runs_root, "held-out check", arms) if arms else None
+
+
+def write_tables(runs_root: Path, tables_dir: Path, selected: dict[str, int]) -> list[Path]:
+    """``tuning_heldout.csv`` (each entrant's held-out levels and cost) and ``tuning_gains.csv`` (what tuning bought)."""
+    checked = heldout_results(runs_root, selected)
+    frames = {
+        "tuning_heldout": heldout_table(checked, heldout_core_hours(runs_root, selected)),
+        "tuning_gains": gains_table(checked),
+    }
+    paths = []
+    for name, frame in frames.items():
+        paths.append(tables_dir / f"{name}.csv")
+        write_csv(paths[-1], frame, exact=tuple(c for c in frame.columns if c in ("today", "selected")))
+    return paths
+
+
+def write_reading(runs_root: Path, tables_dir: Path) -> list[Path]:
+    """The held-out check's tables from the committed selection (``tuning_selected.csv``) and the store."""
+    from .verdict import selected_trials
+
+    return write_tables(runs_root, tables_dir, selected_trials(tables_dir))
 
 
 def heldout_core_hours(runs_root: Path, selected: dict[str, int]) -> pd.DataFrame:

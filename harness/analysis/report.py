@@ -24,6 +24,7 @@ from .bench import summarize as summarize_bench
 from .bench import update_paths_section
 from .calibration import calibration_section
 from .claims import claims_markdown
+from .readings import paper_budget
 from .results import Results, stored_config
 from .stats import format_ci
 from .studies import ablation_markdown, sensitivity_markdown
@@ -472,6 +473,8 @@ def section_builders(tables_dir: Path, profile: str, runs_root: Path | None = No
         "tuned_ablations_reading": lambda: ablation_reading.reading_section(tables_dir, runs),
         "update_paths": lambda: update_paths.reading_section(tables_dir, runs),
         "robustness": lambda: robustness.fragility_section(tables_dir),
+        "paper_budget_preregistration": lambda: paper_budget.preregistration_section(ROOT),
+        "paper_budget_reading": lambda: paper_budget.reading_section(tables_dir, runs),
     }
 
 

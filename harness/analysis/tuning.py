@@ -411,12 +411,12 @@ def write_tuning(root: Path, tables_dir: Path, figures_dir: Path, runs_root: Pat
 
     trials = trials_table(root)
     selected = {algo: int(row["trial"]) for algo in protocol.ALGORITHMS if (row := selected_trial(trials, algo)) is not None}
-    checked, importance = heldout.heldout_results(runs_root, selected), importance_table(root)
-    names = ("tuning_trials", "tuning_selected", "tuning_importance", "tuning_heldout", "tuning_gains")
-    table = heldout.heldout_table(checked, heldout.heldout_core_hours(runs_root, selected))
-    frames = (trials, selected_table(trials), importance, table, heldout.gains_table(checked))
+    importance = importance_table(root)
+    names = ("tuning_trials", "tuning_selected", "tuning_importance")
+    frames = (trials, selected_table(trials), importance)
     paths = [tables_dir / f"{name}.csv" for name in names]
     for path, frame in zip(paths, frames):  # the knob values are the configurations that ran: written in full
         write_csv(path, frame, exact=tuple(c for c in frame.columns if c.startswith("knob_") or c in ("today", "selected")))
+    paths += heldout.write_tables(runs_root, tables_dir, selected)
     figures_dir.mkdir(parents=True, exist_ok=True)
     return paths + save_figure(search_figure(trials, importance), figures_dir, "tuning_search")

@@ -128,9 +128,8 @@ def tuning_options(parser: argparse.ArgumentParser) -> None:
 
 
 def tuning(args: argparse.Namespace) -> int:
-    """The tuning study's tables and figure and, for the committed studies, the pre-registered readings of the committed
-    store (each once all its trials are in); the documents' sections are ``report``'s to rewrite."""
-    from ..analysis import ablation_reading, robustness, tuned_reading, update_paths
+    """The tuning study's tables and figure (the held-out check's tables with them); the readings that follow from it
+    are ``read``'s, the documents' sections ``report``'s."""
     from ..analysis.tuning import write_tuning
     from ..study import TUNING_ROOT
 
@@ -139,15 +138,46 @@ def tuning(args: argparse.Namespace) -> int:
     tables = args.tables or (root / "tables" if own else TABLES_DIR)
     figures = args.out or (root / "figures" if own else FIGURES_DIR)
     tables.mkdir(parents=True, exist_ok=True)
-    paths = write_tuning(root, tables, figures)
-    if not own:
-        paths += [*tuned_reading.write_reading(RUNS_DIR, tables, figures), *ablation_reading.write_reading(RUNS_DIR, tables)]
-        paths += update_paths.write_reading(RUNS_DIR, tables)
-        paths += robustness.write_robustness(RUNS_DIR, tables)
-    for path in paths:
+    for path in write_tuning(root, tables, figures):
         print(path)
     if not own:
-        print("the documents' sections from these tables: python -m harness report --profile paper")
+        print("the readings that follow: python -m harness read --all; the documents: python -m harness report --profile paper")
+    return 0
+
+
+def read_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("name", nargs="?", default=None, help="the reading (read --list names them)")
+    parser.add_argument("--list", action="store_true", help="the readings and what each reads")
+    parser.add_argument("--all", action="store_true", help="every reading, in the order listed")
+    parser.add_argument("--tables", type=Path, default=TABLES_DIR, help="where its tables go")
+    parser.add_argument("--no-figures", action="store_true", help="tables only (seconds)")
+
+
+def read(args: argparse.Namespace) -> int:
+    """Regenerates one pre-registered reading's tables (and figures) from the committed store: nothing else. A
+    reading whose runs are not all in writes nothing and says so."""
+    from ..analysis.readings import READINGS, Folders
+    from ..analysis.readings import read as read_one
+
+    if args.list:
+        for reading in READINGS.values():
+            print(f"{reading.name:13s} {reading.what}")
+        return 0
+    names = list(READINGS) if args.all else [args.name]
+    if names == [None]:
+        return fail(f"name a reading ({', '.join(READINGS)}), or --all, or --list")
+    if args.name is not None and args.all:
+        return fail("read NAME or read --all, not both")
+    args.tables.mkdir(parents=True, exist_ok=True)
+    from .. import calibration
+
+    folders = Folders(RUNS_DIR, args.tables, None if args.no_figures else FIGURES_DIR, RESULTS_DIR / calibration.ROOT)
+    for name in names:
+        try:
+            paths = read_one(name, folders)
+        except ValueError as error:
+            return fail(str(error))
+        print(f"{name}: " + (", ".join(p.name for p in paths) if paths else "nothing written (its runs are not all in)"))
     return 0
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -450,3 +451,99 @@ def env_report(args: argparse.Namespace) -> int:
         return fail(str(error))
     print(json.dumps({k: v for k, v in report.items() if k != "config"}, indent=2))
     return 0
+
+
+def enter_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("entrant", help="a learner of the cast (ddpg, ddpg_single, maddpg, cd_maddpg) or package.module:factory")
+    parser.add_argument("--space", type=Path, required=True, help="its search space (TOML; spaces/<id>.toml for the cast)")
+    parser.add_argument(
+        "--stage",
+        choices=["search", "reading", "all"],
+        default="all",
+        help="the search to its selection, the reading seeds, or both",
+    )
+    parser.add_argument("--seeds", type=parse_seeds, default=None, help="reading seeds, of 4000-4009 (default: all ten)")
+    parser.add_argument("--jobs", type=int, default=1, help="processes for the reading seeds")
+    parser.add_argument("--stack", type=int, default=2, help="reading seeds per process")
+    parser.add_argument("--backend", choices=["loky", "dask"], default="loky", help="for the reading seeds, as run has it")
+    parser.add_argument("--scheduler", default=None, help="the Dask scheduler's address (with --backend dask)")
+    parser.add_argument("--no-progress", action="store_true")
+    plan_args(parser)
+
+
+def enter(args: argparse.Namespace) -> int:
+    """Puts one entrant through the paper-budget protocol (harness/paper_budget.py): its search at the reading budget
+    to a selection, then its reading seeds; resumable after a kill at any point. The leaderboard is ``read
+    paper_budget``'s once every entrant is in."""
+    from .. import paper_budget as plan
+    from ..costs import (
+        NOTHING,
+        Estimate,
+        committed_references,
+        needs_confirmation,
+        per_trial_core_s,
+        plan_lines,
+        search_trial_equivalents,
+    )
+    from ..cpukind import cpu_kind
+    from ..run import enter as runner
+    from ..run.sweep import plan as sweep_plan
+    from ..run.sweep import run_sweep
+    from ..space import load_space
+
+    try:
+        entrant = runner.Entrant(args.entrant, load_space(args.space))
+        seeds = list(plan.READING_SEEDS) if args.seeds is None else args.seeds
+        if not seeds_within(seeds, plan.READING_SEEDS):
+            return 2
+        base = entrant.base(entrant.search_profile)
+    except ValueError as error:
+        return fail(str(error))
+    if args.jobs < 1 or args.stack < 1:
+        return fail("--jobs and --stack must be >= 1")
+    chosen = runner.selection(entrant)
+    refs, kind = committed_references(RUNS_DIR), cpu_kind()
+    found = per_trial_core_s(base.to_dict(), entrant.id, refs, kind)
+    done = runner.episodes_done(entrant)
+    search_left = 0.0 if chosen is not None else search_trial_equivalents(entrant.trials, done)
+    reading_left = [s for s in seeds if chosen is None or not runner.reading_done(entrant, chosen, s)]
+    estimate = NOTHING
+    for what, seeds_left in (
+        ("search", search_left if args.stage != "reading" else 0.0),
+        ("reading", len(reading_left) if args.stage != "search" else 0),
+    ):
+        if not seeds_left:
+            continue
+        hours = (found[0] * seeds_left / 3600) if found else 0.0
+        basis = (found[1],) if found else ()
+        unknown = () if found else (entrant.id,)
+        estimate = estimate + Estimate(math.ceil(seeds_left), round(seeds_left * plan.EPISODES), hours, hours, basis, unknown)
+    print(
+        f"{entrant.id}: {len(entrant.space)} knobs, {entrant.trials} trials, "
+        f"rungs {', '.join(f'{r:,}' for r in entrant.rungs)} episodes"
+        + (f"; selected: trial {chosen}" if chosen is not None else "")
+    )
+    print("\n".join(plan_lines(f"enter {entrant.id} ({args.stage}; in 20,000-episode seeds, at most)", estimate)), flush=True)
+    if args.dry_run:
+        return 0
+    stop = needs_confirmation(estimate, args.yes)
+    if stop is not None:
+        print(stop, file=sys.stderr)
+        return CONFIRM_EXIT
+    if args.stage != "reading":
+        chosen = runner.search(entrant, say=lambda line: print(line, flush=True))
+        print(f"{entrant.id}: selected trial {chosen}", flush=True)
+    if args.stage == "search":
+        return 0
+    if chosen is None:
+        return fail(f"{entrant.id}: no selection yet: run enter {args.entrant} --space {args.space} --stage search first")
+    config = runner.reading_config(entrant, chosen)
+    trials = sweep_plan(config, [entrant.learner], seeds, RUNS_DIR)
+    try:
+        report = run_sweep(config, trials, args.jobs, args.backend, args.scheduler, not args.no_progress, args.stack)
+    except KeyboardInterrupt as stopped:
+        return sweep_stopped(stopped)
+    except ValueError as error:
+        return fail(str(error))
+    print(report.summary(), flush=True)
+    return 0 if report.ok else 1

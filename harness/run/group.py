@@ -100,15 +100,23 @@ def run_group(
     report: Report | None = None,
     on_evaluation: OnEvaluation | None = None,
     drop_diverged: bool = False,
+    until: int | None = None,
 ) -> dict[int, str]:
     """Trains the seeds of one algorithm as a group (see the module's text), each into its folder; returns each
     seed's status: 'complete', 'skipped' (already finished: only the others train), 'busy' (another process is
-    training it) or, with ``drop_diverged``, 'diverged'. A complete trial of another configuration in a folder is
-    refused. ``on_evaluation`` sees each evaluation as it is made (a tuning study prunes from it).
+    training it), 'paused' (stopped at ``until``) or, with ``drop_diverged``, 'diverged'. A complete trial of another
+    configuration in a folder is refused. ``on_evaluation`` sees each evaluation as it is made (a tuning study prunes
+    from it). ``until`` (a multiple of the checkpoint interval, below the budget): the group stops at the checkpoint
+    at which its slowest seed has trained that many episodes, every seed resumable from there (a rung of a
+    successive-halving search; the trial is the full budget's, so resuming it later is training it uninterrupted).
 
     A learner that diverges (:class:`~algorithms.learner.DivergenceError`) stops the group; with ``drop_diverged``
     (a sweep) its seed is written as a diverged trial and the others resume from their last checkpoint without it,
     to the results they would have had anyway (a seed's results do not depend on its group-mates)."""
+    if until is not None and (until % config.train.checkpoint_every or not 0 < until < config.train.episodes):
+        raise ValueError(
+            f"until={until}: a multiple of train.checkpoint_every ({config.train.checkpoint_every}) below the budget"
+        )
     statuses: dict[int, str] = {}
     with contextlib.ExitStack() as locks:
         todo = []
@@ -129,12 +137,13 @@ def run_group(
                 todo.append((seed, Path(run_dir)))
         while todo:
             try:
-                train_group(algo, [s for s, _ in todo], config, [d for _, d in todo], report, on_evaluation, drop_diverged)
+                seeds_left, dirs_left = [s for s, _ in todo], [d for _, d in todo]
+                train_group(algo, seeds_left, config, dirs_left, report, on_evaluation, drop_diverged, until)
             except SeedDiverged as stopped:
                 statuses[stopped.seed] = "diverged"
                 todo = [(seed, run_dir) for seed, run_dir in todo if seed != stopped.seed]
                 continue
-            statuses.update({seed: "complete" for seed, _ in todo})
+            statuses.update({seed: "complete" if is_complete(run_dir) else "paused" for seed, run_dir in todo})
             todo = []
     return {seed: statuses[seed] for seed in seeds}
 
@@ -147,8 +156,10 @@ def train_group(
     report: Report | None = None,
     on_evaluation: OnEvaluation | None = None,
     drop_diverged: bool = False,
+    until: int | None = None,
 ) -> None:
-    """Trains the seeds (each into its folder, each resumed from its checkpoint if it has one) to completion. Seeds
+    """Trains the seeds (each into its folder, each resumed from its checkpoint if it has one) to completion (or to
+    ``until``: :func:`run_group`). Seeds
     whose checkpoints are at different env steps (a kill between two of a group's checkpoint writes) cannot share
     updates: they train as separate groups, one after the other. With ``drop_diverged``, a seed that diverges is
     written as a diverged trial and :class:`SeedDiverged` raised (:func:`run_group`)."""
@@ -164,7 +175,7 @@ def train_group(
         for member in members:
             by_steps.setdefault(member.agent.env_steps, []).append(member)
         for group in by_steps.values():
-            _train(group, algo, config, report, on_evaluation, drop_diverged)
+            _train(group, algo, config, report, on_evaluation, drop_diverged, until)
     finally:
         for member in members:
             member.env.close()
@@ -227,9 +238,13 @@ def _train(
     report: Report | None,
     on_evaluation: OnEvaluation | None,
     drop_diverged: bool = False,
+    until: int | None = None,
 ) -> None:
-    """The lockstep loop over the group's unfinished seeds, until every one has written its trial folder."""
+    """The lockstep loop over the group's unfinished seeds, until every one has written its trial folder (or, with
+    ``until``, until the checkpoint at which the slowest has trained ``until`` episodes)."""
     train = config.train
+    if until is not None and min(m.episodes_done for m in members) >= until:
+        return  # resumed from the checkpoint at ``until`` itself: nothing to train
     group = tuple(m.seed for m in members)
     stacked = all(isinstance(m.agent, OffPolicyLearner) for m in members)  # once: what acts does not change
     offsets = {m.seed: m.progress.wall_time_s for m in members}
@@ -304,6 +319,8 @@ def _train(
                     member.run_dir / "checkpoint.pt", algo, member.seed, config, member.agent, member.progress, partial
                 )
                 write_live_rows(member.run_dir, algo, member.seed, config, member.progress)
+            if until is not None and slowest >= until:
+                return
         if checkpoint or (running and time.perf_counter() - last_report >= PROGRESS_EVERY_S):
             last_report = time.perf_counter()
             for member in running:
