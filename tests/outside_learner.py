@@ -13,8 +13,9 @@ class HillClimber:
     """A linear policy improved by random search on episode returns: small, deterministic for its seed, and enough
     to exercise every part of the Agent protocol (``harness.run.agents.Agent``)."""
 
-    def __init__(self, obs_dim: int, action_dim: int, episode_steps: int, seed: int) -> None:
+    def __init__(self, obs_dim: int, action_dim: int, episode_steps: int, seed: int, sigma: float = 0.1) -> None:
         self.rng, self.episode_steps, self.steps_in_episode = np.random.default_rng(seed), episode_steps, 0
+        self.sigma = sigma
         self.weights = np.zeros((action_dim, obs_dim))
         self.trial = self.weights.copy()
         self.best_return, self.episode_return = -np.inf, 0.0
@@ -30,7 +31,7 @@ class HillClimber:
         if transition.terminated or self.steps_in_episode == self.episode_steps:  # the episode ended: keep the better
             if self.episode_return > self.best_return:
                 self.best_return, self.weights = self.episode_return, self.trial
-            self.trial = self.weights + 0.1 * self.rng.standard_normal(self.weights.shape)
+            self.trial = self.weights + self.sigma * self.rng.standard_normal(self.weights.shape)
             self.episode_return, self.steps_in_episode = 0.0, 0
 
     def update(self) -> dict[str, float]:
@@ -64,5 +65,7 @@ class HillClimber:
 
 
 def hill_climber(env, config, seed: int) -> HillClimber:
-    """The factory the harness calls: ``factory(env, config, seed)``."""
-    return HillClimber(env.observation_space.shape[0], env.action_space.shape[0], config.env.max_episode_steps, seed)
+    """The factory the harness calls: ``factory(env, config, seed)``; its one knob, the search step ``sigma``, from the
+    configuration's ``[entrant]`` section."""
+    sigma = float(config.entrant_knobs.get("sigma", 0.1))
+    return HillClimber(env.observation_space.shape[0], env.action_space.shape[0], config.env.max_episode_steps, seed, sigma)

@@ -183,7 +183,10 @@ def _store(root: Path, success: dict[str, float], skip: tuple[str, int] | None =
             )
             run = reading.run_of(e)
             fake_trial(
-                root / run / e / f"seed_{seed}", {"algo": e, "seed": seed, "profile": run, "wall_time_s": 60.0}, episodes, evals
+                root / run / e / f"seed_{seed}",
+                {"algo": e, "seed": seed, "profile": run, "wall_time_s": 60.0, "cpu_kind": "a made-up kind"},
+                episodes,
+                evals,
             )
 
 
@@ -208,3 +211,75 @@ def test_the_reading_waits_for_every_entrant_then_reads_its_families(tmp_path):
     md = (tables / "paper_budget_leaderboard.md").read_text()
     assert md.startswith("Best final success: MADDPG; not distinguishable from it: CD-MADDPG")
     assert reading.reading_section(tables, root).startswith("Best final success")
+
+
+TINY = """extends = "paper_budget_search"
+[train]
+episodes = 12
+eval_every = 2
+eval_episodes = 2
+checkpoint_every = 2
+[env]
+max_episode_steps = 12
+[learner]
+update = "reference"
+"""
+
+
+def _tiny_entrant(tmp_path: Path):
+    from harness.run.enter import Entrant
+
+    profile = tmp_path / "tiny.toml"
+    profile.write_text(TINY)
+    space = load_space(ROOT / "tests" / "outside_space.toml")
+    return Entrant("outside_learner:hill_climber", space, str(profile), str(profile), trials=4, rungs=(4, 8, 12))
+
+
+def _records(root: Path) -> dict:
+    import json
+
+    out = {}
+    for path in sorted((root / "hill_climber").glob("trial_*")):
+        if path.suffix == ".csv":
+            out[path.name] = path.read_text()
+        else:
+            found = json.loads(path.read_text())
+            out[path.name] = (found["params"], {r: v["score"] for r, v in found["rungs"].items()})
+    return out
+
+
+def test_enter_takes_an_outside_learner_through_search_kill_resume_selection_and_reading(tmp_path, monkeypatch):
+    """Uninterrupted, then killed in the middle of a rung and resumed: the same records bit for bit, a trial pruned,
+    the selection, and the selected configuration's reading seeds trained and read as a leaderboard row."""
+    from harness.analysis.results import Arm, Results
+    from harness.run import enter
+    from harness.run.sweep import plan as sweep_plan
+    from harness.run.sweep import run_sweep
+
+    entrant = _tiny_entrant(tmp_path)
+    whole = enter.search(entrant, tmp_path / "whole", tmp_path / "runs-whole", say=lambda _: None)
+    real, calls = enter.run_group, []
+
+    def killed_mid_rung(algo, seeds, config, dirs, report=None, on_evaluation=None, drop_diverged=False, until=None):
+        calls.append(until)
+        if until == 8 and len(calls) == 6:  # the second trial of rung 2: stopped at its checkpoint at 6, then killed
+            real(algo, seeds, config, dirs, until=6)
+            raise KeyboardInterrupt
+        return real(algo, seeds, config, dirs, report, on_evaluation, drop_diverged, until)
+
+    monkeypatch.setattr(enter, "run_group", killed_mid_rung)
+    with pytest.raises(KeyboardInterrupt):
+        enter.search(entrant, tmp_path / "killed", tmp_path / "runs-killed", say=lambda _: None)
+    monkeypatch.setattr(enter, "run_group", real)
+    resumed = enter.search(entrant, tmp_path / "killed", tmp_path / "runs-killed", say=lambda _: None)
+    assert resumed == whole and _records(tmp_path / "killed") == _records(tmp_path / "whole")
+    records = _records(tmp_path / "whole")
+    reached = {name: max(map(int, value[1])) for name, value in records.items() if name.endswith(".json")}
+    assert min(reached.values()) == 4 and max(reached.values()) == 12  # pruned at the first rung, one to the end
+    assert enter.selection(entrant, tmp_path / "whole") == whole
+    config = enter.reading_config(entrant, whole)
+    trials = sweep_plan(config, [entrant.learner], [7, 8], tmp_path / "store")
+    assert run_sweep(config, trials, jobs=1, show_progress=False).ok
+    results = Results.join(tmp_path / "store", "tiny", {"hill_climber": Arm(config.profile, "hill_climber")})
+    row = reading.leaderboard(results, tmp_path / "store", tmp_path / "whole", ("hill_climber",)).iloc[0]
+    assert row["n"] == 2 and row["knobs"] == 2 and row["update"] == "own" and row["search_core_hours"] > 0

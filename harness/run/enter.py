@@ -167,6 +167,7 @@ def search(entrant: Entrant, root: Path = SEARCH_ROOT, runs: Path = RUNS_ROOT, s
             say(f"{entrant.id}: rung {i + 1}/{len(entrant.rungs)} at {rung:,} episodes, trials {entering}")
             for trial in entering:
                 if rung_scores(root, entrant, [trial], rung) is None:
+                    say(f"{entrant.id} trial {trial}: training to {rung:,} episodes")
                     train_to_rung(entrant, trial, rung, root, runs, say)
             scores = rung_scores(root, entrant, entering, rung)
             if rung == entrant.rungs[-1]:

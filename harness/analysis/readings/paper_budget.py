@@ -17,7 +17,8 @@ import numpy as np
 import pandas as pd
 
 from ... import paper_budget as plan
-from ...cast import label
+from ...cast import ENTRANTS, label
+from ...cpukind import recorded_kind
 from ...costs import committed_references, per_trial_core_s, search_trial_equivalents, trial_cost_s
 from ...store import load_meta, read_json, write_csv, write_text
 from .. import reading
@@ -136,11 +137,11 @@ def leaderboard(results: Results, runs_root: Path, search_root: Path, entrants: 
         success = results.scores(e, "eval_last_4", "success")
         distance = results.scores(e, "train_last_10pct", "min_horizontal_distance_m")
         to_level = episodes_to_success(results.evals[results.evals["algo"] == e])
-        meta = load_meta(runs_root, run_of(e))
+        meta = load_meta(runs_root, results.arms[e].run)
         meta = meta[(meta["algo"] == e) & meta["seed"].isin(plan.READING_SEEDS)]
         space = read_json(search_root / e / "space.json") if (search_root / e / "space.json").exists() else None
         config = results.config(e)
-        outside = bool("entry_point" in meta and meta["entry_point"].notna().any())
+        outside = e not in ENTRANTS  # an outside learner runs its own update
         rows.append(
             {
                 "entrant": e,
@@ -158,7 +159,7 @@ def leaderboard(results: Results, runs_root: Path, search_root: Path, entrants: 
                 "reading_core_hours": float(trial_cost_s(meta).sum() / 3600),
                 "knobs": int(space["knobs"]) if isinstance(space, dict) and isinstance(space.get("knobs"), int) else None,
                 "update": "own" if outside else config.learner.update,
-                "cpu_kinds": "; ".join(sorted(set(meta["cpu"].astype(str)))) if "cpu" in meta else "",
+                "cpu_kinds": "; ".join(sorted({recorded_kind(m) for m in meta.to_dict("records")})),
             }
         )
     return pd.DataFrame(rows)
