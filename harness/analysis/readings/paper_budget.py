@@ -18,8 +18,8 @@ import pandas as pd
 
 from ... import paper_budget as plan
 from ...cast import ENTRANTS, label
-from ...cpukind import recorded_kind
 from ...costs import committed_references, per_trial_core_s, search_trial_equivalents, trial_cost_s
+from ...cpukind import recorded_kind
 from ...store import load_meta, read_json, write_csv, write_text
 from .. import reading
 from ..bench import segment_speedups
