@@ -12,11 +12,17 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 
 def save_figure(fig, out_dir: Path, stem: str) -> list[Path]:
-    """Writes ``fig`` as ``<stem>.png`` and ``<stem>.pdf`` in ``out_dir`` and closes it."""
-    paths = [out_dir / f"{stem}.png", out_dir / f"{stem}.pdf"]
-    for path in paths:
-        fig.savefig(path, dpi=150, metadata={"CreationDate": None} if path.suffix == ".pdf" else None)
-    plt.close(fig)
+    """Writes ``fig`` as ``<stem>.png`` and ``<stem>.pdf`` in ``out_dir`` (each through the store's one writer: a
+    full disk leaves the old file, a planted link is refused) and closes it."""
+    from .store import atomic_write
+
+    paths = [Path(out_dir) / f"{stem}.png", Path(out_dir) / f"{stem}.pdf"]
+    try:
+        for path in paths:
+            metadata = {"CreationDate": None} if path.suffix == ".pdf" else None
+            atomic_write(path, lambda tmp, f=path.suffix[1:], m=metadata: fig.savefig(tmp, dpi=150, format=f, metadata=m))
+    finally:
+        plt.close(fig)
     return paths
 
 

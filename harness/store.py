@@ -69,9 +69,39 @@ def trial_dir(root: Path, profile: str, algo: str, seed: int) -> Path:
     return Path(root) / profile / algo / f"seed_{seed}"
 
 
-def _atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """Runs ``write`` on a temporary file in the target folder, flushes it to disk, then renames it over ``path``
-    (and flushes the folder): a reader, or a machine that lost power, sees the old file or the new one, never half."""
+TRUSTED_BASES = (RESULTS_DIR.parent, Path.home(), Path(tempfile.gettempdir()), Path("/tmp"))
+"""Folders whose own path is the machine's business, not the store's: links above them (a home on another disk) are
+allowed; below them, every folder a write passes through must be a real folder."""
+
+
+def refuse_linked_path(path: Path) -> None:
+    """A :class:`StoreError` when ``path`` is a symbolic link or a file with another hard link, or when a folder on its
+    way (below the deepest of :data:`TRUSTED_BASES` that holds it; every folder when none does) is a symbolic link:
+    a write never lands through a planted link, in a committed folder a link points at or in a file linked
+    elsewhere."""
+    path = Path(os.path.abspath(path))
+    try:
+        mine = os.lstat(path)
+    except FileNotFoundError:
+        mine = None
+    if mine is not None and (stat.S_ISLNK(mine.st_mode) or (stat.S_ISREG(mine.st_mode) and mine.st_nlink > 1)):
+        kind = "a symbolic link" if stat.S_ISLNK(mine.st_mode) else "a file with another hard link"
+        raise StoreError(f"{path} is {kind}: nothing is written through a link; delete it")
+    bases = [Path(os.path.abspath(b)) for b in TRUSTED_BASES]
+    base = max((b for b in bases if b in path.parents), key=lambda b: len(b.parts), default=Path(path.anchor))
+    for folder in path.parents:
+        if folder == base or base not in folder.parents:
+            break
+        if folder.is_symlink():
+            raise StoreError(f"{folder} is a symbolic link: nothing is written through a link; give a real folder")
+
+
+def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    """The one way a file is written: the path checked (:func:`refuse_linked_path`), ``write`` run on a temporary
+    file in the target folder, flushed to disk, then renamed over ``path`` (and the folder flushed): a reader, or a
+    machine that lost power or ran out of disk, sees the old file or the new one, never half."""
+    path = Path(path)
+    refuse_linked_path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
@@ -92,12 +122,12 @@ def _atomic(path: Path, write: Callable[[Path], None]) -> None:
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    _atomic(path, lambda tmp: tmp.write_bytes(data))
+    atomic_write(path, lambda tmp: tmp.write_bytes(data))
 
 
 def write_text(path: Path, text: str) -> None:
     """Writes a document or a Markdown table atomically: a full disk or a kill leaves the old file, never half."""
-    _atomic(Path(path), lambda tmp: tmp.write_text(text))
+    atomic_write(Path(path), lambda tmp: tmp.write_text(text))
 
 
 @contextlib.contextmanager
@@ -178,11 +208,11 @@ def refuse_links(run_dir: Path) -> None:
 
 
 def write_json(path: Path, payload: dict[str, Any]) -> None:
-    _atomic(path, lambda tmp: tmp.write_text(json.dumps(payload, indent=2, sort_keys=True, default=str) + "\n"))
+    atomic_write(path, lambda tmp: tmp.write_text(json.dumps(payload, indent=2, sort_keys=True, default=str) + "\n"))
 
 
 def write_table(path: Path, frame: pd.DataFrame) -> None:
-    _atomic(path, lambda tmp: frame.to_parquet(tmp, index=False))
+    atomic_write(path, lambda tmp: frame.to_parquet(tmp, index=False))
 
 
 TABLE_PRECISION = "%.6g"
@@ -198,7 +228,7 @@ def write_csv(path: Path, frame: pd.DataFrame, exact: tuple[str, ...] = ()) -> N
     for column in exact:
         if pd.api.types.is_float_dtype(shown[column]):
             shown[column] = [None if pd.isna(v) else repr(float(v)) for v in shown[column]]
-    _atomic(path, lambda tmp: shown.to_csv(tmp, index=False, float_format=TABLE_PRECISION))
+    atomic_write(path, lambda tmp: shown.to_csv(tmp, index=False, float_format=TABLE_PRECISION))
 
 
 def tidy(rows: list[dict], columns: list[str], profile: str, algo: str, seed: int) -> pd.DataFrame:
@@ -212,7 +242,7 @@ def tidy(rows: list[dict], columns: list[str], profile: str, algo: str, seed: in
 def write_torch(path: Path, payload: Any) -> None:
     import torch
 
-    _atomic(path, lambda tmp: torch.save(payload, tmp))
+    atomic_write(path, lambda tmp: torch.save(payload, tmp))
 
 
 class StoreError(ValueError):

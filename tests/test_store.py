@@ -314,3 +314,76 @@ def test_the_keys_a_refusal_names_are_only_those_that_differ():
     config = tiny_config().to_dict()
     stored = json.loads(json.dumps(config)) | {"learner": {**json.loads(json.dumps(config["learner"])), "gamma": 0.5}}
     assert differing_keys(stored, config) == ["learner.gamma"]
+
+
+def test_aggregate_into_a_root_whose_tables_folder_is_a_link_writes_nothing_through_it(small_store, tmp_path):
+    """Round-3 attack 1: ``S/tables`` a link to another tables folder (the committed one) had its tables rewritten
+    from a scratch store. Now the write is refused at the linked folder and the other folder is untouched."""
+    from harness.analysis.tables import write_tables
+
+    root, _ = copied_store(small_store, tmp_path)
+    elsewhere = tmp_path / "committed-tables"
+    elsewhere.mkdir()
+    (elsewhere / "smoke_final.csv").write_text("keep me")
+    (tmp_path / "s2").mkdir()
+    (tmp_path / "s2" / "tables").symlink_to(elsewhere)
+    with pytest.raises(StoreError, match="is a symbolic link: nothing is written through a link"):
+        write_tables(root, "smoke", tmp_path / "s2" / "tables")
+    assert [p.name for p in elsewhere.iterdir()] == ["smoke_final.csv"] and (
+        elsewhere / "smoke_final.csv"
+    ).read_text() == "keep me"
+
+
+def test_report_out_with_a_planted_readme_link_leaves_its_target_alone(tmp_path):
+    """Round-3 attack 2: ``report --out D`` copied README.md through a link planted at ``D/README.md``. Now the copy
+    is refused in one line (exit 2) and the link's target keeps its bytes."""
+    from harness.__main__ import main
+
+    victim = tmp_path / "v"
+    victim.write_text("keep")
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "README.md").symlink_to(victim)
+    assert main(["report", "--profile", "smoke", "--out", str(out)]) == 2
+    assert victim.read_text() == "keep"
+
+
+def test_a_figure_is_never_written_through_a_planted_link_nor_left_half_written_by_a_full_disk(tmp_path):
+    """Round-3 attacks 5 and 9: ``savefig`` wrote through a link planted at a figure's path, and a full disk left the
+    old PNG truncated. Now a figure goes through the one writer: the link is refused, and a write that fails leaves
+    the old file whole."""
+    from harness_helpers import file_size_limit
+
+    from harness.images import plt, save_figure
+
+    out = tmp_path / "figures"
+    out.mkdir()
+    victim = tmp_path / "victim.png"
+    victim.write_bytes(b"keep")
+    (out / "fig.png").symlink_to(victim)
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    with pytest.raises(StoreError, match="symbolic link"):
+        save_figure(fig, out, "fig")
+    assert victim.read_bytes() == b"keep"
+    (out / "fig.png").unlink()
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    save_figure(fig, out, "fig")
+    whole = (out / "fig.png").read_bytes()
+    fig, ax = plt.subplots()
+    ax.imshow(__import__("numpy").random.default_rng(0).random((400, 400)))
+    with file_size_limit(len(whole) + 100), pytest.raises(OSError):
+        save_figure(fig, out, "fig")
+    assert (out / "fig.png").read_bytes() == whole and not list(out.glob(".*.tmp"))
+
+
+def test_a_file_with_another_hard_link_is_never_written_over(tmp_path):
+    from harness.store import write_text
+
+    victim = tmp_path / "victim.md"
+    victim.write_text("keep")
+    os.link(victim, tmp_path / "table.md")
+    with pytest.raises(StoreError, match="another hard link"):
+        write_text(tmp_path / "table.md", "new")
+    assert victim.read_text() == "keep"

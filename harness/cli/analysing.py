@@ -4,13 +4,12 @@
 from __future__ import annotations
 
 import argparse
-import shutil
 import time
 from pathlib import Path
 
 from ..cast import ENTRANTS
 from ..config import available_profiles
-from ..store import RESULTS_DIR, RUNS_DIR, TABLES_DIR
+from ..store import RESULTS_DIR, RUNS_DIR, TABLES_DIR, write_text
 from .options import BUILD_DIR, FIGURES_DIR, fail, out_arg, outputs, positive_seconds, profile_arg, profile_name, root_arg
 
 
@@ -107,7 +106,9 @@ def report(args: argparse.Namespace) -> int:
         args.out = args.root
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
-        documents = tuple(Path(shutil.copy(doc, args.out / doc.name)) for doc in DOCUMENTS)
+        for doc in DOCUMENTS:  # copied through the one writer: a link planted at the copy's name is refused
+            write_text(args.out / doc.name, doc.read_text())
+        documents = tuple(args.out / doc.name for doc in DOCUMENTS)
     elif args.tables.resolve() != TABLES_DIR.resolve():
         return fail(
             "report --tables DIR would fill the committed README.md and paper_repro.md with other tables' numbers; "

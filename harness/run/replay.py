@@ -15,7 +15,7 @@ from envs import UR5SuctionEnv
 from ..cast import REFERENCES, label
 from ..config import RunConfig
 from ..finals import median_seed, per_seed_final
-from ..store import StoreError, completed_trials, load_tables, trial_dir, verify_trial, write_csv
+from ..store import StoreError, atomic_write, completed_trials, load_tables, trial_dir, verify_trial, write_csv
 from .agents import build_agent, stored_agent
 from .rollout import evaluation_targets, run_episode
 
@@ -86,11 +86,8 @@ def write_replay(run_dir: Path, out: Path, targets: int = 3, fps: int = 10, **re
         except ImportError:
             raise ValueError("writing .mp4 needs imageio-ffmpeg: pip install -e .[video] (or write a .gif)") from None
     frames, rows = replay_frames(run_dir, targets, **render)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if out.suffix == ".gif":
-        iio.imwrite(out, np.stack(frames), duration=1000 / fps, loop=0)
-    else:
-        iio.imwrite(out, np.stack(frames), fps=fps)
+    timing = {"duration": 1000 / fps, "loop": 0} if out.suffix == ".gif" else {"fps": fps}
+    atomic_write(out, lambda tmp: iio.imwrite(tmp, np.stack(frames), extension=out.suffix, **timing))
     return rows
 
 

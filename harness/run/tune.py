@@ -29,7 +29,7 @@ from algorithms.learner import DivergenceError
 
 from .. import protocol, tuned_ablations
 from ..config import RunConfig, load_run_config, named_run
-from ..store import exclusive, is_complete, run_name, trial_dir, verify_trial
+from ..store import atomic_write, exclusive, is_complete, run_name, trial_dir, verify_trial
 from ..study import EVAL_COLUMNS, TUNING_ROOT, intermediate_scores, journal_path, selected_trial, trials_table
 from .group import run_group
 from .trial import trial_clock_s
@@ -160,7 +160,7 @@ def run_trial(
         evals = {seed: _finished_evals(run_dir) for seed, run_dir in zip(seeds, dirs)}
     rows = pd.concat([_rows(trial.number, s, evals[s]) for s in seeds], ignore_index=True)
     out = Path(root) / algo / f"trial_{trial.number:03d}.csv"
-    rows.to_csv(out, index=False)
+    atomic_write(out, lambda tmp: rows.to_csv(tmp, index=False))
     spent = earlier_s + time.perf_counter() - started  # the trial's cost as if run once (what a kill lost: not counted)
     trial.set_user_attr("core_seconds", round(spent, 1))
     trial.set_user_attr("env_steps", int(rows.groupby("seed")["env_steps"].max().sum()))
