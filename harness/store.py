@@ -502,6 +502,17 @@ def check_same_config(root: Path, profile: str, config: dict[str, Any]) -> None:
                 f"{', '.join(differing_keys(stored, config))}): give this run another --name or --root"
             )
         break  # completed_trials has checked that they all share one configuration
+    run_started = Path(root) / profile / STARTED
+    if run_started.exists():
+        started = read_json(run_started)
+        folders = [d for d in (Path(root) / profile).glob("*/seed_*") if d.is_dir()]
+        finished = bool(folders) and all(is_complete(d) for d in folders)  # then its complete trials speak for it
+        if isinstance(started, dict) and config_hash(started) != config_hash(config) and not finished:
+            raise StoreError(
+                f"{Path(root) / profile} is being trained with another configuration (they differ in "
+                f"{', '.join(differing_keys(started, config))}): give this run another --name or --root (or delete "
+                f"{run_started} if that run is gone)"
+            )
     for path in sorted((Path(root) / profile).glob(f"*/seed_*/{STARTED}")):
         started = read_json(path)
         if isinstance(started, dict) and config_hash(started) != config_hash(config) and not is_complete(path.parent):
@@ -509,6 +520,15 @@ def check_same_config(root: Path, profile: str, config: dict[str, Any]) -> None:
                 f"{path.parent} is a trial of another configuration that has started training (they differ in "
                 f"{', '.join(differing_keys(started, config))}): give this run another --name or --root"
             )
+
+
+def claim_run_name(root: Path, profile: str, config: dict[str, Any]) -> None:
+    """Checks a run against what its name holds (:func:`check_same_config`) and records its configuration as the
+    name's (``<root>/<profile>/started.json``), both under one lock per run name: of two runs started at once under
+    one name with different configurations, the second is refused before either trains."""
+    with exclusive(Path(root) / profile / ".lock", f"the run name {profile} under {root}"):
+        check_same_config(root, profile, config)
+        write_json(Path(root) / profile / STARTED, config)
 
 
 def migrate(root: Path) -> list[Path]:
@@ -564,7 +584,8 @@ KEYS = {"episodes": ["episode"], "evals": ["episode"], "eval_targets": ["episode
 
 def check_values(frame: pd.DataFrame, path: Path) -> None:
     """A :class:`StoreError` naming the file and the field where a trial's table holds what no trial writes: a
-    missing or non-finite number, a rate outside [0, 1], a negative distance, angle, length or step count, a row
+    column of text where a trial writes numbers (every column but the profile, algo and seed keys), a missing or
+    non-finite number, a rate outside [0, 1], a negative distance, angle, length or step count, a row
     twice, or training episodes that are not 1, 2, ... in order. Every reader of the store reads through this."""
     name = Path(path).name.removesuffix(".parquet")
     keys = [k for k in KEYS.get(name, []) if k in frame]
@@ -574,8 +595,10 @@ def check_values(frame: pd.DataFrame, path: Path) -> None:
         raise StoreError(f"{path}: episodes are not numbered 1 to {len(frame)} in order")
     for column in frame.columns:
         values = frame[column]
-        if column in TIDY_COLUMNS or not (pd.api.types.is_numeric_dtype(values) or pd.api.types.is_bool_dtype(values)):
+        if column in TIDY_COLUMNS or values.empty:  # an empty table's columns hold nothing, of whatever type
             continue
+        if not (pd.api.types.is_numeric_dtype(values) or pd.api.types.is_bool_dtype(values)):
+            raise StoreError(f"{path}: {column} is not a numeric column (a trial writes numbers only beside its keys)")
         numbers = values.astype("float64")
         if not np.isfinite(numbers.to_numpy()).all():
             raise StoreError(f"{path}: {column} holds a missing or non-finite value")

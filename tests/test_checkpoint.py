@@ -97,3 +97,61 @@ def test_checkpoints_round_trip_numpy_arrays_numbers_and_tensors(tmp_path):
     back = load_checkpoint_file(tmp_path / "c.pt")
     assert isinstance(back["a"], np.ndarray) and back["a"].tolist() == [0, 1, 2, 3, 4] and back["b"] == [1.5, (True, None)]
     assert torch.equal(back["t"], torch.ones(2)) and back["big"] == 2**100
+
+
+def _with_header(path, data: bytes) -> None:
+    import hashlib
+
+    from harness.run.checkpoint import FORMAT
+
+    header = json.dumps({"format": FORMAT, "size": len(data), "sha256": hashlib.sha256(data).hexdigest()}).encode()
+    path.write_bytes(header + b"\n" + data)
+
+
+def test_a_small_checkpoint_of_shared_references_nested_deep_is_refused_at_once(tmp_path, monkeypatch):
+    """Round-3 attack 6: 1.8 kB with a valid header, a list of shared references nested 60 deep, passed the
+    weights-only load and expanded exponentially (3.2 GB at 60 s). Now the expansion stops at its node budget (here
+    lowered from 5 million to 200,000, so the test takes a second)."""
+    import io
+    import time
+
+    import torch
+
+    from harness.run import checkpoint
+
+    monkeypatch.setattr(checkpoint, "MAX_NODES", 200_000)
+    nested: list = []
+    for _ in range(60):
+        nested = [nested, nested]
+    buffer = io.BytesIO()
+    torch.save({"agent": nested}, buffer)
+    _with_header(tmp_path / "checkpoint.pt", buffer.getvalue())
+    started = time.perf_counter()
+    with pytest.raises(CheckpointError, match="nested deeper|more than"):
+        load_checkpoint_file(tmp_path / "checkpoint.pt")
+    assert time.perf_counter() - started < 30  # refused, not expanded (it took minutes and gigabytes before)
+
+
+def test_a_checkpoint_whose_entries_are_compressed_or_too_large_is_refused_unread(tmp_path):
+    """Round-3 attack 7: a 1.9 MB file whose zip entries were deflated inflated to 2.36 GB. torch writes entries
+    stored: a compressed entry is refused before anything is loaded, and so is a file over the cap."""
+    import io
+    import zipfile
+
+    import torch
+
+    from harness.run.checkpoint import to_plain
+
+    buffer = io.BytesIO()
+    torch.save(to_plain({"x": torch.zeros(100_000)}), buffer)
+    squeezed = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(buffer.getvalue())) as source, zipfile.ZipFile(squeezed, "w", zipfile.ZIP_DEFLATED) as out:
+        for entry in source.infolist():
+            out.writestr(entry.filename, source.read(entry))
+    _with_header(tmp_path / "deflated.pt", squeezed.getvalue())
+    with pytest.raises(CheckpointError, match="compressed entries"):
+        load_checkpoint_file(tmp_path / "deflated.pt")
+    save_checkpoint_file(tmp_path / "big.pt", {"x": torch.zeros(100_000)})
+    with pytest.raises(CheckpointError, match="larger than|over"):
+        load_checkpoint_file(tmp_path / "big.pt", max_bytes=100_000)
+    assert load_checkpoint_file(tmp_path / "big.pt", max_bytes=1_000_000)["x"].shape == (100_000,)

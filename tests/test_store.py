@@ -223,6 +223,7 @@ def test_migrate_never_blesses_rows_that_do_not_match_the_budget(copy):
         ("episodes", "duplicate", None, "repeated|rows where its recorded config gives"),
         ("evals", "empty", None, "rows"),
         ("episodes", "drop", "success", "columns differ from the other ddpg_single trials' in \\['success'\\]"),
+        ("evals", "text", "7.5", "success_rate is not a numeric column"),  # round-3 attack 11
     ],
 )
 def test_a_value_no_trial_writes_is_refused_even_with_a_recomputed_manifest(copy, table, column, value, says):
@@ -236,6 +237,8 @@ def test_a_value_no_trial_writes_is_refused_even_with_a_recomputed_manifest(copy
         frame = frame.head(0)
     elif column == "drop":
         frame = frame.drop(columns=value)
+    elif column == "text":
+        frame["success_rate"] = frame["success_rate"].astype(str).where(frame.index < frame.index[-1], value)
     else:
         frame.loc[frame.index[-1], column] = value
     write_table(folder / f"{table}.parquet", frame)
@@ -387,3 +390,19 @@ def test_a_file_with_another_hard_link_is_never_written_over(tmp_path):
     with pytest.raises(StoreError, match="another hard link"):
         write_text(tmp_path / "table.md", "new")
     assert victim.read_text() == "keep"
+
+
+def test_two_runs_of_one_name_with_different_configurations_refuse_before_either_trains(tmp_path):
+    """Round-3 attack 15: two ``run``s started at once under one name with different configurations both trained
+    (each checked the store before the other had written anything). Now the first records the name's configuration
+    under one lock per run name, and the second is refused before any of its trials starts, naming only the key
+    that differs."""
+    from harness.run.sweep import plan, run_sweep
+    from harness.store import claim_run_name
+
+    first, second = tiny_config("train.episodes=4"), tiny_config("train.episodes=4", "learner.batch_size=8")
+    claim_run_name(tmp_path, "smoke", first.to_dict())  # the first run, its trials queued but not yet started
+    with pytest.raises(StoreError, match=r"being trained with another configuration \(they differ in learner\.batch_size\)"):
+        run_sweep(second, plan(second, ["ddpg_single"], [0], tmp_path), jobs=1, show_progress=False)
+    assert not (tmp_path / "smoke" / "ddpg_single").exists()
+    assert run_sweep(first, plan(first, ["ddpg_single"], [0], tmp_path), jobs=1, show_progress=False).ok

@@ -23,7 +23,7 @@ from joblib.externals.loky.process_executor import TerminatedWorkerError
 from tqdm import tqdm
 
 from ..config import RunConfig
-from ..store import is_complete, read_progress, trial_dir
+from ..store import claim_run_name, is_complete, read_progress, trial_dir
 from .agents import entrant_id
 from .group import run_group
 from .trial import trial_progress
@@ -166,6 +166,8 @@ def run_sweep(
         raise ValueError(f"backend must be 'loky' or 'dask', got {backend!r}")
     if backend == "dask" and not scheduler:
         raise ValueError("the dask backend needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
+    for root in sorted({t.run_dir.parents[2] for t in trials}):  # before anything trains: one configuration per name
+        claim_run_name(root, config.profile, config.to_dict())
     total = len(trials) * config.train.episodes
     bar = tqdm(total=total, unit="episode", disable=not show_progress, desc=f"{config.profile}: 0/{len(trials)} trials")
     stop = threading.Event()

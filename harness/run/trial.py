@@ -14,6 +14,7 @@ from typing import Any
 
 import torch
 
+from ..cast import LEARNERS
 from ..config import RunConfig
 from ..cpukind import cpu_kind, cpu_model
 from ..store import (
@@ -35,7 +36,7 @@ from ..store import (
 )
 from . import compiled, provenance
 from .agents import entrant_id, is_entry_point
-from .checkpoint import load_checkpoint_file, save_checkpoint_file
+from .checkpoint import load_checkpoint_file, save_checkpoint_file, size_cap
 from .rollout import (
     Diagnostics,
     EpisodeTimes,
@@ -92,7 +93,7 @@ def resume(path: Path, algo: str, seed: int, config: RunConfig, agent: Any) -> t
     when it was saved between episodes), or a fresh start without a checkpoint."""
     if not path.exists():
         return Progress(), None
-    saved = load_checkpoint_file(path)
+    saved = load_checkpoint_file(path, size_cap(config, outside=algo not in LEARNERS))
     if saved["config"] != config.to_dict() or saved["algo"] != algo or saved["seed"] != seed:
         raise ValueError(f"{path} was written with another configuration; delete it to restart the trial")
     agent.load_state_dict(saved["agent"])
