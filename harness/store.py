@@ -231,6 +231,27 @@ def write_csv(path: Path, frame: pd.DataFrame, exact: tuple[str, ...] = ()) -> N
     atomic_write(path, lambda tmp: shown.to_csv(tmp, index=False, float_format=TABLE_PRECISION))
 
 
+def publish_set(tables_dir: Path, name: str, paths: list[Path]) -> Path:
+    """Writes ``<name>.tables.json`` beside a set of tables just written, last: each file's SHA-256. A set whose files
+    do not all match their stamp (a writer killed half-way, a table edited by hand) is refused by :func:`check_set`."""
+    stamp = Path(tables_dir) / f"{name}.tables.json"
+    write_json(stamp, {"files": {Path(p).name: _sha256(Path(p)) for p in sorted(paths)}})
+    return stamp
+
+
+def check_set(tables_dir: Path, name: str) -> None:
+    """A :class:`StoreError` unless the set ``name``'s stamp exists and every file it lists has its hash: a report is
+    never built from the new tables of a killed ``aggregate`` beside the old ones."""
+    stamp = Path(tables_dir) / f"{name}.tables.json"
+    found = read_json(stamp)
+    if not isinstance(found, dict) or not isinstance(found.get("files"), dict):
+        raise StoreError(f"{stamp}: no stamp of the {name!r} tables: regenerate them (make tables PROFILE={name})")
+    for file, digest in sorted(found["files"].items()):
+        path = Path(tables_dir) / str(file)
+        if not SAFE_NAME.fullmatch(str(file)) or not path.is_file() or _sha256(path) != digest:
+            raise StoreError(f"{path}: not the table its set's stamp lists (a half-finished aggregate?): make tables PROFILE={name}")
+
+
 def tidy(rows: list[dict], columns: list[str], profile: str, algo: str, seed: int) -> pd.DataFrame:
     """A trial's rows as a table whose every row starts with the trial's profile, algo and seed."""
     frame = pd.DataFrame(rows, columns=columns)

@@ -126,8 +126,8 @@ def check_scores(trial: optuna.trial.FrozenTrial, evals: pd.DataFrame, journal: 
     recorded = trial.intermediate_values
     computed = {int(episode): float(value) for episode, value in scores.items()}
     same = set(recorded) == set(computed) and all(abs(recorded[e] - computed[e]) <= SCORE_TOLERANCE for e in recorded)
-    if same and trial.state == TrialState.COMPLETE:
-        same = trial.value is not None and abs(trial.value - computed[max(computed)]) <= SCORE_TOLERANCE
+    if same and trial.state == TrialState.COMPLETE:  # a complete trial without evaluations has no score to agree with
+        same = bool(computed) and trial.value is not None and abs(trial.value - computed[max(computed)]) <= SCORE_TOLERANCE
     if not same:
         raise StoreError(
             f"{journal}: trial {trial.number}'s scores differ from those of its evaluations CSV "

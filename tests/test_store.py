@@ -406,3 +406,22 @@ def test_two_runs_of_one_name_with_different_configurations_refuse_before_either
         run_sweep(second, plan(second, ["ddpg_single"], [0], tmp_path), jobs=1, show_progress=False)
     assert not (tmp_path / "smoke" / "ddpg_single").exists()
     assert run_sweep(first, plan(first, ["ddpg_single"], [0], tmp_path), jobs=1, show_progress=False).ok
+
+
+def test_a_report_is_never_built_from_a_half_finished_aggregate(small_store, tmp_path):
+    """Round-3 attack 18: SIGKILL during ``aggregate`` left a new ``final`` beside the old ``claims`` and ``headline``,
+    and ``report`` used the mix. Now a set of tables is published with a stamp written last, and a set whose files do
+    not match it is refused."""
+    from harness.analysis.tables import write_tables
+    from harness.store import check_set
+
+    tables = tmp_path / "tables"
+    paths = write_tables(small_store, "smoke", tables)
+    assert paths[-1].name == "smoke.tables.json"
+    check_set(tables, "smoke")
+    (tables / "smoke_final.csv").write_text("a newer final, written before the kill\n")
+    with pytest.raises(StoreError, match="not the table its set's stamp lists"):
+        check_set(tables, "smoke")
+    (tables / "smoke.tables.json").unlink()
+    with pytest.raises(StoreError, match="no stamp"):
+        check_set(tables, "smoke")

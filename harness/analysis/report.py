@@ -16,7 +16,7 @@ import pandas as pd
 
 from ..cast import RANDOM, label
 from ..costs import projected_trial_hours, sweep_status, sweep_totals
-from ..store import load_meta, write_text
+from ..store import check_set, load_meta, write_text
 from ..thresholds import thresholds_of
 from . import ablation_reading, ablations, heldout, paper, robustness, summary, tuned_reading, tuning, update_paths, verdict
 from .answer import answer_section, word_differences_section
@@ -496,6 +496,7 @@ def update_documents(
     (``shared`` False) a section whose table the store lacks is left as it was, with one line through ``say``."""
     if not (tables_dir / f"{profile}_final.csv").exists():
         raise FileNotFoundError(f"no tables of profile {profile!r} in {tables_dir}: run make tables PROFILE={profile} first")
+    check_set(tables_dir, profile)  # never the new tables of a killed aggregate beside the old ones
     sections = section_builders(tables_dir, profile, runs_root)
     if not shared:
         sections = {name: build for name, build in sections.items() if name.startswith(f"{profile}_")}

@@ -13,7 +13,7 @@ import pandas as pd
 
 from ..cast import REFERENCES, label
 from ..finals import smoothing_window
-from ..store import write_csv, write_text
+from ..store import publish_set, write_csv, write_text
 from .claims import claims_markdown, claims_table
 from .comparisons import ABLATIONS, HEADLINE, evaluate
 from .results import Results
@@ -178,4 +178,4 @@ def write_result_tables(results: Results, out_dir: Path) -> list[Path]:
         write_csv(csv_path, frame)
         write_text(md_path, f"# {title}\n\n{markdown(frame, profile)}")
         paths += [csv_path, md_path]
-    return paths
+    return paths + [publish_set(out_dir, profile, paths)]
