@@ -249,7 +249,9 @@ def check_set(tables_dir: Path, name: str) -> None:
     for file, digest in sorted(found["files"].items()):
         path = Path(tables_dir) / str(file)
         if not SAFE_NAME.fullmatch(str(file)) or not path.is_file() or _sha256(path) != digest:
-            raise StoreError(f"{path}: not the table its set's stamp lists (a half-finished aggregate?): make tables PROFILE={name}")
+            raise StoreError(
+                f"{path}: not the table its set's stamp lists (a half-finished aggregate?): make tables PROFILE={name}"
+            )
 
 
 def tidy(rows: list[dict], columns: list[str], profile: str, algo: str, seed: int) -> pd.DataFrame:
