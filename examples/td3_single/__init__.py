@@ -141,7 +141,7 @@ class TD3Single:
         self.critic_opt.step()
         self.critic_updates += 1
         self.updates += 1
-        out = {"critic_loss": float(critic_loss)}
+        out = {"critic_loss": float(critic_loss.detach())}
         if self.critic_updates % self.k["policy_delay"] == 0:
             actor_loss = -self.critics[0](torch.cat([obs, self.actor(obs)], 1)).mean()
             self.actor_opt.zero_grad()
@@ -152,7 +152,7 @@ class TD3Single:
                 for net, target_net in ((self.actor, self.actor_target), (self.critics, self.critics_target)):
                     for p, tp in zip(net.parameters(), target_net.parameters()):
                         tp.lerp_(p, self.k["tau"])
-            out["actor_loss"] = float(actor_loss)
+            out["actor_loss"] = float(actor_loss.detach())
         return out
 
     def state_dict(self) -> dict[str, Any]:
