@@ -49,7 +49,7 @@ def test_each_arm_is_its_parents_selected_configuration_with_one_thing_changed()
 def test_the_contrasts_are_read_in_their_holm_families_and_the_confirmation_on_the_new_seeds_alone():
     from harness_helpers import made_up_results
 
-    from harness.analysis.ablation_reading import arms, confirmation_on_new_seeds, contrast_table, contrasts
+    from harness.analysis.readings.ablations import arms, confirmation_on_new_seeds, contrast_table, contrasts
     from harness.analysis.stats import holm
 
     assert [c.id for c in contrasts()] == ["A1", "A2", "A3", "A4", "S1", "S2", "S3", "C1", "C2"]
@@ -72,8 +72,8 @@ def test_the_contrasts_are_read_in_their_holm_families_and_the_confirmation_on_t
 def test_the_reading_waits_for_every_arms_ten_seeds_then_writes_its_tables_and_section(tmp_path):
     from harness_helpers import fake_trial
 
-    from harness.analysis.ablation_reading import arms, reading_section, trials_in, write_reading
     from harness.analysis.answer import ablations_text, curiosity_bound, curiosity_clause
+    from harness.analysis.readings.ablations import arms, reading_section, trials_in, write_reading
 
     tables, root = tmp_path / "tables", tmp_path / "runs"
     tables.mkdir()
@@ -124,7 +124,7 @@ def test_the_committed_reading_regenerates_byte_for_byte_from_the_store(tmp_path
     import filecmp
     import shutil
 
-    from harness.analysis.ablation_reading import write_reading
+    from harness.analysis.readings.ablations import write_reading
     from harness.store import TABLES_DIR
 
     names = [f"{table}.{ext}" for table in ("tuned_ablations", "tuned_ablations_confirmation") for ext in ("csv", "md")]

@@ -19,7 +19,8 @@ from .. import paper_tuned as plan
 from .. import protocol
 from .. import tuned_ablations as ablation_plan
 from ..cast import label
-from . import ablation_reading, paper, robustness, words
+from . import paper, robustness, words
+from .readings import ablations as ablation_reading
 from .tuned_reading import trials_in
 from .verdict import paper_budget, selected_trials
 

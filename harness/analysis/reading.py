@@ -30,6 +30,8 @@ class Plan:
     families: Mapping[str, str | None]
     seeds: tuple[int, ...]
     alpha: float = 0.05
+    words: bool = True
+    """Whether rows carry the two-sided ``word`` (a reading whose committed tables predate the words has none)."""
 
     def __post_init__(self) -> None:
         unknown = {a for c in self.contrasts for a in (c.arm, c.against) if a is not None} - set(self.arms)
@@ -60,14 +62,8 @@ def read(plan: Plan, results: Results) -> pd.DataFrame:
     ``direction`` and ``word``: the two-sided word on the wider of the bootstrap and Welch (a level: t) intervals,
     against the contrast's paper value where it has one."""
     table = read_directions(evaluate(results, plan.contrasts), dict(plan.families), plan.alpha)
-    by_id = {c.id: c for c in plan.contrasts}
-    table["word"] = [_word(row, by_id[row.id]) for row in table.itertuples()]
+    if plan.words:
+        by_id = {c.id: c for c in plan.contrasts}
+        table["word"] = [_word(row, by_id[row.id]) for row in table.itertuples()]
     return table
 
-
-def _word(row, contrast: Comparison) -> str:
-    welch = (float("nan"),) * 2 if row.relative else (row.welch_low, row.welch_high)
-    low, high = named_interval(row.ci_low, row.ci_high, *welch)
-    if contrast.against is None:
-        return level_word(low, high, contrast.paper, distance=contrast.metric.endswith("distance_m"))
-    return difference_word(low, high, contrast.paper)

@@ -37,7 +37,7 @@ def _paper_tuned(f: Folders) -> list[Path]:
 
 
 def _ablations(f: Folders) -> list[Path]:
-    from .. import ablation_reading
+    from . import ablations as ablation_reading
 
     return ablation_reading.write_reading(f.runs, f.tables)
 

@@ -11,14 +11,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .. import protocol
-from .. import tuned_ablations as plan
-from ..cast import label
-from ..store import run_name, write_csv, write_text
-from .comparisons import Comparison, evaluate, read_directions
-from .results import Arm, Results, completed_seeds
-from .stats import difference_ci, format_ci
-from .verdict import selected_trials
+from ... import protocol
+from ... import tuned_ablations as plan
+from ...cast import label
+from ...store import run_name, write_csv, write_text
+from .. import reading
+from ..comparisons import Comparison
+from ..results import Arm, Results
+from ..stats import difference_ci, format_ci
+from ..verdict import selected_trials
 
 FAMILIES = {c.id: "primary" for c in plan.PRIMARY} | {c.id: None for c in plan.SECONDARY}
 FAMILIES |= {c.id: "confirmation" for c in plan.CONFIRMATION}
@@ -42,15 +43,22 @@ DISTANCE = "min_horizontal_distance_m"
 """Shown beside each contrast's success, never read: the final minimum horizontal distance, positive = closer."""
 
 
+def reading_plan(selected: dict[str, int]) -> reading.Plan:
+    """The pre-registered plan: the arms every contrast names, every contrast with its family, the 10 seeds (no
+    two-sided words: its committed tables read the pre-registered direction)."""
+    return reading.Plan("tuned_ablations", expected_arms(selected), contrasts(), FAMILIES, plan.SEEDS, plan.ALPHA, words=False)
+
+
 def contrast_table(results: Results, ids: set[str] | None = None) -> pd.DataFrame:
     """The contrasts (all, or those in ``ids``) whose two arms ``results`` holds, with the pre-registered reading
     (``p_holm``, ``direction``, Holm within each family of those read) and the distance beside (``distance_*``)."""
-    chosen = [c for c in contrasts() if ids is None or c.id in ids]
-    table = read_directions(evaluate(results, chosen), FAMILIES, plan.ALPHA)
-    read = set(table["id"])  # those whose two arms ``results`` holds
+    held = [c for c in contrasts() if {c.arm, c.against} <= set(results.arms) and (ids is None or c.id in ids)]
+    chosen = reading.Plan("tuned_ablations", results.arms, tuple(held), FAMILIES, plan.SEEDS, plan.ALPHA, words=False)
+    table = reading.read(chosen, results)
+    read = set(table["id"])
     closer = {  # the bootstrap alone: nothing is tested on the distance
         c.id: difference_ci(-results.scores(c.arm, c.source, DISTANCE), -results.scores(c.against, c.source, DISTANCE), False)
-        for c in chosen
+        for c in chosen.contrasts
         if c.id in read
     }
     beside = pd.DataFrame.from_dict(closer, orient="index")[["estimate", "ci_low", "ci_high"]].add_prefix("distance_")
@@ -71,11 +79,8 @@ def expected_arms(selected: dict[str, int]) -> dict[str, Arm]:
 
 def trials_in(runs_root: Path, selected: dict[str, int]) -> tuple[int, int]:
     """How many of the trials the reading needs are complete, and how many it needs."""
-    needed = expected_arms(selected)
-    done = 0
-    for arm in needed.values():
-        done += len(completed_seeds(runs_root, arm) & set(plan.SEEDS))
-    return done, len(needed) * len(plan.SEEDS)
+    held = reading.seeds_in(reading_plan(selected), runs_root)
+    return sum(held.values()), len(held) * len(plan.SEEDS)
 
 
 def side_label(side: str) -> str:
@@ -128,7 +133,7 @@ def write_reading(runs_root: Path, tables_dir: Path) -> list[Path]:
     done, needed = trials_in(runs_root, selected)
     if done < needed:
         return []
-    results = Results.join(runs_root, "tuned_ablations", expected_arms(selected)).of_seeds(plan.SEEDS)
+    results = reading.join(reading_plan(selected), runs_root)
     paths = []
     for name, table, seeds in (
         ("tuned_ablations", contrast_table(results), f"{plan.SEEDS[0]}-{plan.SEEDS[-1]}"),
