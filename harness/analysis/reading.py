@@ -16,7 +16,6 @@ import pandas as pd
 
 from .comparisons import Comparison, evaluate, read_directions
 from .results import Arm, Results, completed_seeds
-from .words import difference_word, level_word, named_interval
 
 
 @dataclass(frozen=True)
@@ -66,4 +65,3 @@ def read(plan: Plan, results: Results) -> pd.DataFrame:
         by_id = {c.id: c for c in plan.contrasts}
         table["word"] = [_word(row, by_id[row.id]) for row in table.itertuples()]
     return table
-
