@@ -65,3 +65,16 @@ def read(plan: Plan, results: Results) -> pd.DataFrame:
         by_id = {c.id: c for c in plan.contrasts}
         table["word"] = [_word(row, by_id[row.id]) for row in table.itertuples()]
     return table
+
+
+def _word(row, contrast: Comparison) -> str:
+    """The two-sided word of one row on its named interval (a relative difference: the bootstrap alone)."""
+    welch = (float("nan"),) * 2 if row.relative else (row.welch_low, row.welch_high)
+    low, high = named_interval(row.ci_low, row.ci_high, *welch)
+    if contrast.against is None:
+        return (
+            level_word(low, high, contrast.paper, distance=contrast.metric.endswith("distance_m"))
+            if contrast.paper is not None
+            else ""
+        )
+    return difference_word(low, high, contrast.paper)
