@@ -16,6 +16,7 @@ import pandas as pd
 
 from .comparisons import Comparison, evaluate, read_directions
 from .results import Arm, Results, completed_seeds
+from .words import difference_word, level_word, named_interval
 
 
 @dataclass(frozen=True)
