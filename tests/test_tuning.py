@@ -14,7 +14,7 @@ import pytest
 
 from harness import protocol
 from harness.__main__ import main
-from harness.analysis import heldout
+from harness.analysis.readings import heldout
 from harness.config import load_run_config
 from harness.run import tune
 from harness.run.checkpoint import load_checkpoint_file, save_checkpoint_file
@@ -245,7 +245,7 @@ def test_the_heldout_check_waits_for_the_whole_search_then_trains_the_selected_c
 def test_the_gains_are_selected_against_today_and_the_selected_ddpg_single_against_each_peer():
     from harness_helpers import made_up_results
 
-    from harness.analysis.heldout import arm_name
+    from harness.analysis.readings.heldout import arm_name
 
     values = {  # success and distance take the same values here (made_up_results)
         arm_name("maddpg", "today", "maddpg"): [0.0, 0.2],

@@ -54,7 +54,13 @@ def complete(plan: Plan, runs_root: Path) -> bool:
 
 def join(plan: Plan, runs_root: Path) -> Results:
     """The plan's arms, opened and verified once, restricted to its seeds."""
-    return Results.join(runs_root, plan.name, plan.arms).of_seeds(plan.seeds)
+    return join_arms(runs_root, plan.name, plan.arms).of_seeds(plan.seeds)
+
+
+def join_arms(runs_root: Path, name: str, arms: Mapping[str, Arm]) -> Results:
+    """Arms, opened and verified once, on every seed they hold: for a reading whose arms are those that exist (the
+    held-out check reads each run as it comes in). The one place a reading joins runs."""
+    return Results.join(runs_root, name, arms)
 
 
 def read(plan: Plan, results: Results) -> pd.DataFrame:

@@ -18,14 +18,14 @@ from ..cast import RANDOM, label
 from ..costs import projected_trial_hours, sweep_status, sweep_totals
 from ..store import check_set, load_meta, write_text
 from ..thresholds import thresholds_of
-from . import ablations, heldout, paper, robustness, summary, tuned_reading, tuning, update_paths, verdict
+from . import ablations, paper, robustness, summary, tuned_reading, tuning, update_paths, verdict
 from .answer import answer_section, word_differences_section
 from .bench import summarize as summarize_bench
 from .bench import update_paths_section
 from .calibration import calibration_section
 from .claims import claims_markdown
 from .readings import ablations as ablation_reading
-from .readings import paper_budget
+from .readings import heldout, paper_budget
 from .results import Results, stored_config
 from .stats import format_ci
 from .studies import ablation_markdown, sensitivity_markdown

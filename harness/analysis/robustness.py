@@ -281,8 +281,9 @@ def plans(runs_root: Path, tables_dir: Path) -> list[Plan]:
     """The three readings' plans, from the committed selection: `paper_tuned` (P1-P3 and the exploratory E1-E2), the
     ablations at the tuning budget (A1-A4, S1-S3, C1-C2), the held-out check (its gains, read uncorrected)."""
     from .. import paper_tuned, tuned_ablations
-    from . import heldout, tuned_reading
+    from . import tuned_reading
     from .readings import ablations as ablation_reading
+    from .readings import heldout
     from .results import Arm
     from .verdict import selected_trials
 

@@ -1,5 +1,5 @@
 """The tuning study's report: the pre-registration text, the search's tables, sections and figure (the study's files,
-score and selection rule are :mod:`harness.study`; its held-out check is :mod:`harness.analysis.heldout`)."""
+score and selection rule are :mod:`harness.study`; its held-out check is :mod:`harness.analysis.readings.heldout`)."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ from ..study import (
     trial_files,
     trials_table,
 )
-from . import heldout
+from .readings import heldout
 from .results import stored_config
 
 
@@ -282,7 +282,7 @@ def results_section(tables_dir: Path) -> str:
 
 def spent_line(trials: pd.DataFrame, checked: pd.DataFrame, complete: bool) -> str:
     """The tuning budget each learner has used, in core-hours: its search and its held-out runs (the SB3 peers' runs
-    are counted apart); ``checked`` is the held-out table (:func:`harness.analysis.heldout.heldout_table`), one row per
+    are counted apart); ``checked`` is the held-out table (:func:`harness.analysis.readings.heldout.heldout_table`), one row per
     metric, so each run's entrant is counted once; "so far" unless every study is ``complete``."""
     costs = checked.drop_duplicates(["run", "entrant"])
     own = costs[costs["algo"] == costs["entrant"]].groupby("algo")["core_hours"].sum()
@@ -302,7 +302,7 @@ def spent_line(trials: pd.DataFrame, checked: pd.DataFrame, complete: bool) -> s
 def remaining_line(trials: pd.DataFrame, checked: pd.DataFrame) -> str:
     """What the search and its held-out check still cost, at each study's median complete-trial cost so far: the
     trials left, and each held-out run not yet trained (its test seeds against a trial's tuning seeds); ``checked``
-    is the held-out table (:func:`harness.analysis.heldout.heldout_table`)."""
+    is the held-out table (:func:`harness.analysis.readings.heldout.heldout_table`)."""
     per_run = len(protocol.TEST_SEEDS) / len(protocol.SEEDS)
     hours, untimed, runs_left, trials_left = 0.0, [], 0, 0
     for algo in protocol.ALGORITHMS:

@@ -43,7 +43,7 @@ def _ablations(f: Folders) -> list[Path]:
 
 
 def _heldout(f: Folders) -> list[Path]:
-    from .. import heldout
+    from . import heldout
 
     return heldout.write_reading(f.runs, f.tables)
 

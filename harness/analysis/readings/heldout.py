@@ -10,13 +10,14 @@ from pathlib import Path
 
 import pandas as pd
 
-from .. import protocol
-from ..cast import PEERS, label
-from ..costs import trial_cost_s
-from ..store import completed_trials, is_complete, load_meta, run_name, write_csv
-from .comparisons import Comparison, evaluate
-from .results import Arm, Results
-from .stats import format_ci, summarize
+from ... import protocol
+from ...cast import PEERS, label
+from ...costs import trial_cost_s
+from ...store import completed_trials, is_complete, load_meta, run_name, write_csv
+from .. import reading
+from ..comparisons import Comparison
+from ..results import Arm, Results
+from ..stats import format_ci, summarize
 
 
 def heldout_runs(runs_root: Path, algo: str, selected: int | None) -> dict[str, str]:
@@ -57,7 +58,7 @@ def heldout_results(runs_root: Path, selected: dict[str, int]) -> Results | None
             present = {entrant for entrant, _, _ in completed_trials(runs_root, run)}
             entrants = [algo] + (list(PEERS) if algo == "ddpg_single" and which == "selected" else [])
             arms |= {arm_name(algo, which, e): Arm(run, e) for e in entrants if e in present}
-    return Results.join(runs_root, "held-out check", arms) if arms else None
+    return reading.join_arms(runs_root, "held-out check", arms) if arms else None
 
 
 def write_tables(runs_root: Path, tables_dir: Path, selected: dict[str, int]) -> list[Path]:
@@ -76,7 +77,7 @@ def write_tables(runs_root: Path, tables_dir: Path, selected: dict[str, int]) ->
 
 def write_reading(runs_root: Path, tables_dir: Path) -> list[Path]:
     """The held-out check's tables from the committed selection (``tuning_selected.csv``) and the store."""
-    from .verdict import selected_trials
+    from ..verdict import selected_trials
 
     return write_tables(runs_root, tables_dir, selected_trials(tables_dir))
 
@@ -149,7 +150,9 @@ def gains_table(results: Results | None) -> pd.DataFrame:
     quantiles; "-" where a side has no spread)."""
     if results is None:
         return pd.DataFrame(columns=GAIN_COLUMNS)
-    table = evaluate(results, gain_comparisons())
+    present = tuple(c for c in gain_comparisons() if {c.arm, c.against} <= set(results.arms))  # the pairs that are in
+    plan = reading.Plan("held-out check", results.arms, present, {c.id: None for c in present}, protocol.TEST_SEEDS, words=False)
+    table = reading.read(plan, results)
     parts = table["id"].str.split(":", expand=True)
     table = table.assign(algo=parts[1], entrant=parts[1], baseline=parts[2], n_baseline=table["n_against"])
     return table.assign(detectable=table["detectable_t"])[GAIN_COLUMNS]
