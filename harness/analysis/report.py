@@ -25,7 +25,7 @@ from .bench import update_paths_section
 from .calibration import calibration_section
 from .claims import claims_markdown
 from .readings import ablations as ablation_reading
-from .readings import heldout, paper_budget
+from .readings import heldout, paper_budget, td3_single_check
 from .results import Results, stored_config
 from .stats import format_ci
 from .studies import ablation_markdown, sensitivity_markdown
@@ -476,6 +476,7 @@ def section_builders(tables_dir: Path, profile: str, runs_root: Path | None = No
         "robustness": lambda: robustness.fragility_section(tables_dir),
         "paper_budget_preregistration": lambda: paper_budget.preregistration_section(ROOT),
         "paper_budget_reading": lambda: paper_budget.reading_section(tables_dir, runs),
+        "td3_single_check": lambda: td3_single_check.section(tables_dir),
     }
 
 

@@ -72,6 +72,12 @@ def _paper_budget(f: Folders) -> list[Path]:
     return paper_budget.write_reading(f.runs, f.tables, f.figures)
 
 
+def _td3_single_check(f: Folders) -> list[Path]:
+    from . import td3_single_check
+
+    return td3_single_check.write_reading(f.runs, f.tables)
+
+
 READINGS: dict[str, Reading] = {
     r.name: r
     for r in (
@@ -81,6 +87,7 @@ READINGS: dict[str, Reading] = {
         Reading("panda_reach", "the calibration of the learners on panda-gym's reach task", _panda_reach),
         Reading("update_paths", "the compiled update path's learning against the reference path's", _update_paths),
         Reading("robustness", "each reading's contrasts on other finals and without each seed", _robustness),
+        Reading("td3_single_check", "TD3-Single beside SB3's TD3 before it entered (not pre-registered)", _td3_single_check),
         Reading("paper_budget", "the protocol tuned at the paper's budget: every entrant, its leaderboard", _paper_budget),
     )
 }
