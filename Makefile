@@ -14,7 +14,7 @@ CHECK_ROOT := build/check
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: help install lint test test-all bench reproduce tables studies tune tuning figures animations check baseline clean
+.PHONY: help install lint test test-all bench reproduce tables studies tune tuning enter figures animations check baseline clean
 
 help:  ## this list
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:[^#]*## /\t/' | expand -t 12
@@ -91,6 +91,12 @@ tuning: $(STAMP)  ## the tuning study as data (results/tables/tuning_*.csv, figu
 	$(PY) -m harness tuning
 	$(PY) -m harness read --all
 	$(PY) -m harness report --profile paper
+
+ENTRANT ?= cd_maddpg
+SPACE ?= spaces/$(ENTRANT).toml
+STAGE ?= all
+enter: $(STAMP)  ## ENTRANT=id|package.module:factory SPACE=file STAGE=search|reading|all [YES=1]: one entrant through the paper-budget protocol (resumes)
+	$(PY) -m harness enter $(ENTRANT) --space $(SPACE) --stage $(STAGE) $(if $(YES),--yes)
 
 figures: $(STAMP)  ## figures/<PROFILE>_fig5..9 and the tolerance figure (from files), and the scene figures 3-4 (rendered), PNG and PDF
 	$(PY) -m harness figures --profile $(PROFILE)

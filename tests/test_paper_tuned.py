@@ -266,7 +266,7 @@ def test_the_committed_reading_regenerates_byte_for_byte_from_the_store(tmp_path
     committed = {
         p.name for p in TABLES.glob("paper_tuned_*") if not p.name.startswith(("paper_tuned_tolerance", "paper_tuned_robustness"))
     }
-    assert {p.name for p in written} == committed
+    assert {p.name for p in written} == committed | {"paper_tuned.tables.json"}  # with the set's stamp
     assert [p.name for p in written if not filecmp.cmp(p, TABLES / p.name, shallow=False)] == []
 
 

@@ -192,6 +192,8 @@ def test_late_evaluations_average_the_last_tenth_of_evaluations():
 
 
 def test_check_fails_on_a_degraded_result_and_passes_otherwise(tmp_path, capsys):
+    import json
+
     from harness.analysis.check import run_check
 
     root = _synthetic_store(tmp_path)
@@ -200,13 +202,23 @@ def test_check_fails_on_a_degraded_result_and_passes_otherwise(tmp_path, capsys)
     assert run_check(root, "unit", baseline, write=True) == 0
     assert run_check(root, "unit", baseline) == 0
     degraded = tmp_path / "degraded.json"
-    strict = {"cd_maddpg": {"success": 0.9, "tolerance": 0.1}, "ddpg_single": {"success": 0.95, "tolerance": 0.1}}
-    write_json(degraded, {"cpus": {"unit CPU (AVX2)": {"algorithms": strict}}})
+    written = json.loads(baseline.read_text())
+    strict = {a: {"success": v, "tolerance": 0.1, "seeds": 1} for a, v in (("cd_maddpg", 0.9), ("ddpg_single", 0.95))}
+    write_json(degraded, {"config_hash": written["config_hash"], "cpus": {"unit CPU (AVX2)": {"algorithms": strict}}})
     assert run_check(root, "unit", degraded) == 1
     assert "REGRESSION DDPG-Single: final evaluation success 0.65 < baseline 0.95" in capsys.readouterr().err
     # a CPU kind without an entry of its own is held to the loosest floor among the known kinds
-    loose = {"cd_maddpg": {"success": 0.9, "tolerance": 0.5}, "ddpg_single": {"success": 0.7, "tolerance": 0.1}}
-    write_json(degraded, {"cpus": {"other CPU": {"algorithms": strict}, "third CPU": {"algorithms": loose}}})
+    loose = {
+        "cd_maddpg": {"success": 0.9, "tolerance": 0.5, "seeds": 1},
+        "ddpg_single": {"success": 0.7, "tolerance": 0.1, "seeds": 1},
+    }
+    write_json(
+        degraded,
+        {
+            "config_hash": written["config_hash"],
+            "cpus": {"other CPU": {"algorithms": strict}, "third CPU": {"algorithms": loose}},
+        },
+    )
     assert run_check(root, "unit", degraded) == 0
     assert "no baseline for CPU 'unit CPU (AVX2)'" in capsys.readouterr().out
 

@@ -75,7 +75,11 @@ def test_one_aggregate_of_the_paper_store_hashes_each_of_its_files_once(tmp_path
     assert main(["aggregate", "--profile", "paper", "--out", str(tmp_path)]) == 0
     manifests = sorted((store.RUNS_DIR / "paper").glob(f"*/seed_*/{store.MANIFEST}"))
     listed = [m.parent / name for m in manifests for name in json.loads(m.read_text())["files"]]
-    assert len(manifests) >= 50 and sorted(hashed) == sorted(listed)
+    trial_files = [p for p in hashed if p.parent != tmp_path]  # the set's stamp hashes the tables it wrote, once each
+    assert len(manifests) >= 50 and sorted(trial_files) == sorted(listed)
+    assert sorted(p.name for p in hashed if p.parent == tmp_path) == sorted(
+        json.loads((tmp_path / "paper.tables.json").read_text())["files"]
+    )
 
 
 @pytest.mark.parametrize(

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .. import paper_tuned, protocol, tuned_ablations
+from .. import paper_budget, paper_tuned, protocol, tuned_ablations
 from ..costs import trial_cost_s
 from ..store import load_meta
 from .answer import answer_sentences
@@ -20,6 +20,8 @@ COMPUTE = (
 )
 PART = "{name} {hours:,.1f}"
 FAMILIES = (
+    (paper_budget.NAME, "the paper-budget protocol's reading seeds"),
+    ("td3_single_check", "the TD3-Single check"),
     (paper_tuned.NAME, "`paper_tuned`"),
     (protocol.TEST_PROFILE, "the held-out check"),
     (tuned_ablations.ARM_PREFIX, "the ablations at the tuning budget"),

@@ -19,6 +19,9 @@ from ..stats import format_ci
 
 NAME = "td3_single_check"
 RUN = "tune_test-ddpg_single-013"
+"""Where SB3's TD3 is committed: beside the selected DDPG-Single of the held-out check."""
+OWN_RUN = NAME
+"""TD3-Single's trials: the same configuration under a run name of its own (the held-out run keeps its entrants)."""
 SEEDS = (2000, 2001, 2002)
 MEASURES = (("final_eval", "success", True, "final success", 100, " points"),
             ("train_last_10pct", "min_horizontal_distance_m", False, "converged distance", 100, " cm"))  # fmt: skip
@@ -30,13 +33,14 @@ def reading_plan() -> reading.Plan:
         Comparison(f"td3:{metric}", "td3_single", source, metric, higher, "sb3_td3", rule="none")
         for source, metric, higher, *_ in MEASURES
     )
-    arms = {"td3_single": Arm(RUN, "td3_single"), "sb3_td3": Arm(RUN, "sb3_td3")}
+    arms = {"td3_single": Arm(OWN_RUN, "td3_single"), "sb3_td3": Arm(RUN, "sb3_td3")}
     return reading.Plan(NAME, arms, contrasts, {c.id: None for c in contrasts}, SEEDS)
 
 
 def markdown(table: pd.DataFrame) -> str:
     lines = [
-        f"TD3-Single beside SB3's TD3 on `{RUN}` (DDPG-Single's selection at 3,000 episodes, 50 held-out targets), seeds "
+        f"TD3-Single (`{OWN_RUN}`) beside SB3's TD3 (`{RUN}`), both on DDPG-Single's selection at 3,000 episodes "
+        "(50 held-out targets), seeds "
         f"{SEEDS[0]}-{SEEDS[-1]}; each at its own defaults. Not pre-registered; read uncorrected; positive = TD3-Single "
         "better.",
         "",
