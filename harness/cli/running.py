@@ -508,14 +508,13 @@ def enter(args: argparse.Namespace) -> int:
     search_left = 0.0 if chosen is not None else search_trial_equivalents(entrant.trials, done)
     reading_left = [s for s in seeds if chosen is None or not runner.reading_done(entrant, chosen, s)]
     estimate = NOTHING
-    for what, seeds_left in (
-        ("search", search_left if args.stage != "reading" else 0.0),
-        ("reading", len(reading_left) if args.stage != "search" else 0),
-    ):
-        if not seeds_left:
-            continue
+    parts = {
+        "search": search_left if args.stage != "reading" else 0.0,
+        "reading": len(reading_left) if args.stage != "search" else 0,
+    }
+    for seeds_left in (n for n in parts.values() if n):
         hours = (found[0] * seeds_left / 3600) if found else 0.0
-        basis = (found[1],) if found else ()
+        basis = (found[1],) if found and not estimate.basis else ()  # one basis line: both parts cost the same per seed
         unknown = () if found else (entrant.id,)
         estimate = estimate + Estimate(math.ceil(seeds_left), round(seeds_left * plan.EPISODES), hours, hours, basis, unknown)
     print(

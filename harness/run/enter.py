@@ -53,10 +53,11 @@ class Entrant:
     def id(self) -> str:
         return entrant_id(self.learner)
 
-    def base(self, profile: str) -> RunConfig:
-        """A profile as this entrant runs it: an outside learner runs its own update, never the cast's compiled step."""
+    def base(self, profile: str, overrides: list[str] | None = None) -> RunConfig:
+        """A profile (with ``overrides``) as this entrant runs it: an outside learner runs its own update, never the
+        cast's compiled step."""
         own = ['learner.update="reference"'] if is_entry_point(self.learner) else []
-        return load_run_config(profile, own)
+        return load_run_config(profile, own + list(overrides or []))
 
 
 def params_of(entrant: Entrant, trial: int) -> dict[str, Any]:
@@ -71,8 +72,7 @@ def configured(entrant: Entrant, profile: str, trial: int, name: str) -> RunConf
     base = entrant.base(profile)
     if trial == 0:
         return named_run(base, name=name)
-    own = ['learner.update="reference"'] if is_entry_point(entrant.learner) else []
-    return named_run(load_run_config(profile, own + overrides(entrant.space, params_of(entrant, trial), base)), name=name)
+    return named_run(entrant.base(profile, overrides(entrant.space, params_of(entrant, trial), base)), name=name)
 
 
 def trial_config(entrant: Entrant, trial: int) -> RunConfig:
