@@ -122,7 +122,7 @@ def _plan_stops(runs: list, jobs: int, stack: int, yes: bool, dry_run: bool) -> 
     """Prints the plan of ``runs`` (``(config, trials)`` pairs) with its cost estimate from the committed costs, and
     returns the exit status to stop with: 0 for a dry run, :data:`CONFIRM_EXIT` for a plan over the budget that asks
     first without ``--yes``; None to go on and train."""
-    from ..costs import NOTHING, estimate, needs_confirmation, plan_lines
+    from ..costs import NOTHING, estimate, plan_lines
     from ..run.agents import entrant_id
     from ..store import is_complete
 
@@ -134,9 +134,17 @@ def _plan_stops(runs: list, jobs: int, stack: int, yes: bool, dry_run: bool) -> 
         total = total + part
     if len(runs) > 1:
         print(f"all: {total.trials} trial(s), {total.core_hours:.1f} core-hours, {total.wall_hours:.1f} h wall", flush=True)
+    return _stop_before_training(total, yes, dry_run)
+
+
+def _stop_before_training(plan, yes: bool, dry_run: bool) -> int | None:
+    """The exit status to stop with once a plan is printed: 0 for a dry run, :data:`CONFIRM_EXIT` (with the line
+    that says how to go on) for a plan over the budget without ``--yes``; None to go on and train."""
+    from ..costs import needs_confirmation
+
     if dry_run:
         return 0
-    stop = needs_confirmation(total, yes)
+    stop = needs_confirmation(plan, yes)
     if stop is not None:
         print(stop, file=sys.stderr)
         return CONFIRM_EXIT
@@ -158,7 +166,7 @@ def tune(args: argparse.Namespace) -> int:
 
     from .. import protocol
     from ..config import load_run_config
-    from ..costs import needs_confirmation, plan_lines, tuning_estimate
+    from ..costs import plan_lines, tuning_estimate
     from ..run import tune
 
     trials = protocol.TRIALS if args.trials is None else args.trials
@@ -169,12 +177,9 @@ def tune(args: argparse.Namespace) -> int:
         TABLES_DIR / "tuning_trials.csv", {a: max(0, trials - tune.finished_trials(a, root)) for a in args.algos}
     )
     print("\n".join(plan_lines(f"tuning {', '.join(args.algos)}", plan)), flush=True)
-    if args.dry_run:
-        return 0
-    stop = needs_confirmation(plan, args.yes)
+    stop = _stop_before_training(plan, args.yes, args.dry_run)
     if stop is not None:
-        print(stop, file=sys.stderr)
-        return CONFIRM_EXIT
+        return stop
     train = load_run_config(protocol.PROFILE).train
     episodes = train.episodes * len(train.seed_range)  # a trial's training episodes, all its seeds together
     for algo in args.algos:
@@ -480,7 +485,6 @@ def enter(args: argparse.Namespace) -> int:
         NOTHING,
         Estimate,
         committed_references,
-        needs_confirmation,
         per_trial_core_s,
         plan_lines,
         search_trial_equivalents,
@@ -523,12 +527,9 @@ def enter(args: argparse.Namespace) -> int:
         + (f"; selected: trial {chosen}" if chosen is not None else "")
     )
     print("\n".join(plan_lines(f"enter {entrant.id} ({args.stage}; in 20,000-episode seeds, at most)", estimate)), flush=True)
-    if args.dry_run:
-        return 0
-    stop = needs_confirmation(estimate, args.yes)
+    stop = _stop_before_training(estimate, args.yes, args.dry_run)
     if stop is not None:
-        print(stop, file=sys.stderr)
-        return CONFIRM_EXIT
+        return stop
     if args.stage != "reading":
         chosen = runner.search(entrant, say=lambda line: print(line, flush=True))
         print(f"{entrant.id}: selected trial {chosen}", flush=True)
