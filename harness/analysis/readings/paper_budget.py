@@ -139,34 +139,29 @@ def leaderboard(results: Results, runs_root: Path, search_root: Path, entrants: 
         to_level = episodes_to_success(results.evals[results.evals["algo"] == e])
         meta = load_meta(runs_root, results.arms[e].run)
         meta = meta[(meta["algo"] == e) & meta["seed"].isin(plan.READING_SEEDS)]
-        space = read_json(search_root / e / "space.json") if (search_root / e / "space.json").exists() else None
-        config = results.config(e)
-        outside = e not in ENTRANTS  # an outside learner runs its own update
+        space = read_json(search_root / e / "space.json")  # None when it has none
+        (success_low, success_high), (distance_low, distance_high) = bootstrap_ci(success), bootstrap_ci(distance)
         rows.append(
             {
                 "entrant": e,
                 "n": int(success.size),
                 "diverged": int((meta["status"] == "diverged").sum()) if "status" in meta else 0,
                 "success": float(success.mean()),
-                "success_low": bootstrap_ci(success)[0],
-                "success_high": bootstrap_ci(success)[1],
+                "success_low": success_low,
+                "success_high": success_high,
                 "distance_m": float(distance.mean()),
-                "distance_low_m": bootstrap_ci(distance)[0],
-                "distance_high_m": bootstrap_ci(distance)[1],
+                "distance_low_m": distance_low,
+                "distance_high_m": distance_high,
                 "episodes_to_90": censored_median(to_level),
                 "censored_to_90": int(to_level["censored"].sum()),
                 "search_core_hours": search_core_hours(search_root, e),
                 "reading_core_hours": float(trial_cost_s(meta).sum() / 3600),
                 "knobs": int(space["knobs"]) if isinstance(space, dict) and isinstance(space.get("knobs"), int) else None,
-                "update": "own" if outside else config.learner.update,
+                "update": "own" if e not in ENTRANTS else results.config(e).learner.update,  # outside: its own
                 "cpu_kinds": "; ".join(sorted({recorded_kind(m) for m in meta.to_dict("records")})),
             }
         )
     return pd.DataFrame(rows)
-
-
-def _cm(value: float) -> str:
-    return f"{100 * value:.2f} cm"
 
 
 def leaderboard_markdown(board: pd.DataFrame, best: pd.DataFrame) -> str:
@@ -186,7 +181,7 @@ def leaderboard_markdown(board: pd.DataFrame, best: pd.DataFrame) -> str:
         n = f"{r.n}" + (f" ({r.diverged} diverged)" if r.diverged else "")
         lines.append(
             f"| {label(r.entrant)} | {n} | {100 * r.success:.1f}% [{100 * r.success_low:.1f}, {100 * r.success_high:.1f}] | "
-            f"{_cm(r.distance_m)} [{100 * r.distance_low_m:.2f}, {100 * r.distance_high_m:.2f}] | {to90} "
+            f"{100 * r.distance_m:.2f} cm [{100 * r.distance_low_m:.2f}, {100 * r.distance_high_m:.2f}] | {to90} "
             f"({r.censored_to_90} censored) | {r.search_core_hours:.2f} | {r.reading_core_hours:.2f} | "
             f"{'' if r.knobs is None or (isinstance(r.knobs, float) and math.isnan(r.knobs)) else int(r.knobs)} | "
             f"{r.update} | {r.cpu_kinds} |"
