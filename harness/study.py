@@ -141,3 +141,12 @@ def selected_trial(trials: pd.DataFrame, algo: str) -> pd.Series | None:
     if complete.empty:
         return None
     return complete.sort_values(["score", "trial"], ascending=[False, True]).iloc[0]
+
+
+def selected_trials(tables_dir: Path) -> dict[str, int]:
+    """Each learner's selected trial, from the committed selection (``tuning_selected.csv``)."""
+    selected = pd.read_csv(tables_dir / "tuning_selected.csv")
+    trials = selected.groupby("algo")["trial"].agg(["min", "max"])
+    if (trials["min"] != trials["max"]).any():
+        raise ValueError(f"{tables_dir / 'tuning_selected.csv'}: a learner with two selected trials")
+    return {algo: int(trials.loc[algo, "min"]) for algo in protocol.ALGORITHMS if algo in trials.index}

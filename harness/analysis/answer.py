@@ -19,10 +19,11 @@ from .. import paper_tuned as plan
 from .. import protocol
 from .. import tuned_ablations as ablation_plan
 from ..cast import label
+from ..study import selected_trials
 from . import paper, robustness, words
 from .readings import ablations as ablation_reading
 from .tuned_reading import trials_in
-from .verdict import paper_budget, selected_trials
+from .verdict import paper_budget
 
 MAX_WORDS, MAX_DETAIL_WORDS = 100, 60
 FIGURE = (

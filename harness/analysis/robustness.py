@@ -281,11 +281,11 @@ def plans(runs_root: Path, tables_dir: Path) -> list[Plan]:
     """The three readings' plans, from the committed selection: `paper_tuned` (P1-P3 and the exploratory E1-E2), the
     ablations at the tuning budget (A1-A4, S1-S3, C1-C2), the held-out check (its gains, read uncorrected)."""
     from .. import paper_tuned, tuned_ablations
+    from ..study import selected_trials
     from . import tuned_reading
     from .readings import ablations as ablation_reading
     from .readings import heldout
     from .results import Arm
-    from .verdict import selected_trials
 
     selected = selected_trials(tables_dir)
     single_default = {tuned_reading.DEFAULT_SINGLE: Arm(paper_tuned.BASE_PROFILE, "ddpg_single")}

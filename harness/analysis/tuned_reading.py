@@ -18,12 +18,13 @@ from ..cast import PAPER_ALGORITHMS, label
 from ..finals import smoothing_window
 from ..images import save_figure
 from ..store import run_name, write_csv, write_text
+from ..study import selected_trials
 from .comparisons import NOT_THE_PAPERS_TASK, Comparison, evaluate, read_directions
 from .figures import default_tuned_figure, draw_figures
 from .results import Arm, Results, completed_seeds
 from .stats import format_ci
 from .tables import write_result_tables
-from .verdict import preregistered_magnitude, selected_trials
+from .verdict import preregistered_magnitude
 from .words import NOT_TESTABLE
 
 

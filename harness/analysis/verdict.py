@@ -18,20 +18,12 @@ from ..costs import trial_cost_s
 from ..cpukind import recorded_kind
 from ..finals import TAIL_FRACTION
 from ..store import load_meta, load_tables, run_name
+from ..study import selected_trials
 from .results import Arm, Results, stored_config
 from .stats import smallest_detectable
 
 SESSION_H, MARGIN = 2.5, 1.3
 """A stacked group must finish inside one working session: K seeds x the per-seed estimate x 1.3 within 2.5 hours."""
-
-
-def selected_trials(tables_dir: Path) -> dict[str, int]:
-    """Each learner's selected trial, from the committed selection (``tuning_selected.csv``)."""
-    selected = pd.read_csv(tables_dir / "tuning_selected.csv")
-    trials = selected.groupby("algo")["trial"].agg(["min", "max"])
-    if (trials["min"] != trials["max"]).any():
-        raise ValueError(f"{tables_dir / 'tuning_selected.csv'}: a learner with two selected trials")
-    return {algo: int(trials.loc[algo, "min"]) for algo in plan.ALGORITHMS if algo in trials.index}
 
 
 def _heldout_results(runs_root: Path, tables_dir: Path) -> Results:

@@ -15,11 +15,11 @@ from ... import protocol
 from ... import tuned_ablations as plan
 from ...cast import label
 from ...store import run_name, write_csv, write_text
+from ...study import selected_trials
 from .. import reading
 from ..comparisons import Comparison
 from ..results import Arm, Results
 from ..stats import difference_ci, format_ci
-from ..verdict import selected_trials
 
 FAMILIES = {c.id: "primary" for c in plan.PRIMARY} | {c.id: None for c in plan.SECONDARY}
 FAMILIES |= {c.id: "confirmation" for c in plan.CONFIRMATION}

@@ -77,7 +77,7 @@ def write_tables(runs_root: Path, tables_dir: Path, selected: dict[str, int]) ->
 
 def write_reading(runs_root: Path, tables_dir: Path) -> list[Path]:
     """The held-out check's tables from the committed selection (``tuning_selected.csv``) and the store."""
-    from ..verdict import selected_trials
+    from ...study import selected_trials
 
     return write_tables(runs_root, tables_dir, selected_trials(tables_dir))
 
