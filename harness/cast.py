@@ -119,6 +119,16 @@ PEER_ENTRY_POINTS = {e.id: e.entry_point for e in ENTRANTS.values() if e.role ==
 UNKNOWN_COLOUR = "#555555"
 
 
+def is_entry_point(algo: str) -> bool:
+    """Whether ``algo`` names an outside learner (``package.module:factory``) rather than a registered id."""
+    return ":" in algo
+
+
+def entrant_id(algo: str) -> str:
+    """The name a trial is stored and shown under: a registered id itself, an entry point's factory name."""
+    return algo.rsplit(":", 1)[1] if is_entry_point(algo) else algo
+
+
 def wiring(algo: str) -> Wiring:
     """A learner's wiring of the core; a ValueError naming the learners for any other id."""
     entrant = ENTRANTS.get(algo)

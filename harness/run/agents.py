@@ -15,7 +15,7 @@ from algorithms import Dims, Transition, make_learner
 from envs import ScriptedIKPolicy, UR5SuctionEnv
 from envs.parallel import agent_observations
 
-from ..cast import ENTRANTS, check_label, wiring
+from ..cast import ENTRANTS, check_label, entrant_id, is_entry_point, wiring
 from ..config import RunConfig
 
 
@@ -54,16 +54,6 @@ AGENT_MEMBERS = (
     "updates",
 )
 ENTRY_POINT = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_]\w*")
-
-
-def is_entry_point(algo: str) -> bool:
-    """Whether ``algo`` names an outside learner (``package.module:factory``) rather than a registered id."""
-    return ":" in algo
-
-
-def entrant_id(algo: str) -> str:
-    """The name a trial is stored and shown under: a registered id itself, an entry point's factory name."""
-    return algo.rsplit(":", 1)[1] if is_entry_point(algo) else algo
 
 
 def stored_agent(meta: dict[str, Any], trusted: tuple[str, ...] = ()) -> str:

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from ... import paper_budget as plan
-from ...cast import ENTRANTS, label
+from ...cast import ENTRANTS, entrant_id, label
 from ...costs import committed_references, per_trial_core_s, search_trial_equivalents, trial_cost_s
 from ...cpukind import recorded_kind
 from ...store import load_meta, read_json, write_csv, write_text
@@ -27,12 +27,6 @@ from ..comparisons import Comparison
 from ..results import Arm, Results
 from ..stats import bootstrap_ci, format_ci
 from ..words import named_interval
-
-
-def entrant_id(learner: str) -> str:
-    """The id an entrant's trials are stored under: a cast id itself, an outside factory's name."""
-    return learner.rsplit(":", 1)[1] if ":" in learner else learner
-
 
 ENTRANT_IDS = tuple(entrant_id(learner) for learner, _ in plan.ENTRANTS)
 
